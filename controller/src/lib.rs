@@ -9,6 +9,12 @@
 //!
 //! This crate never depends on the plant (its tests may).
 
+// Fuzzy systems, observer and adaptive fuzzy controllers (AIT2FLSC, AT1FLSC): module list below.
+// -- fuzzy-core modules --
+
+// Baselines, filters, references and metrics: module list below.
+// -- baseline modules --
+
 use serde::{Deserialize, Serialize};
 
 /// The reference trajectory at one instant: δ_d and its first two time derivatives.
