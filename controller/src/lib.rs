@@ -14,6 +14,7 @@
 
 // Baselines, filters, references and metrics: module list below.
 // -- baseline modules --
+pub mod kalman;
 
 use serde::{Deserialize, Serialize};
 
