@@ -1,0 +1,639 @@
+//! Friction models of Section 2.2 and the classic static maps, behind one trait.
+//!
+//! Sign convention: the friction torque τ_fric opposes motion and enters Eq. 5 with a plus sign,
+//! `J_e δ̈ + B_e δ̇ + τ_fric + τ_e = k τ_sm`, so a dissipative model has `τ_fric · v ≥ 0`.
+//!
+//! Internal states (the LuGre / Dahl bristle deflection `z`) are *owned by the caller* and passed in
+//! as a fixed-size [`FrictionState`]: integrators evaluate the models at trial states (Runge–Kutta
+//! stages), recorders read the state vector, and the [`crate::Plant`] carries the bristle state across
+//! friction-schedule switches, also through segments whose model has no state.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::PlantConfigError;
+
+/// Largest number of internal states any friction model here has (LuGre and Dahl: the bristle `z`).
+pub const MAX_FRICTION_STATES: usize = 1;
+
+/// Internal state vector of a friction model; a model uses the first [`FrictionModel::state_dim`]
+/// entries and leaves the others untouched.
+pub type FrictionState = [f64; MAX_FRICTION_STATES];
+
+/// Bounds on how stiff a friction model can make the mechanics, used to pick safe substeps.
+///
+/// `damping` bounds ∂τ_fric/∂v (N·m·s/rad), `spring` bounds the pre-sliding stiffness ∂τ_fric/∂δ
+/// (N·m/rad). For LuGre these are the pre-sliding values σ1 + σ2 and σ0; the bristle rate
+/// σ0|v|/g(v) is *not* included, since it is the stiff-safe integrator's job.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FrictionStiffness {
+    /// Upper bound of ∂τ_fric/∂v.
+    pub damping: f64,
+    /// Upper bound of the pre-sliding stiffness.
+    pub spring: f64,
+}
+
+/// A friction model: torque, internal-state derivative and a stiff-safe state update.
+pub trait FrictionModel {
+    /// Number of internal states this model uses (0 for static maps, 1 for LuGre and Dahl).
+    fn state_dim(&self) -> usize;
+
+    /// Names of the internal states, for recorders (`["z"]` for bristle models).
+    fn state_names(&self) -> &'static [&'static str];
+
+    /// Friction torque τ_fric at velocity `v` (rad/s) and internal state `state`.
+    fn torque(&self, v: f64, state: &FrictionState) -> f64;
+
+    /// Time derivative of the internal state at velocity `v`.
+    fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState;
+
+    /// Advances the internal state over `dt` with `v` held constant, stably for any `dt`.
+    ///
+    /// For the bristle models ż = v − a(v) z is linear in z at constant v, so this is the exact
+    /// exponential solution; it never overshoots the steady state, whatever a·dt is.
+    fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64);
+
+    /// [`Self::torque`] and [`Self::state_derivative`] together (models share work between them).
+    fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
+        (self.torque(v, state), self.state_derivative(v, state))
+    }
+
+    /// [`Self::advance_state`] from `state0`, then [`Self::torque`] at the advanced state.
+    /// Models override it to share work (the Stribeck level) between the two.
+    fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
+        let mut s = *state0;
+        self.advance_state(v, &mut s, dt);
+        (s, self.torque(v, &s))
+    }
+
+    /// Torque in steady sliding at constant `v` (internal state at its equilibrium): the model's
+    /// static friction curve.
+    fn steady_state_torque(&self, v: f64) -> f64;
+
+    /// Internal state in steady sliding at constant `v`.
+    fn steady_state(&self, v: f64) -> FrictionState;
+
+    /// Stiffness bounds, see [`FrictionStiffness`].
+    fn stiffness(&self) -> FrictionStiffness;
+}
+
+/// sign(v) with sign(0) = 0 (the steady-state maps are odd and vanish at rest).
+#[inline]
+fn sign0(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Exact solution of ż = v − a z over `dt` at constant `v` and `a ≥ 0`:
+/// z(dt) = z + (v − a z)·dt·φ(a dt), φ(x) = (1 − e^{−x})/x, φ(0) = 1.
+#[inline]
+pub(crate) fn bristle_advance(z: f64, v: f64, a: f64, dt: f64) -> f64 {
+    let x = a * dt;
+    let phi = if x > 0.0 { -(-x).exp_m1() / x } else { 1.0 };
+    z + (v - a * z) * dt * phi
+}
+
+// ---------------------------------------------------------------------------------------------
+// Coulomb
+// ---------------------------------------------------------------------------------------------
+
+/// Coulomb friction with a smoothed sign: τ = F_c tanh(v / width).
+///
+/// The smoothing makes the right-hand side Lipschitz, so fixed-step integration is well defined;
+/// width = 1e-3 rad/s reproduces Tables 2–3 (1e-4 changes them by < 0.1 %, paper-notes.md).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Coulomb {
+    /// Coulomb level F_c (N·m). Default 35 (Table 1, Environment 2, first segment).
+    pub fc: f64,
+    /// Velocity scale of the tanh sign smoothing (rad/s). Default 1e-3.
+    pub width: f64,
+}
+
+impl Default for Coulomb {
+    fn default() -> Self {
+        Self {
+            fc: 35.0,
+            width: 1e-3,
+        }
+    }
+}
+
+impl Coulomb {
+    /// Coulomb friction of level `fc` with the default smoothing width.
+    pub fn new(fc: f64) -> Self {
+        Self {
+            fc,
+            ..Self::default()
+        }
+    }
+
+    /// Rejects negative or non-finite levels and a non-positive width.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        PlantConfigError::check_non_negative(&format!("{field}.fc"), self.fc)?;
+        PlantConfigError::check_positive(&format!("{field}.width"), self.width)
+    }
+}
+
+impl FrictionModel for Coulomb {
+    fn state_dim(&self) -> usize {
+        0
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    #[inline]
+    fn torque(&self, v: f64, _state: &FrictionState) -> f64 {
+        self.fc * (v / self.width).tanh()
+    }
+    #[inline]
+    fn state_derivative(&self, _v: f64, _state: &FrictionState) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    #[inline]
+    fn advance_state(&self, _v: f64, _state: &mut FrictionState, _dt: f64) {}
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        self.torque(v, &[0.0; MAX_FRICTION_STATES])
+    }
+    fn steady_state(&self, _v: f64) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        FrictionStiffness {
+            damping: self.fc / self.width,
+            spring: 0.0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Viscous
+// ---------------------------------------------------------------------------------------------
+
+/// Viscous friction: τ = σ2 v.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Viscous {
+    /// Viscous coefficient σ2 (N·m·s/rad). Default 30 (Section 5).
+    pub sigma2: f64,
+}
+
+impl Default for Viscous {
+    fn default() -> Self {
+        Self { sigma2: 30.0 }
+    }
+}
+
+impl Viscous {
+    /// Rejects a negative or non-finite coefficient.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)
+    }
+}
+
+impl FrictionModel for Viscous {
+    fn state_dim(&self) -> usize {
+        0
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    #[inline]
+    fn torque(&self, v: f64, _state: &FrictionState) -> f64 {
+        self.sigma2 * v
+    }
+    #[inline]
+    fn state_derivative(&self, _v: f64, _state: &FrictionState) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    #[inline]
+    fn advance_state(&self, _v: f64, _state: &mut FrictionState, _dt: f64) {}
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        self.sigma2 * v
+    }
+    fn steady_state(&self, _v: f64) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        FrictionStiffness {
+            damping: self.sigma2,
+            spring: 0.0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Stribeck
+// ---------------------------------------------------------------------------------------------
+
+/// Static Stribeck map plus viscous friction:
+/// τ = (F_c + (F_s − F_c) e^{−(v/v_s)²}) tanh(v / width) + σ2 v.
+///
+/// This is exactly LuGre's steady-state curve (Eq. 6 with ż = 0), with the sign smoothed like
+/// [`Coulomb`]. The paper gives only F_c and F_s for its Stribeck segments (Table 1); v_s and σ2
+/// default to the Section 5 LuGre values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Stribeck {
+    /// Coulomb level F_c (N·m). Default 37 (Table 1, Environment 2, second segment).
+    pub fc: f64,
+    /// Static (break-away) level F_s ≥ F_c (N·m). Default 42.
+    pub fs: f64,
+    /// Stribeck velocity v_s (rad/s). Default 0.03 (Section 5).
+    pub vs: f64,
+    /// Viscous coefficient σ2 (N·m·s/rad). Default 30 (Section 5).
+    pub sigma2: f64,
+    /// Velocity scale of the tanh sign smoothing (rad/s). Default 1e-3.
+    pub width: f64,
+}
+
+impl Default for Stribeck {
+    fn default() -> Self {
+        Self {
+            fc: 37.0,
+            fs: 42.0,
+            vs: 0.03,
+            sigma2: 30.0,
+            width: 1e-3,
+        }
+    }
+}
+
+impl Stribeck {
+    /// Stribeck friction with levels `fc`, `fs` and the Section 5 defaults otherwise.
+    pub fn new(fc: f64, fs: f64) -> Self {
+        Self {
+            fc,
+            fs,
+            ..Self::default()
+        }
+    }
+
+    /// Stribeck level F_c + (F_s − F_c) e^{−(v/v_s)²}.
+    #[inline]
+    pub fn level(&self, v: f64) -> f64 {
+        let r = v / self.vs;
+        self.fc + (self.fs - self.fc) * (-r * r).exp()
+    }
+
+    /// Rejects negative levels, `fs < fc`, a non-positive `vs` or width, non-finite numbers.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        PlantConfigError::check_non_negative(&format!("{field}.fc"), self.fc)?;
+        PlantConfigError::check_non_negative(&format!("{field}.fs"), self.fs)?;
+        if self.fs < self.fc {
+            return Err(PlantConfigError::StaticBelowCoulomb {
+                field: field.to_owned(),
+                fs: self.fs,
+                fc: self.fc,
+            });
+        }
+        PlantConfigError::check_positive(&format!("{field}.vs"), self.vs)?;
+        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)?;
+        PlantConfigError::check_positive(&format!("{field}.width"), self.width)
+    }
+}
+
+impl FrictionModel for Stribeck {
+    fn state_dim(&self) -> usize {
+        0
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &[]
+    }
+    #[inline]
+    fn torque(&self, v: f64, _state: &FrictionState) -> f64 {
+        self.level(v) * (v / self.width).tanh() + self.sigma2 * v
+    }
+    #[inline]
+    fn state_derivative(&self, _v: f64, _state: &FrictionState) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    #[inline]
+    fn advance_state(&self, _v: f64, _state: &mut FrictionState, _dt: f64) {}
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        self.torque(v, &[0.0; MAX_FRICTION_STATES])
+    }
+    fn steady_state(&self, _v: f64) -> FrictionState {
+        [0.0; MAX_FRICTION_STATES]
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        FrictionStiffness {
+            damping: self.fs / self.width + self.sigma2,
+            spring: 0.0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// LuGre
+// ---------------------------------------------------------------------------------------------
+
+/// LuGre dynamic friction, Eq. 6, with σ2 on the *velocity*:
+///
+/// τ = σ0 z + σ1 ż + σ2 v,   ż = v − σ0 |v| z / G(v),   G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²}.
+///
+/// Eq. 6 prints `σ2 δ_f` (the angle); that is a typo: σ2 is the viscous coefficient (the paper's own
+/// list of symbols says so) and only the velocity reading reproduces Tables 2–3.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LuGre {
+    /// Bristle stiffness σ0 (N·m/rad). Default 39000 (Section 5).
+    pub sigma0: f64,
+    /// Bristle damping σ1 (N·m·s/rad). Default 780 (Section 5).
+    pub sigma1: f64,
+    /// Viscous coefficient σ2 (N·m·s/rad). Default 30 (Section 5).
+    pub sigma2: f64,
+    /// Coulomb level F_c > 0 (N·m). Default 25 (Table 1, Environment 1, first segment).
+    pub fc: f64,
+    /// Static level F_s ≥ F_c (N·m). Default 30.
+    pub fs: f64,
+    /// Stribeck velocity v_s (rad/s). Default 0.03 (Section 5).
+    pub vs: f64,
+}
+
+impl Default for LuGre {
+    fn default() -> Self {
+        Self {
+            sigma0: 39_000.0,
+            sigma1: 780.0,
+            sigma2: 30.0,
+            fc: 25.0,
+            fs: 30.0,
+            vs: 0.03,
+        }
+    }
+}
+
+impl LuGre {
+    /// LuGre friction with levels `fc`, `fs` and the Section 5 σ0, σ1, σ2, v_s.
+    pub fn new(fc: f64, fs: f64) -> Self {
+        Self {
+            fc,
+            fs,
+            ..Self::default()
+        }
+    }
+
+    /// Stribeck level G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²} (Eq. 6).
+    #[inline]
+    pub fn level(&self, v: f64) -> f64 {
+        let r = v / self.vs;
+        self.fc + (self.fs - self.fc) * (-r * r).exp()
+    }
+
+    /// Bristle decay rate a(v) = σ0 |v| / G(v), from `level` = G(v).
+    #[inline]
+    fn rate(&self, v: f64, level: f64) -> f64 {
+        self.sigma0 * v.abs() / level
+    }
+
+    #[inline]
+    fn torque_with_level(&self, v: f64, z: f64, level: f64) -> f64 {
+        let zdot = v - self.rate(v, level) * z;
+        self.sigma0 * z + self.sigma1 * zdot + self.sigma2 * v
+    }
+
+    /// Rejects a non-positive σ0, v_s or F_c, negative σ1/σ2, `fs < fc`, non-finite numbers.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        PlantConfigError::check_positive(&format!("{field}.sigma0"), self.sigma0)?;
+        PlantConfigError::check_non_negative(&format!("{field}.sigma1"), self.sigma1)?;
+        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)?;
+        // F_c > 0 keeps G(v) > 0 at all speeds (ż divides by it).
+        PlantConfigError::check_positive(&format!("{field}.fc"), self.fc)?;
+        PlantConfigError::check_positive(&format!("{field}.fs"), self.fs)?;
+        if self.fs < self.fc {
+            return Err(PlantConfigError::StaticBelowCoulomb {
+                field: field.to_owned(),
+                fs: self.fs,
+                fc: self.fc,
+            });
+        }
+        PlantConfigError::check_positive(&format!("{field}.vs"), self.vs)
+    }
+}
+
+impl FrictionModel for LuGre {
+    fn state_dim(&self) -> usize {
+        1
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &["z"]
+    }
+    #[inline]
+    fn torque(&self, v: f64, state: &FrictionState) -> f64 {
+        self.torque_with_level(v, state[0], self.level(v))
+    }
+    #[inline]
+    fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState {
+        [v - self.rate(v, self.level(v)) * state[0]]
+    }
+    #[inline]
+    fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64) {
+        state[0] = bristle_advance(state[0], v, self.rate(v, self.level(v)), dt);
+    }
+    #[inline]
+    fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
+        let level = self.level(v);
+        let zdot = v - self.rate(v, level) * state[0];
+        (
+            self.sigma0 * state[0] + self.sigma1 * zdot + self.sigma2 * v,
+            [zdot],
+        )
+    }
+    #[inline]
+    fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
+        let level = self.level(v);
+        let z = bristle_advance(state0[0], v, self.rate(v, level), dt);
+        ([z], self.torque_with_level(v, z, level))
+    }
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        self.level(v) * sign0(v) + self.sigma2 * v
+    }
+    fn steady_state(&self, v: f64) -> FrictionState {
+        [self.level(v) * sign0(v) / self.sigma0]
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        FrictionStiffness {
+            damping: self.sigma1 + self.sigma2,
+            spring: self.sigma0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Dahl
+// ---------------------------------------------------------------------------------------------
+
+/// Dahl friction (exponent α = 1): τ = σ0 z, ż = v − σ0 |v| z / F_c.
+///
+/// Dahl's general law dF/dx = σ0 |1 − F/F_c sgn v|^α sgn(1 − F/F_c sgn v) with α = 1, the usual
+/// choice, written in the bristle variable z = F/σ0; it is LuGre without Stribeck effect, bristle
+/// damping and viscous term, so it shares LuGre's bristle state across schedule switches.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Dahl {
+    /// Rest stiffness σ0 (N·m/rad). Default 39000 (Section 5's LuGre σ0).
+    pub sigma0: f64,
+    /// Coulomb level F_c > 0 (N·m). Default 25.
+    pub fc: f64,
+}
+
+impl Default for Dahl {
+    fn default() -> Self {
+        Self {
+            sigma0: 39_000.0,
+            fc: 25.0,
+        }
+    }
+}
+
+impl Dahl {
+    /// Rejects a non-positive σ0 or F_c and non-finite numbers.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        PlantConfigError::check_positive(&format!("{field}.sigma0"), self.sigma0)?;
+        PlantConfigError::check_positive(&format!("{field}.fc"), self.fc)
+    }
+
+    #[inline]
+    fn rate(&self, v: f64) -> f64 {
+        self.sigma0 * v.abs() / self.fc
+    }
+}
+
+impl FrictionModel for Dahl {
+    fn state_dim(&self) -> usize {
+        1
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        &["z"]
+    }
+    #[inline]
+    fn torque(&self, _v: f64, state: &FrictionState) -> f64 {
+        self.sigma0 * state[0]
+    }
+    #[inline]
+    fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState {
+        [v - self.rate(v) * state[0]]
+    }
+    #[inline]
+    fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64) {
+        state[0] = bristle_advance(state[0], v, self.rate(v), dt);
+    }
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        self.fc * sign0(v)
+    }
+    fn steady_state(&self, v: f64) -> FrictionState {
+        [self.fc * sign0(v) / self.sigma0]
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        FrictionStiffness {
+            damping: 0.0,
+            spring: self.sigma0,
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The enum over all models
+// ---------------------------------------------------------------------------------------------
+
+/// Any of the friction models (static dispatch, no allocation).
+///
+/// TOML: an internally tagged table, `model = "coulomb" | "viscous" | "stribeck" | "lugre" | "dahl"`
+/// plus that model's fields; omitted fields take their defaults (Section 5 values).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum Friction {
+    /// [`Coulomb`].
+    Coulomb(Coulomb),
+    /// [`Viscous`].
+    Viscous(Viscous),
+    /// [`Stribeck`].
+    Stribeck(Stribeck),
+    /// [`LuGre`].
+    #[serde(rename = "lugre")]
+    LuGre(LuGre),
+    /// [`Dahl`].
+    Dahl(Dahl),
+}
+
+impl Default for Friction {
+    /// LuGre with the Section 5 parameters and Environment 1's first levels (25 / 30 N·m).
+    fn default() -> Self {
+        Self::LuGre(LuGre::default())
+    }
+}
+
+/// Calls `$body` with `$m` bound to the concrete model inside a [`Friction`].
+macro_rules! with_model {
+    ($f:expr, $m:ident => $body:expr) => {
+        match $f {
+            Friction::Coulomb($m) => $body,
+            Friction::Viscous($m) => $body,
+            Friction::Stribeck($m) => $body,
+            Friction::LuGre($m) => $body,
+            Friction::Dahl($m) => $body,
+        }
+    };
+}
+pub(crate) use with_model;
+
+impl Friction {
+    /// The model's TOML tag (`"lugre"`, ...).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Coulomb(_) => "coulomb",
+            Self::Viscous(_) => "viscous",
+            Self::Stribeck(_) => "stribeck",
+            Self::LuGre(_) => "lugre",
+            Self::Dahl(_) => "dahl",
+        }
+    }
+
+    /// Validates the inner model; `field` is its TOML path, used in the error.
+    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+        with_model!(self, m => m.validate(field))
+    }
+}
+
+impl FrictionModel for Friction {
+    fn state_dim(&self) -> usize {
+        with_model!(self, m => m.state_dim())
+    }
+    fn state_names(&self) -> &'static [&'static str] {
+        with_model!(self, m => m.state_names())
+    }
+    #[inline]
+    fn torque(&self, v: f64, state: &FrictionState) -> f64 {
+        with_model!(self, m => m.torque(v, state))
+    }
+    #[inline]
+    fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState {
+        with_model!(self, m => m.state_derivative(v, state))
+    }
+    #[inline]
+    fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64) {
+        with_model!(self, m => m.advance_state(v, state, dt))
+    }
+    #[inline]
+    fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
+        with_model!(self, m => m.torque_and_derivative(v, state))
+    }
+    #[inline]
+    fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
+        with_model!(self, m => m.advance_and_torque(v, state0, dt))
+    }
+    fn steady_state_torque(&self, v: f64) -> f64 {
+        with_model!(self, m => m.steady_state_torque(v))
+    }
+    fn steady_state(&self, v: f64) -> FrictionState {
+        with_model!(self, m => m.steady_state(v))
+    }
+    fn stiffness(&self) -> FrictionStiffness {
+        with_model!(self, m => m.stiffness())
+    }
+}
