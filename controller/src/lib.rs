@@ -15,6 +15,7 @@
 // Baselines, filters, references and metrics: module list below.
 // -- baseline modules --
 pub mod kalman;
+pub mod metrics;
 pub mod reference;
 
 use serde::{Deserialize, Serialize};
