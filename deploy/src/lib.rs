@@ -1,0 +1,4 @@
+//! The `sbw` library behind the `sbw` command: scenarios, the in-process simulation loop, the
+//! paper reproduction, parameter studies, CSV/JSON/plot output.
+
+pub mod toml_loc;
