@@ -462,3 +462,511 @@ impl Plant {
         &self.config.params
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::friction::{Coulomb, LuGre, Viscous};
+    use crate::schedule::{FrictionPreset, FrictionSegment};
+    use proptest::prelude::*;
+
+    const TS: f64 = 1e-4;
+
+    fn frictionless() -> PlantConfig {
+        PlantConfig {
+            friction: FrictionSchedule::constant(Friction::Viscous(Viscous { sigma2: 0.0 })),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn default_config_is_section_5_environment_1() {
+        let c = PlantConfig::default();
+        assert_eq!(c.params, PlantParams::default());
+        assert_eq!(c.friction, FrictionPreset::Table1Environment1.schedule());
+        assert!(c.sensor.is_ideal());
+        assert_eq!(c.actuator, ActuatorConfig::default());
+        assert_eq!(c.integrator.max_substep, 1e-4);
+        let p = Plant::new(c).unwrap();
+        assert_eq!(p.substeps_for(TS), 1);
+        assert_eq!(p.substeps_for(1e-3), 10);
+        assert_eq!((p.time(), p.angle(), p.rate(), p.bristle_state()), (0.0, 0.0, 0.0, 0.0));
+    }
+
+    #[test]
+    fn settles_where_motor_torque_balances_self_aligning_torque() {
+        // Eq. 5 at rest without friction: k τ = η tanh δ.
+        let mut p = Plant::new(frictionless()).unwrap();
+        for _ in 0..200_000 {
+            p.step(20.0, TS);
+        }
+        let expected = (18.0 * 20.0 / 950.0_f64).atanh();
+        assert!((p.angle() - expected).abs() < 1e-9, "{} vs {expected}", p.angle());
+        assert!(p.rate().abs() < 1e-9);
+        assert_eq!(p.measure(), p.angle());
+    }
+
+    #[test]
+    fn matches_the_linearised_solution_for_a_small_step_input() {
+        // For small δ, J_e δ̈ + B_e δ̇ + η δ = k τ: compare the early response with the linear ODE
+        // integrated by hand at a much finer step.
+        let tau = 1e-3;
+        let mut p = Plant::new(frictionless()).unwrap();
+        let pp = PlantParams::default();
+        let (mut x, mut v) = (0.0_f64, 0.0_f64);
+        let h = 1e-6;
+        for _ in 0..1000 {
+            p.step(tau, TS);
+            for _ in 0..100 {
+                let a = (pp.k * tau - pp.b_e() * v - pp.eta * x) / pp.j_e();
+                v += h * a;
+                x += h * v;
+            }
+        }
+        assert!((p.angle() - x).abs() < 1e-4 * x.abs(), "{} vs {x}", p.angle());
+    }
+
+    #[test]
+    fn friction_switches_at_the_table_times() {
+        // Environment 2: Coulomb on [0, 30], Stribeck on (30, 60], LuGre on (60, 90], ...
+        let cfg = PlantConfig {
+            friction: FrictionPreset::Table1Environment2.schedule(),
+            ..Default::default()
+        };
+        let mut p = Plant::new(cfg).unwrap();
+        let mut seen = Vec::new();
+        let mut last = p.active_segment();
+        let mut k: u64 = 0;
+        while k < 1_000_000 {
+            p.step(100.0 * (0.4 * p.time()).sin(), TS);
+            k += 1;
+            if p.active_segment() != last {
+                last = p.active_segment();
+                seen.push(k);
+            }
+        }
+        // Step k covers ((k-1) Ts, k Ts]: the first step in segment i is k = t_i / Ts + 1.
+        assert_eq!(seen, [300_001, 600_001, 900_001]);
+        assert_eq!(p.active_friction().name(), "lugre");
+    }
+
+    #[test]
+    fn bristle_state_is_carried_through_a_static_segment() {
+        let lugre = Friction::LuGre(LuGre::default());
+        let seg = |start, friction| FrictionSegment { start, friction };
+        let cfg = PlantConfig {
+            friction: FrictionSchedule {
+                segments: vec![
+                    seg(0.0, lugre),
+                    seg(0.5, Friction::Coulomb(Coulomb::new(25.0))),
+                    seg(1.0, lugre),
+                ],
+                end: None,
+            },
+            ..Default::default()
+        };
+        let mut p = Plant::new(cfg).unwrap();
+        let drive = |t: f64| 60.0 * (10.0 * t).sin();
+        for _ in 0..5000 {
+            p.step(drive(p.time()), TS);
+        }
+        let z_switch = p.bristle_state();
+        assert!(z_switch.abs() > 1e-5, "the bristle must be loaded, z = {z_switch}");
+        for _ in 0..5000 {
+            p.step(drive(p.time()), TS);
+            assert_eq!(p.bristle_state(), z_switch, "frozen during the Coulomb segment");
+        }
+        // The first LuGre step starts from the carried z: its result is the bristle update from
+        // z_switch (within the velocity change over one step), far from the update from z = 0.
+        let v = p.rate();
+        let m = LuGre::default();
+        let from = |z0: f64| {
+            let mut z = [z0];
+            m.advance_state(v, &mut z, TS);
+            z[0]
+        };
+        p.step(drive(p.time()), TS);
+        assert_eq!(p.active_segment(), 2);
+        let z_after = p.bristle_state();
+        let (carried, reset) = (from(z_switch), from(0.0));
+        assert!(
+            (z_after - carried).abs() < 0.05 * (carried - reset).abs(),
+            "z after {z_after}, carried {carried}, reset {reset}"
+        );
+    }
+
+    #[test]
+    fn bristle_state_is_continuous_across_a_lugre_parameter_switch() {
+        let mut p = Plant::new(PlantConfig::default()).unwrap();
+        let (mut z_prev, mut v_prev) = (0.0, 0.0_f64);
+        let mut z_at_switch = 0.0;
+        for k in 1..=300_100u32 {
+            let t = p.time();
+            p.step(150.0 * (0.4 * t).sin() + 20.0 * (3.0 * t).cos(), TS);
+            if (299_990..300_010).contains(&k) {
+                // |ż| ≤ |v| (1 + F_s/F_c) for |z| ≤ F_s/σ0: no reset, no jump at t = 30 s.
+                let bound = 1.01 * TS * v_prev.abs().max(p.rate().abs()) * (1.0 + 35.0 / 25.0);
+                let dz = (p.bristle_state() - z_prev).abs();
+                assert!(dz <= bound, "step {k}: dz {dz:e} > {bound:e}");
+                if k == 300_000 {
+                    z_at_switch = p.bristle_state();
+                }
+            }
+            z_prev = p.bristle_state();
+            v_prev = p.rate();
+        }
+        assert!(z_at_switch.abs() > 1e-5, "bristle loaded at the switch: {z_at_switch}");
+        assert_eq!(p.active_segment(), 1);
+    }
+
+    #[test]
+    fn actuator_limit_and_lag() {
+        let cfg = PlantConfig {
+            actuator: ActuatorConfig {
+                torque_limit: Some(5.0),
+                lag_time_constant: Some(0.01),
+            },
+            ..frictionless()
+        };
+        let mut p = Plant::new(cfg).unwrap();
+        p.step(100.0, TS);
+        let expected = 5.0 * (1.0 - (-TS / 0.01_f64).exp());
+        assert!((p.actuator_torque() - expected).abs() < 1e-12);
+        for _ in 0..3000 {
+            p.step(-100.0, TS);
+        }
+        assert!((p.actuator_torque() + 5.0).abs() < 1e-8);
+        // Without lag the saturated command applies at once.
+        let cfg = PlantConfig {
+            actuator: ActuatorConfig {
+                torque_limit: Some(5.0),
+                lag_time_constant: None,
+            },
+            ..frictionless()
+        };
+        let mut p = Plant::new(cfg).unwrap();
+        p.step(-7.0, TS);
+        assert_eq!(p.actuator_torque(), -5.0);
+    }
+
+    #[test]
+    fn lag_matches_an_exact_first_order_response_in_the_dynamics() {
+        // A slower lag with more substeps must give the same angle as fewer: the lag is exact.
+        let mk = |n| {
+            let cfg = PlantConfig {
+                actuator: ActuatorConfig {
+                    torque_limit: None,
+                    lag_time_constant: Some(0.05),
+                },
+                integrator: IntegratorConfig {
+                    substeps: Some(n),
+                    ..Default::default()
+                },
+                ..frictionless()
+            };
+            let mut p = Plant::new(cfg).unwrap();
+            for _ in 0..1000 {
+                p.step(30.0, 1e-3);
+            }
+            p.angle()
+        };
+        let (a, b) = (mk(10), mk(20));
+        assert!((a - b).abs() < 1e-12, "{a} vs {b}");
+    }
+
+    #[test]
+    fn bad_inputs_are_counted_not_propagated() {
+        let mut p = Plant::new(PlantConfig::default()).unwrap();
+        p.step(f64::NAN, TS);
+        p.step(1.0, f64::NAN);
+        p.step(1.0, -1.0);
+        p.step(1.0, 0.0);
+        assert_eq!(p.rejected_commands(), 1);
+        assert_eq!(p.ignored_steps(), 3);
+        assert!(p.angle().is_finite());
+        assert!((p.time() - TS).abs() < 1e-18);
+        p.reset();
+        assert_eq!((p.rejected_commands(), p.ignored_steps(), p.time()), (0, 0, 0.0));
+    }
+
+    #[test]
+    fn reset_reproduces_a_run_bit_for_bit() {
+        let cfg = PlantConfig {
+            sensor: SensorConfig {
+                noise_std: 1e-3,
+                quantization: 1e-4,
+                update_rate: Some(2000.0),
+                seed: 3,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let mut p = Plant::new(cfg).unwrap();
+        let run = |p: &mut Plant| {
+            let mut out = Vec::new();
+            for _ in 0..3000 {
+                p.step(50.0 - 400.0 * p.measure(), TS);
+                out.push(p.snapshot());
+            }
+            out
+        };
+        let a = run(&mut p);
+        p.reset();
+        let b = run(&mut p);
+        assert_eq!(a, b);
+        // Sample-and-hold at 2 kHz: the reading changes at most every 5th step.
+        let changes = a.windows(2).filter(|w| w[0].measurement != w[1].measurement).count();
+        assert!(changes <= 600 && changes > 500, "{changes}");
+    }
+
+    #[test]
+    fn time_lands_on_the_grid_after_many_steps() {
+        let mut p = Plant::new(frictionless()).unwrap();
+        for _ in 0..1_800_000 {
+            p.step(0.0, TS);
+        }
+        assert!((p.time() - 180.0).abs() < 1e-11, "{}", p.time());
+    }
+
+    #[test]
+    fn stiffness_guard_adds_substeps_only_for_stiff_friction() {
+        let p = Plant::new(PlantConfig {
+            friction: FrictionPreset::Table1Environment2.schedule(),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(p.substeps_for(TS), 1, "Section 5 friction needs no extra substeps");
+        let mut p = Plant::new(PlantConfig {
+            friction: FrictionPreset::Table4Case1.schedule(),
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(p.substeps_for(TS), 1);
+        for _ in 0..1_000_000 {
+            p.step(0.0, TS);
+        }
+        // Coulomb 200 N·m with width 1e-3: slope 2e5 / J_e ≈ 3.8e4 /s, so 4 substeps of 25 µs.
+        assert_eq!(p.substeps_for(TS), 4);
+        let unguarded = Plant::new(PlantConfig {
+            friction: FrictionPreset::Table4Case1.schedule(),
+            integrator: IntegratorConfig {
+                stiffness_guard: false,
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+        .unwrap();
+        assert_eq!(unguarded.substeps_for(TS), 1);
+    }
+
+    #[test]
+    fn stiff_coulomb_is_smooth_with_the_guard() {
+        // A 200 N·m Coulomb level (Table 4) with width 1e-3: hλ ≈ 3.8 at 1e-4 s. With the guard the
+        // creeping velocity matches a 20-substep reference; without it RK4 chatters.
+        let run = |guard: bool, substeps: Option<u32>| {
+            let mut p = Plant::new(PlantConfig {
+                friction: FrictionSchedule::constant(Friction::Coulomb(Coulomb::new(200.0))),
+                integrator: IntegratorConfig {
+                    stiffness_guard: guard,
+                    substeps,
+                    ..Default::default()
+                },
+                ..Default::default()
+            })
+            .unwrap();
+            (0..20_000)
+                .map(|_| {
+                    p.step(5.0, TS);
+                    p.rate()
+                })
+                .collect::<Vec<_>>()
+        };
+        let reference = run(false, Some(20));
+        let err = |v: &[f64]| {
+            v.iter()
+                .zip(&reference)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+        };
+        let (guarded, unguarded) = (err(&run(true, None)), err(&run(false, None)));
+        assert!(guarded < 2e-6, "guarded {guarded}");
+        assert!(unguarded > 100.0 * guarded, "unguarded {unguarded}");
+    }
+
+    #[test]
+    fn new_rejects_invalid_configs_naming_the_field() {
+        let mut c = PlantConfig::default();
+        c.params.j_sm = -1.0;
+        assert_eq!(
+            Plant::new(c).unwrap_err().to_string(),
+            "params.j_sm = -1: must be positive"
+        );
+        let mut c = PlantConfig::default();
+        c.integrator.substeps = Some(0);
+        assert_eq!(
+            Plant::new(c).unwrap_err().to_string(),
+            "integrator.substeps = 0: must be at least 1"
+        );
+        let mut c = PlantConfig::default();
+        c.initial.rate = f64::NAN;
+        assert_eq!(
+            Plant::new(c).unwrap_err().to_string(),
+            "initial.rate = NaN: must be a finite number"
+        );
+        let mut c = PlantConfig::default();
+        c.friction.segments[4].start = 200.0;
+        assert!(Plant::new(c).unwrap_err().to_string().starts_with("friction.segments[5].start = 150"));
+    }
+
+    const EXAMPLE: &str = r#"
+[params]
+j_f = 3.8
+k = 18
+b_sm = 0.05
+j_sm = 0.0045
+eta = 950
+
+[actuator]
+torque_limit = 400.0
+lag_time_constant = 0.002
+
+[sensor]
+noise_std = 1e-4
+quantization = 1e-5
+bias = 0.0
+update_rate = 10000.0
+seed = 42
+
+[integrator]
+method = "rk4_exponential_bristle"
+max_substep = 1e-4
+stiffness_guard = true
+
+[initial]
+angle = 0.0
+
+[friction]
+end = 180.0
+
+[[friction.segments]]
+start = 0.0
+model = "coulomb"
+fc = 35
+
+[[friction.segments]]
+start = 30.0
+model = "stribeck"
+fc = 37.0
+fs = 42.0
+
+[[friction.segments]]
+start = 60.0
+model = "lugre"
+fc = 30.0
+fs = 35.0
+sigma0 = 39000.0
+"#;
+
+    #[test]
+    fn toml_example_parses_and_round_trips() {
+        let c: PlantConfig = toml::from_str(EXAMPLE).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.friction.segments.len(), 3);
+        assert_eq!(c.friction.segments[0].friction, Friction::Coulomb(Coulomb::new(35.0)));
+        assert_eq!(c.actuator.torque_limit, Some(400.0));
+        let text = toml::to_string(&c).unwrap();
+        let back: PlantConfig = toml::from_str(&text).unwrap();
+        assert_eq!(back, c);
+    }
+
+    #[test]
+    fn toml_defaults_presets_and_unknown_fields() {
+        let c: PlantConfig = toml::from_str("").unwrap();
+        assert_eq!(c, PlantConfig::default());
+        let c: PlantConfig = toml::from_str("[friction]\npreset = \"table4_case2\"\n").unwrap();
+        assert_eq!(c.friction, FrictionPreset::Table4Case2.schedule());
+        let back: PlantConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+        assert_eq!(back, c);
+        for bad in [
+            "[params]\nj_e = 5.0\n",
+            "typo = 1\n",
+            "[friction]\npreset = \"table9\"\n",
+            "[friction]\n[[friction.segments]]\nstart = 0.0\nmodel = \"coulomb\"\nfs = 3.0\n",
+            "[friction]\n[[friction.segments]]\nstart = 0.0\nmodel = \"karnopp\"\n",
+            "[friction]\npreset = \"table4_case1\"\n[[friction.segments]]\nstart = 0.0\nmodel = \"viscous\"\n",
+            "[friction]\nend = 3.0\n",
+            "[integrator]\nmethod = \"euler\"\n",
+        ] {
+            assert!(toml::from_str::<PlantConfig>(bad).is_err(), "accepted: {bad}");
+        }
+        let e = toml::from_str::<PlantConfig>("[friction]\nend = 3.0\n").unwrap_err().to_string();
+        assert!(e.contains("exactly one of `preset` and `segments`"), "{e}");
+    }
+
+    proptest! {
+        #[test]
+        fn config_round_trips_through_toml(
+            j_f in 0.1..10.0_f64, eta in 0.0..2000.0_f64, noise in 0.0..1e-2_f64,
+            seed in any::<u64>(), starts in proptest::collection::vec(0.01..100.0_f64, 0..5),
+            fc in 0.1..100.0_f64,
+        ) {
+            let mut starts = starts;
+            starts.sort_by(f64::total_cmp);
+            starts.dedup();
+            let mut segments = vec![FrictionSegment { start: 0.0, friction: Friction::Dahl(crate::friction::Dahl::default()) }];
+            segments.extend(starts.iter().map(|&start| FrictionSegment { start, friction: Friction::LuGre(LuGre::new(fc, fc * 1.2)) }));
+            let c = PlantConfig {
+                params: PlantParams { j_f, eta, ..Default::default() },
+                sensor: SensorConfig { noise_std: noise, seed, ..Default::default() },
+                friction: FrictionSchedule { segments, end: None },
+                ..Default::default()
+            };
+            prop_assert!(c.validate().is_ok());
+            let back: PlantConfig = toml::from_str(&toml::to_string(&c).unwrap()).unwrap();
+            prop_assert_eq!(back, c);
+        }
+
+        #[test]
+        fn validate_rejects_any_non_finite_number(which in 0usize..8, bad in prop_oneof![Just(f64::NAN), Just(f64::INFINITY), Just(f64::NEG_INFINITY)]) {
+            let mut c = PlantConfig::default();
+            let field = match which {
+                0 => { c.params.j_f = bad; "params.j_f" }
+                1 => { c.params.k = bad; "params.k" }
+                2 => { c.params.eta = bad; "params.eta" }
+                3 => { c.sensor.bias = bad; "sensor.bias" }
+                4 => { c.integrator.max_substep = bad; "integrator.max_substep" }
+                5 => { c.initial.angle = bad; "initial.angle" }
+                6 => { c.friction.segments[2].start = bad; "friction.segments[2].start" }
+                _ => { if let Friction::LuGre(l) = &mut c.friction.segments[1].friction { l.vs = bad; } "friction.segments[1].vs" }
+            };
+            let e = c.validate().unwrap_err().to_string();
+            prop_assert!(e.starts_with(field), "{}", e);
+        }
+
+        /// Switch times anywhere on the step grid: the segment changes exactly on the first step
+        /// after each start time, whatever the schedule.
+        #[test]
+        fn schedule_switches_at_the_stated_times(gaps in proptest::collection::vec(1u32..400, 1..6)) {
+            let mut segments = vec![FrictionSegment { start: 0.0, friction: Friction::Coulomb(Coulomb::new(5.0)) }];
+            let mut k_switch = Vec::new();
+            let mut k = 0u32;
+            for (i, g) in gaps.iter().enumerate() {
+                k += g;
+                k_switch.push(k + 1);
+                let friction = if i % 2 == 0 { Friction::LuGre(LuGre::default()) } else { Friction::Viscous(Viscous::default()) };
+                segments.push(FrictionSegment { start: f64::from(k) * TS, friction });
+            }
+            let mut p = Plant::new(PlantConfig { friction: FrictionSchedule { segments, end: None }, ..Default::default() }).unwrap();
+            let mut seen = Vec::new();
+            let mut last = 0;
+            for step in 1..=k + 5 {
+                p.step(40.0, TS);
+                if p.active_segment() != last {
+                    last = p.active_segment();
+                    seen.push(step);
+                }
+            }
+            prop_assert_eq!(seen, k_switch);
+        }
+    }
+}
