@@ -16,6 +16,7 @@
 // -- baseline modules --
 pub mod kalman;
 pub mod metrics;
+pub mod nastsm;
 pub mod pid;
 pub mod reference;
 
