@@ -2,3 +2,4 @@
 //! paper reproduction, parameter studies, CSV/JSON/plot output.
 
 pub mod toml_loc;
+pub mod scenario;
