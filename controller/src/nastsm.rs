@@ -35,12 +35,13 @@
 //!   simulation; set it for noisy sensors). The first step uses δ̇ = 0.
 //! - τ_fric is [`ControlInput::friction_torque`] (the paper assumes the friction torque is
 //!   known); without it the law uses 0.
-//! - h(0) = 25 by default (`h0`). The paper gives none. The super-twisting gain must exceed the
-//!   rate of change of what v has to cancel: in the literal reading v cancels
-//!   (B_e δ̇ + η tanh δ)/J_e + δ̈_d − λė, whose derivative along 0.3 sin(0.4 t) is about
-//!   η·0.12/J_e ≈ 22 rad/s³ at the zero crossings; h(0) = 25 makes the loop good from the first
-//!   second instead of after the adaptation has caught up (with h(0) = 0 it takes about 2 s).
+//! - h(0) = 0 by default (`h0`; the paper gives none): the adaptation finds the gain
+//!   itself (h rises at ρ0 while g < 0) and settles near 5.3 on Table 4's runs. Of 0, 5, 25 and
+//!   100, h(0) = 0 gives the smallest start-up error (Case 1, true friction: MAE over [0, 10] s
+//!   4.4e-3 against 5.7e-3 for h(0) = 25); after about 20 s the runs coincide.
 //!   ρ(0) = 0, φ̄_eq(0) = 0, v(0) = 0.
+//! - The friction torque of Eq. 59 comes from [`FrictionCompensation`]: the input's true
+//!   torque by default, none, or a fixed nominal Coulomb model (friction identified once).
 //! - sign(0) = 0.
 //!
 //! Discretisation over one period [t_k, t_k + Ts] (zero-order hold): the torque is computed from
@@ -82,6 +83,31 @@ pub enum NastsmReading {
     Completed,
 }
 
+/// Where the friction torque τ_fric of Eq. 59 comes from.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum FrictionCompensation {
+    /// [`ControlInput::friction_torque`] (the true torque where a simulation offers it, as the
+    /// paper assumes); 0 when the input does not carry it.
+    #[default]
+    Input,
+    /// No friction compensation (τ_fric = 0).
+    None,
+    /// A fixed nominal Coulomb model F_c tanh(δ̇ / v_ε) evaluated on the law's δ̇: friction that
+    /// was identified once and is not updated when the road changes.
+    Coulomb {
+        /// F_c (N·m), ≥ 0.
+        fc: f64,
+        /// Smoothing velocity v_ε (rad/s), > 0. Default 1e-3 (the plant's smoothing).
+        #[serde(default = "default_velocity_scale")]
+        velocity_scale: f64,
+    },
+}
+
+fn default_velocity_scale() -> f64 {
+    1e-3
+}
+
 /// NASTSM parameters (Section 5 defaults) and initial values.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -114,7 +140,7 @@ pub struct NastsmConfig {
     pub b0: f64,
     /// Self-aligning torque gain η (N·m), completed reading only. Default 950.
     pub eta: f64,
-    /// h(0). Default 25 (not in the paper; see the module docs).
+    /// h(0). Default 0 (not in the paper; see the module docs).
     pub h0: f64,
     /// ρ(0). Default 0.
     pub rho_init: f64,
@@ -127,6 +153,8 @@ pub struct NastsmConfig {
     pub rate_filter_s: f64,
     /// |τ_sm| ≤ limit (N·m); `None` = unlimited (the paper's). Default none.
     pub output_limit: Option<f64>,
+    /// Source of τ_fric. Default: the input (true friction where available).
+    pub friction: FrictionCompensation,
 }
 
 impl Default for NastsmConfig {
@@ -153,12 +181,13 @@ impl NastsmConfig {
             k: 18.0,
             b0: 16.2,
             eta: 950.0,
-            h0: 25.0,
+            h0: 0.0,
             rho_init: 0.0,
             phi_eq_init: 0.0,
             v_init: 0.0,
             rate_filter_s: 0.0,
             output_limit: None,
+            friction: FrictionCompensation::Input,
         }
     }
 
@@ -201,6 +230,15 @@ impl NastsmConfig {
         )?;
         if let Some(l) = self.output_limit {
             check("output_limit", l, l > 0.0, "must be a finite number > 0")?;
+        }
+        if let FrictionCompensation::Coulomb { fc, velocity_scale } = self.friction {
+            check("friction.fc", fc, fc >= 0.0, "must be a finite number >= 0")?;
+            check(
+                "friction.velocity_scale",
+                velocity_scale,
+                velocity_scale > 0.0,
+                "must be a finite number > 0",
+            )?;
         }
         Ok(())
     }
@@ -346,7 +384,11 @@ impl Controller for Nastsm {
         let s_var = e_dot + c.lambda * e;
         let s = sign(s_var);
         let u_c = -c.mu * s_var.abs().sqrt() * s + self.state.v;
-        let tau_fric = input.friction_torque.unwrap_or(0.0);
+        let tau_fric = match c.friction {
+            FrictionCompensation::Input => input.friction_torque.unwrap_or(0.0),
+            FrictionCompensation::None => 0.0,
+            FrictionCompensation::Coulomb { fc, velocity_scale } => fc * (rate / velocity_scale).tanh(),
+        };
 
         let tau_st = c.j0 * u_c / c.k;
         let tau_model = match c.reading {
@@ -437,7 +479,7 @@ mod tests {
 
     #[test]
     fn literal_first_step_by_hand() {
-        let mut n = Nastsm::new(NastsmConfig::default()).unwrap();
+        let mut n = Nastsm::new(NastsmConfig { h0: 25.0, ..NastsmConfig::default() }).unwrap();
         // e = 1e-3, ė = 0.01 (measured rate), S = 0.01 + 2.1 = 2.11.
         let out = n.step(&input(1e-3, Some(0.01), Some(9.0)));
         let s = 0.01 + 2100.0 * 1e-3;
