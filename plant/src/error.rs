@@ -54,7 +54,9 @@ pub enum PlantConfigError {
         value: f64,
     },
     /// Segment start times are not strictly increasing.
-    #[error("{field} = {value}: segment start times must increase strictly (previous start {previous})")]
+    #[error(
+        "{field} = {value}: segment start times must increase strictly (previous start {previous})"
+    )]
     UnsortedSchedule {
         /// TOML path of the offending `start`.
         field: String,

@@ -786,7 +786,10 @@ mod tests {
     #[test]
     fn section_5_defaults() {
         let m = LuGre::default();
-        assert_eq!((m.sigma0, m.sigma1, m.sigma2, m.vs), (39_000.0, 780.0, 30.0, 0.03));
+        assert_eq!(
+            (m.sigma0, m.sigma1, m.sigma2, m.vs),
+            (39_000.0, 780.0, 30.0, 0.03)
+        );
         assert_eq!(Coulomb::default().width, 1e-3);
         // Coulomb is smoothed: exactly F_c tanh(v / 1e-3).
         let c = Coulomb::new(35.0);
@@ -795,18 +798,68 @@ mod tests {
 
     #[test]
     fn validation_rejects_bad_parameters_naming_field_and_value() {
-        let e = LuGre { fs: 20.0, ..Default::default() }.validate("f").unwrap_err();
+        let e = LuGre {
+            fs: 20.0,
+            ..Default::default()
+        }
+        .validate("f")
+        .unwrap_err();
         assert_eq!(e.to_string(), "f.fs = 20: must not be below f.fc = 25");
-        let e = LuGre { sigma1: -1.0, ..Default::default() }.validate("f").unwrap_err();
+        let e = LuGre {
+            sigma1: -1.0,
+            ..Default::default()
+        }
+        .validate("f")
+        .unwrap_err();
         assert_eq!(e.to_string(), "f.sigma1 = -1: must not be negative");
-        let e = LuGre { sigma0: f64::NAN, ..Default::default() }.validate("f").unwrap_err();
+        let e = LuGre {
+            sigma0: f64::NAN,
+            ..Default::default()
+        }
+        .validate("f")
+        .unwrap_err();
         assert_eq!(e.to_string(), "f.sigma0 = NaN: must be a finite number");
-        assert!(Coulomb { fc: 1.0, width: 0.0 }.validate("f").is_err());
-        assert!(Coulomb { fc: -1.0, width: 1e-3 }.validate("f").is_err());
+        assert!(
+            Coulomb {
+                fc: 1.0,
+                width: 0.0
+            }
+            .validate("f")
+            .is_err()
+        );
+        assert!(
+            Coulomb {
+                fc: -1.0,
+                width: 1e-3
+            }
+            .validate("f")
+            .is_err()
+        );
         assert!(Viscous { sigma2: -0.1 }.validate("f").is_err());
-        assert!(Stribeck { fs: 1.0, ..Default::default() }.validate("f").is_err());
-        assert!(Stribeck { vs: 0.0, ..Default::default() }.validate("f").is_err());
-        assert!(Dahl { fc: 0.0, ..Default::default() }.validate("f").is_err());
+        assert!(
+            Stribeck {
+                fs: 1.0,
+                ..Default::default()
+            }
+            .validate("f")
+            .is_err()
+        );
+        assert!(
+            Stribeck {
+                vs: 0.0,
+                ..Default::default()
+            }
+            .validate("f")
+            .is_err()
+        );
+        assert!(
+            Dahl {
+                fc: 0.0,
+                ..Default::default()
+            }
+            .validate("f")
+            .is_err()
+        );
         for f in [
             Friction::Coulomb(Coulomb::default()),
             Friction::Viscous(Viscous::default()),

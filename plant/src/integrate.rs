@@ -221,7 +221,11 @@ mod tests {
             Integrator::Rk4.step(&Drive, &fr, t, 1e-3, &mut a);
             Integrator::Rk4ExponentialBristle.step(&Drive, &fr, t, 1e-3, &mut b);
         }
-        assert!(!(a.z[0].abs() < 1.0), "rk4 should diverge, z = {}", a.z[0]);
+        assert!(
+            a.z[0].is_nan() || a.z[0].abs() >= 1.0,
+            "rk4 should diverge, z = {}",
+            a.z[0]
+        );
         // The bristle never leaves |z| <= Fs/σ0 and the mass accelerates at (2 - Fc)/m.
         assert!(b.z[0].abs() <= 1.5e-5 + 1e-18, "z = {}", b.z[0]);
         assert!((b.v - (1.0 + 0.1)).abs() < 1e-3, "v = {}", b.v);

@@ -146,6 +146,11 @@ mod tests {
             torque_limit: Some(-3.0),
             ..Default::default()
         };
-        assert!(a.validate("actuator").unwrap_err().to_string().contains("actuator.torque_limit = -3"));
+        assert!(
+            a.validate("actuator")
+                .unwrap_err()
+                .to_string()
+                .contains("actuator.torque_limit = -3")
+        );
     }
 }

@@ -490,7 +490,10 @@ mod tests {
         let p = Plant::new(c).unwrap();
         assert_eq!(p.substeps_for(TS), 1);
         assert_eq!(p.substeps_for(1e-3), 10);
-        assert_eq!((p.time(), p.angle(), p.rate(), p.bristle_state()), (0.0, 0.0, 0.0, 0.0));
+        assert_eq!(
+            (p.time(), p.angle(), p.rate(), p.bristle_state()),
+            (0.0, 0.0, 0.0, 0.0)
+        );
     }
 
     #[test]
@@ -501,7 +504,11 @@ mod tests {
             p.step(20.0, TS);
         }
         let expected = (18.0 * 20.0 / 950.0_f64).atanh();
-        assert!((p.angle() - expected).abs() < 1e-9, "{} vs {expected}", p.angle());
+        assert!(
+            (p.angle() - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            p.angle()
+        );
         assert!(p.rate().abs() < 1e-9);
         assert_eq!(p.measure(), p.angle());
     }
@@ -523,7 +530,11 @@ mod tests {
                 x += h * v;
             }
         }
-        assert!((p.angle() - x).abs() < 1e-4 * x.abs(), "{} vs {x}", p.angle());
+        assert!(
+            (p.angle() - x).abs() < 1e-4 * x.abs(),
+            "{} vs {x}",
+            p.angle()
+        );
     }
 
     #[test]
@@ -571,10 +582,17 @@ mod tests {
             p.step(drive(p.time()), TS);
         }
         let z_switch = p.bristle_state();
-        assert!(z_switch.abs() > 1e-5, "the bristle must be loaded, z = {z_switch}");
+        assert!(
+            z_switch.abs() > 1e-5,
+            "the bristle must be loaded, z = {z_switch}"
+        );
         for _ in 0..5000 {
             p.step(drive(p.time()), TS);
-            assert_eq!(p.bristle_state(), z_switch, "frozen during the Coulomb segment");
+            assert_eq!(
+                p.bristle_state(),
+                z_switch,
+                "frozen during the Coulomb segment"
+            );
         }
         // The first LuGre step starts from the carried z: its result is the bristle update from
         // z_switch (within the velocity change over one step), far from the update from z = 0.
@@ -615,7 +633,10 @@ mod tests {
             z_prev = p.bristle_state();
             v_prev = p.rate();
         }
-        assert!(z_at_switch.abs() > 1e-5, "bristle loaded at the switch: {z_at_switch}");
+        assert!(
+            z_at_switch.abs() > 1e-5,
+            "bristle loaded at the switch: {z_at_switch}"
+        );
         assert_eq!(p.active_segment(), 1);
     }
 
@@ -686,7 +707,10 @@ mod tests {
         assert!(p.angle().is_finite());
         assert!((p.time() - TS).abs() < 1e-18);
         p.reset();
-        assert_eq!((p.rejected_commands(), p.ignored_steps(), p.time()), (0, 0, 0.0));
+        assert_eq!(
+            (p.rejected_commands(), p.ignored_steps(), p.time()),
+            (0, 0, 0.0)
+        );
     }
 
     #[test]
@@ -715,7 +739,10 @@ mod tests {
         let b = run(&mut p);
         assert_eq!(a, b);
         // Sample-and-hold at 2 kHz: the reading changes at most every 5th step.
-        let changes = a.windows(2).filter(|w| w[0].measurement != w[1].measurement).count();
+        let changes = a
+            .windows(2)
+            .filter(|w| w[0].measurement != w[1].measurement)
+            .count();
         assert!(changes <= 600 && changes > 500, "{changes}");
     }
 
@@ -735,7 +762,11 @@ mod tests {
             ..Default::default()
         })
         .unwrap();
-        assert_eq!(p.substeps_for(TS), 1, "Section 5 friction needs no extra substeps");
+        assert_eq!(
+            p.substeps_for(TS),
+            1,
+            "Section 5 friction needs no extra substeps"
+        );
         let mut p = Plant::new(PlantConfig {
             friction: FrictionPreset::Table4Case1.schedule(),
             ..Default::default()
@@ -815,7 +846,12 @@ mod tests {
         );
         let mut c = PlantConfig::default();
         c.friction.segments[4].start = 200.0;
-        assert!(Plant::new(c).unwrap_err().to_string().starts_with("friction.segments[5].start = 150"));
+        assert!(
+            Plant::new(c)
+                .unwrap_err()
+                .to_string()
+                .starts_with("friction.segments[5].start = 150")
+        );
     }
 
     const EXAMPLE: &str = r#"
@@ -872,7 +908,10 @@ sigma0 = 39000.0
         let c: PlantConfig = toml::from_str(EXAMPLE).unwrap();
         c.validate().unwrap();
         assert_eq!(c.friction.segments.len(), 3);
-        assert_eq!(c.friction.segments[0].friction, Friction::Coulomb(Coulomb::new(35.0)));
+        assert_eq!(
+            c.friction.segments[0].friction,
+            Friction::Coulomb(Coulomb::new(35.0))
+        );
         assert_eq!(c.actuator.torque_limit, Some(400.0));
         let text = toml::to_string(&c).unwrap();
         let back: PlantConfig = toml::from_str(&text).unwrap();
@@ -897,9 +936,14 @@ sigma0 = 39000.0
             "[friction]\nend = 3.0\n",
             "[integrator]\nmethod = \"euler\"\n",
         ] {
-            assert!(toml::from_str::<PlantConfig>(bad).is_err(), "accepted: {bad}");
+            assert!(
+                toml::from_str::<PlantConfig>(bad).is_err(),
+                "accepted: {bad}"
+            );
         }
-        let e = toml::from_str::<PlantConfig>("[friction]\nend = 3.0\n").unwrap_err().to_string();
+        let e = toml::from_str::<PlantConfig>("[friction]\nend = 3.0\n")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("exactly one of `preset` and `segments`"), "{e}");
     }
 

@@ -247,7 +247,14 @@ mod tests {
             .collect();
         assert_eq!(
             levels,
-            [(25., 30.), (30., 35.), (35., 40.), (40., 45.), (45., 50.), (38., 43.)]
+            [
+                (25., 30.),
+                (30., 35.),
+                (35., 40.),
+                (40., 45.),
+                (45., 50.),
+                (38., 43.)
+            ]
         );
         let env2 = FrictionPreset::Table1Environment2.schedule();
         let names: Vec<&str> = env2.segments.iter().map(|s| s.friction.name()).collect();
@@ -255,11 +262,16 @@ mod tests {
             names,
             ["coulomb", "stribeck", "lugre", "lugre", "stribeck", "lugre"]
         );
-        assert_eq!(env2.switch_times().collect::<Vec<_>>(), [30., 60., 90., 120., 150.]);
+        assert_eq!(
+            env2.switch_times().collect::<Vec<_>>(),
+            [30., 60., 90., 120., 150.]
+        );
         let case2 = FrictionPreset::Table4Case2.schedule();
         assert_eq!(case2.switch_times().collect::<Vec<_>>(), [100.0]);
         assert_eq!(case2.end, Some(200.0));
-        assert!(matches!(case2.segments[1].friction, Friction::LuGre(l) if l.fc == 200.0 && l.fs == 205.0));
+        assert!(
+            matches!(case2.segments[1].friction, Friction::LuGre(l) if l.fc == 200.0 && l.fs == 205.0)
+        );
     }
 
     #[test]
@@ -273,7 +285,10 @@ mod tests {
         assert_eq!(s.segment_index_at(150.0), 4);
         assert_eq!(s.segment_index_at(150.5), 5);
         assert_eq!(s.segment_index_at(1e6), 5);
-        assert_eq!(s.friction_at(45.0).steady_state_torque(1.0), LuGre::new(30.0, 35.0).steady_state_torque(1.0));
+        assert_eq!(
+            s.friction_at(45.0).steady_state_torque(1.0),
+            LuGre::new(30.0, 35.0).steady_state_torque(1.0)
+        );
     }
 
     #[test]
@@ -293,13 +308,25 @@ mod tests {
         assert!(e.contains("friction.segments[3].fs = 10"), "{e}");
         let mut s = FrictionPreset::Table1Environment1.schedule();
         s.segments[0].start = 1.0;
-        assert!(matches!(s.validate("friction"), Err(PlantConfigError::FirstStartNotZero { .. })));
+        assert!(matches!(
+            s.validate("friction"),
+            Err(PlantConfigError::FirstStartNotZero { .. })
+        ));
         s.segments.clear();
-        assert!(matches!(s.validate("friction"), Err(PlantConfigError::EmptySchedule { .. })));
+        assert!(matches!(
+            s.validate("friction"),
+            Err(PlantConfigError::EmptySchedule { .. })
+        ));
         let mut s = FrictionPreset::Table4Case1.schedule();
         s.end = Some(50.0);
-        assert!(matches!(s.validate("friction"), Err(PlantConfigError::EndBeforeLastStart { .. })));
+        assert!(matches!(
+            s.validate("friction"),
+            Err(PlantConfigError::EndBeforeLastStart { .. })
+        ));
         s.end = Some(f64::NAN);
-        assert!(matches!(s.validate("friction"), Err(PlantConfigError::NotFinite { .. })));
+        assert!(matches!(
+            s.validate("friction"),
+            Err(PlantConfigError::NotFinite { .. })
+        ));
     }
 }

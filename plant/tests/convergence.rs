@@ -7,13 +7,23 @@ use sbw_plant::{FrictionPreset, Integrator, IntegratorConfig, Plant, PlantConfig
 /// on the true state, held over each control period (zero-order hold).
 fn control(p: &PlantParams, t: f64, angle: f64, rate: f64) -> f64 {
     let (w, a) = (0.4, 0.3);
-    let (d, dd, ddd) = (a * (w * t).sin(), a * w * (w * t).cos(), -a * w * w * (w * t).sin());
+    let (d, dd, ddd) = (
+        a * (w * t).sin(),
+        a * w * (w * t).cos(),
+        -a * w * w * (w * t).sin(),
+    );
     let acc = ddd + 400.0 * (d - angle) + 40.0 * (dd - rate);
     (p.j_e() * acc + p.b_e() * dd + p.eta * d.tanh()) / p.k
 }
 
 /// Runs `seconds` with control period `ts` and `substeps`; samples δ_f every 1 ms.
-fn trajectory(preset: FrictionPreset, method: Integrator, ts: f64, substeps: u32, seconds: f64) -> Vec<f64> {
+fn trajectory(
+    preset: FrictionPreset,
+    method: Integrator,
+    ts: f64,
+    substeps: u32,
+    seconds: f64,
+) -> Vec<f64> {
     let cfg = PlantConfig {
         friction: preset.schedule(),
         integrator: IntegratorConfig {
@@ -40,14 +50,20 @@ fn trajectory(preset: FrictionPreset, method: Integrator, ts: f64, substeps: u32
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 const SECONDS: f64 = 65.0; // covers the switches at 30 s and 60 s
 
 #[test]
 fn halving_the_substep_changes_the_trajectory_by_less_than_2e_9_rad() {
-    for preset in [FrictionPreset::Table1Environment1, FrictionPreset::Table1Environment2] {
+    for preset in [
+        FrictionPreset::Table1Environment1,
+        FrictionPreset::Table1Environment2,
+    ] {
         for method in [Integrator::Rk4, Integrator::Rk4ExponentialBristle] {
             let a = trajectory(preset, method, 1e-4, 1, SECONDS);
             let b = trajectory(preset, method, 1e-4, 2, SECONDS);
@@ -67,7 +83,10 @@ fn halving_the_substep_changes_the_trajectory_by_less_than_2e_9_rad() {
 
 #[test]
 fn both_integrators_give_the_same_section_5_trajectory() {
-    for preset in [FrictionPreset::Table1Environment1, FrictionPreset::Table1Environment2] {
+    for preset in [
+        FrictionPreset::Table1Environment1,
+        FrictionPreset::Table1Environment2,
+    ] {
         let a = trajectory(preset, Integrator::Rk4, 1e-4, 1, SECONDS);
         let b = trajectory(preset, Integrator::Rk4ExponentialBristle, 1e-4, 1, SECONDS);
         let d = max_diff(&a, &b);
@@ -80,8 +99,20 @@ fn both_integrators_give_the_same_section_5_trajectory() {
 #[test]
 fn halving_the_control_period_changes_the_trajectory_by_less_than_2e_6_rad() {
     // The zero-order hold itself converges at first order in Ts.
-    let a = trajectory(FrictionPreset::Table1Environment1, Integrator::default(), 1e-4, 1, SECONDS);
-    let b = trajectory(FrictionPreset::Table1Environment1, Integrator::default(), 5e-5, 1, SECONDS);
+    let a = trajectory(
+        FrictionPreset::Table1Environment1,
+        Integrator::default(),
+        1e-4,
+        1,
+        SECONDS,
+    );
+    let b = trajectory(
+        FrictionPreset::Table1Environment1,
+        Integrator::default(),
+        5e-5,
+        1,
+        SECONDS,
+    );
     let d = max_diff(&a, &b);
     eprintln!("control period halving: {d:e}");
     assert!(d < 2e-6, "{d:e}");

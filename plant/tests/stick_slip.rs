@@ -71,7 +71,10 @@ fn reference_shows_the_stick_slip_cycle() {
     let f_peak = r.iter().map(|p| p.2).fold(0.0, f64::max);
     assert!((1.4..1.5).contains(&f_peak), "peak friction {f_peak}");
     // Count slip phases: v rising through 0.05 m/s.
-    let slips = r.windows(2).filter(|w| w[0].1 < 0.05 && w[1].1 >= 0.05).count();
+    let slips = r
+        .windows(2)
+        .filter(|w| w[0].1 < 0.05 && w[1].1 >= 0.05)
+        .count();
     assert_eq!(slips, 4);
     // The mass never moves backwards appreciably, and ends near 2.545 m.
     assert!(r.iter().all(|p| p.1 > -1e-3));
@@ -86,7 +89,10 @@ fn stiff_safe_integrator_reproduces_the_reference() {
     for (h, tx, tv, tf) in [(1e-4, 3e-6, 5e-6, 6e-4), (1e-3, 3e-4, 5e-4, 0.05)] {
         let s = simulate(Integrator::Rk4ExponentialBristle, h);
         let (dx, dv, df) = max_diff(&s, r);
-        assert!(dx < tx && dv < tv && df < tf, "h = {h}: errors {dx:e} {dv:e} {df:e}");
+        assert!(
+            dx < tx && dv < tv && df < tf,
+            "h = {h}: errors {dx:e} {dv:e} {df:e}"
+        );
     }
 }
 
@@ -112,7 +118,10 @@ fn explicit_rk4_fails_at_a_coarse_step_where_the_stiff_safe_one_does_not() {
     };
     let z_bound = fr.fs / fr.sigma0;
     let (z_rk4, f_rk4) = run(Integrator::Rk4);
-    assert!(z_rk4 > 10.0 * z_bound && f_rk4 > 100.0 * fr.fs, "rk4: z {z_rk4:e}, F {f_rk4:e}");
+    assert!(
+        z_rk4 > 10.0 * z_bound && f_rk4 > 100.0 * fr.fs,
+        "rk4: z {z_rk4:e}, F {f_rk4:e}"
+    );
     let (z_exp, f_exp) = run(Integrator::Rk4ExponentialBristle);
     assert!(z_exp <= z_bound * (1.0 + 1e-12), "stiff-safe z {z_exp:e}");
     assert!(f_exp < 1.6, "stiff-safe F {f_exp}");
