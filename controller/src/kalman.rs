@@ -99,7 +99,13 @@ impl KalmanConfig {
         ] {
             finite(field, value)?;
         }
-        let bad = |field, value, reason| Err(FilterConfigError::Invalid { field, value, reason });
+        let bad = |field, value, reason| {
+            Err(FilterConfigError::Invalid {
+                field,
+                value,
+                reason,
+            })
+        };
         if self.p0 < 0.0 {
             return bad("p0", self.p0, "a covariance must be >= 0");
         }
@@ -163,7 +169,9 @@ impl ScalarKalman {
     /// x̂ = x̂⁻ + K (z − C x̂⁻ − D u), P = (1 − K C) P⁻.
     #[inline]
     pub fn update(&mut self, z: f64, u: f64) -> f64 {
-        let KalmanConfig { a, b, c, d, q, r, .. } = self.config;
+        let KalmanConfig {
+            a, b, c, d, q, r, ..
+        } = self.config;
         let x_prior = a * self.x + b * u;
         let p_prior = a * a * self.p + q;
         let k = p_prior * c / (c * c * p_prior + r);
@@ -382,7 +390,10 @@ mod tests {
     #[test]
     fn section6_defaults() {
         let c = KalmanConfig::default();
-        assert_eq!((c.x0, c.p0, c.a, c.b, c.c, c.d, c.q, c.r), (0.0, 15.0, 1.0, 0.0, 1.0, 0.0, 0.04, 15.0));
+        assert_eq!(
+            (c.x0, c.p0, c.a, c.b, c.c, c.d, c.q, c.r),
+            (0.0, 15.0, 1.0, 0.0, 1.0, 0.0, 0.04, 15.0)
+        );
         c.validate().unwrap();
     }
 
@@ -407,14 +418,29 @@ mod tests {
             }
             other => panic!("wrong variant {other:?}"),
         }
-        assert!(toml::from_str::<MeasurementFilterConfig>("kind = \"kalman\"\nqq = 0.1\n").is_err());
-        let bad = KalmanConfig { r: 0.0, ..KalmanConfig::default() };
+        assert!(
+            toml::from_str::<MeasurementFilterConfig>("kind = \"kalman\"\nqq = 0.1\n").is_err()
+        );
+        let bad = KalmanConfig {
+            r: 0.0,
+            ..KalmanConfig::default()
+        };
         let msg = bad.validate().unwrap_err().to_string();
         assert!(msg.contains("`r`") && msg.contains('0'), "{msg}");
-        let bad = KalmanConfig { q: f64::NAN, ..KalmanConfig::default() };
+        let bad = KalmanConfig {
+            q: f64::NAN,
+            ..KalmanConfig::default()
+        };
         assert!(bad.validate().unwrap_err().to_string().contains("`q`"));
-        let bad = MeasurementFilterConfig::LowPass { time_constant: -1.0 };
-        assert!(bad.validate().unwrap_err().to_string().contains("time_constant"));
+        let bad = MeasurementFilterConfig::LowPass {
+            time_constant: -1.0,
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("time_constant")
+        );
     }
 
     #[test]
@@ -429,7 +455,13 @@ mod tests {
 
     #[test]
     fn low_pass_starts_at_first_sample_and_converges() {
-        let mut f = MeasurementFilter::new(&MeasurementFilterConfig::LowPass { time_constant: 0.01 }, 1e-3).unwrap();
+        let mut f = MeasurementFilter::new(
+            &MeasurementFilterConfig::LowPass {
+                time_constant: 0.01,
+            },
+            1e-3,
+        )
+        .unwrap();
         assert_eq!(f.apply(0.5), 0.5);
         let mut y = 0.0;
         for _ in 0..1000 {
@@ -448,7 +480,9 @@ mod tests {
         let (mut raw2, mut filt2) = (0.0, 0.0);
         let n = 20_000;
         for i in 0..n {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let noise = ((s >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 0.2;
             let y = k.update(noise, 0.0);
             if i > 1000 {

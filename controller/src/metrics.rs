@@ -53,7 +53,11 @@ pub enum MetricsError {
 }
 
 fn invalid(field: &'static str, value: f64, reason: &'static str) -> MetricsError {
-    MetricsError::Invalid { field, value, reason }
+    MetricsError::Invalid {
+        field,
+        value,
+        reason,
+    }
 }
 
 /// Statistics of the tracking error over one window (serialised by `sbw sim --json`).
@@ -176,11 +180,19 @@ impl MetricsConfig {
     pub fn resolve_windows(&self) -> Result<Vec<(f64, f64)>, MetricsError> {
         if let Some(dt) = self.sample_interval_s {
             if !(dt.is_finite() && dt > 0.0) {
-                return Err(invalid("sample_interval_s", dt, "must be a finite number > 0"));
+                return Err(invalid(
+                    "sample_interval_s",
+                    dt,
+                    "must be a finite number > 0",
+                ));
             }
         }
         let windows = if self.windows.is_empty() {
-            for (f, v) in [("start_s", self.start_s), ("end_s", self.end_s), ("window_s", self.window_s)] {
+            for (f, v) in [
+                ("start_s", self.start_s),
+                ("end_s", self.end_s),
+                ("window_s", self.window_s),
+            ] {
                 if !v.is_finite() {
                     return Err(invalid(f, v, "must be a finite number"));
                 }
@@ -191,15 +203,25 @@ impl MetricsConfig {
             if self.window_s <= 0.0 {
                 return Err(invalid("window_s", self.window_s, "must be > 0"));
             }
-            let count = ((self.end_s - self.start_s) / self.window_s - 1e-9).ceil().max(1.0);
+            let count = ((self.end_s - self.start_s) / self.window_s - 1e-9)
+                .ceil()
+                .max(1.0);
             if count > 1e6 {
-                return Err(invalid("window_s", self.window_s, "gives more than a million windows"));
+                return Err(invalid(
+                    "window_s",
+                    self.window_s,
+                    "gives more than a million windows",
+                ));
             }
             let count = count as usize;
             (0..count)
                 .map(|i| {
                     let s = self.start_s + i as f64 * self.window_s;
-                    let e = if i + 1 == count { self.end_s } else { self.start_s + (i + 1) as f64 * self.window_s };
+                    let e = if i + 1 == count {
+                        self.end_s
+                    } else {
+                        self.start_s + (i + 1) as f64 * self.window_s
+                    };
                     (s, e)
                 })
                 .collect()
@@ -208,7 +230,12 @@ impl MetricsConfig {
         };
         let mut prev_end = f64::NEG_INFINITY;
         for (index, &(start, end)) in windows.iter().enumerate() {
-            let err = |reason| MetricsError::Window { index, start, end, reason };
+            let err = |reason| MetricsError::Window {
+                index,
+                start,
+                end,
+                reason,
+            };
             if !start.is_finite() || !end.is_finite() {
                 return Err(err("bounds must be finite numbers"));
             }
@@ -265,7 +292,12 @@ impl WindowedMetrics {
 
     /// Uniform windows of `width` over [start, end], sampled on a grid of `sample_interval`
     /// (or every sample).
-    pub fn uniform(start: f64, end: f64, width: f64, sample_interval: Option<f64>) -> Result<Self, MetricsError> {
+    pub fn uniform(
+        start: f64,
+        end: f64,
+        width: f64,
+        sample_interval: Option<f64>,
+    ) -> Result<Self, MetricsError> {
         Self::new(&MetricsConfig {
             windows: Vec::new(),
             start_s: start,
@@ -281,7 +313,11 @@ impl WindowedMetrics {
         // First window whose end is at or after t.
         let i = self.windows.partition_point(|&(_, e)| e + TIME_TOL < t);
         let &(s, e) = self.windows.get(i)?;
-        let inside_left = if i == 0 { t >= s - TIME_TOL } else { t > s + TIME_TOL };
+        let inside_left = if i == 0 {
+            t >= s - TIME_TOL
+        } else {
+            t > s + TIME_TOL
+        };
         (inside_left && t <= e + TIME_TOL).then_some(i)
     }
 
@@ -324,7 +360,10 @@ impl WindowedMetrics {
 
     /// Statistics of every window, in order (no allocation).
     pub fn windows(&self) -> impl Iterator<Item = WindowStats> + '_ {
-        self.windows.iter().zip(&self.acc).map(|(&(s, e), a)| a.stats(s, e))
+        self.windows
+            .iter()
+            .zip(&self.acc)
+            .map(|(&(s, e), a)| a.stats(s, e))
     }
 
     /// Statistics over all windows together.
@@ -344,7 +383,9 @@ impl WindowedMetrics {
 
     /// Forgets all samples.
     pub fn reset(&mut self) {
-        self.acc.iter_mut().for_each(|a| *a = Accumulator::default());
+        self.acc
+            .iter_mut()
+            .for_each(|a| *a = Accumulator::default());
         self.overall = Accumulator::default();
         self.last_grid = None;
     }
@@ -517,7 +558,10 @@ impl StepMetrics {
     /// `switches`: `(time, from, to)` in increasing time (e.g. from
     /// [`crate::reference::StepSchedule::switches`]); steps that do not change the set-point
     /// are skipped.
-    pub fn new(switches: impl IntoIterator<Item = (f64, f64, f64)>, band: Band) -> Result<Self, MetricsError> {
+    pub fn new(
+        switches: impl IntoIterator<Item = (f64, f64, f64)>,
+        band: Band,
+    ) -> Result<Self, MetricsError> {
         band.validate()?;
         let mut steps: Vec<StepResponse> = Vec::new();
         for (t, from, to) in switches {
@@ -526,7 +570,11 @@ impl StepMetrics {
             }
             if let Some(prev) = steps.last() {
                 if t <= prev.switch_s {
-                    return Err(invalid("switch_s", t, "switching times must be strictly increasing"));
+                    return Err(invalid(
+                        "switch_s",
+                        t,
+                        "switching times must be strictly increasing",
+                    ));
                 }
             }
             steps.push(StepResponse::new(t, from, to, band)?);
@@ -579,7 +627,11 @@ mod tests {
         assert_eq!(m.len(), 6);
         assert_eq!(m.window_of(0.0), Some(0));
         assert_eq!(m.window_of(30.0), Some(0));
-        assert_eq!(m.window_of(30.0 + 1e-12), Some(0), "rounding of k·Ts tolerated");
+        assert_eq!(
+            m.window_of(30.0 + 1e-12),
+            Some(0),
+            "rounding of k·Ts tolerated"
+        );
         assert_eq!(m.window_of(30.001), Some(1));
         assert_eq!(m.window_of(60.0), Some(1));
         assert_eq!(m.window_of(180.0), Some(5));
@@ -648,23 +700,54 @@ mod tests {
     fn empty_window_reports_zeros() {
         let m = WindowedMetrics::uniform(0.0, 60.0, 30.0, None).unwrap();
         let w = m.window(1).unwrap();
-        assert_eq!((w.samples, w.mae, w.rmse, w.start_s, w.end_s), (0, 0.0, 0.0, 30.0, 60.0));
+        assert_eq!(
+            (w.samples, w.mae, w.rmse, w.start_s, w.end_s),
+            (0, 0.0, 0.0, 30.0, 60.0)
+        );
     }
 
     #[test]
     fn config_validation() {
-        let bad = MetricsConfig { window_s: 0.0, ..MetricsConfig::default() };
-        assert!(bad.validate().unwrap_err().to_string().contains("`window_s` = 0"));
-        let bad = MetricsConfig { sample_interval_s: Some(f64::NAN), ..MetricsConfig::default() };
-        assert!(bad.validate().unwrap_err().to_string().contains("sample_interval_s"));
-        let bad = MetricsConfig { windows: vec![(0.0, 10.0), (5.0, 20.0)], ..MetricsConfig::default() };
+        let bad = MetricsConfig {
+            window_s: 0.0,
+            ..MetricsConfig::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("`window_s` = 0")
+        );
+        let bad = MetricsConfig {
+            sample_interval_s: Some(f64::NAN),
+            ..MetricsConfig::default()
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("sample_interval_s")
+        );
+        let bad = MetricsConfig {
+            windows: vec![(0.0, 10.0), (5.0, 20.0)],
+            ..MetricsConfig::default()
+        };
         assert!(bad.validate().unwrap_err().to_string().contains("window 1"));
-        let bad = MetricsConfig { end_s: -1.0, ..MetricsConfig::default() };
+        let bad = MetricsConfig {
+            end_s: -1.0,
+            ..MetricsConfig::default()
+        };
         assert!(bad.validate().unwrap_err().to_string().contains("end_s"));
-        let cfg: MetricsConfig = toml::from_str("windows = [[0.0, 100.0], [100.0, 200.0]]").unwrap();
+        let cfg: MetricsConfig =
+            toml::from_str("windows = [[0.0, 100.0], [100.0, 200.0]]").unwrap();
         assert_eq!(WindowedMetrics::new(&cfg).unwrap().len(), 2);
         assert!(toml::from_str::<MetricsConfig>("window = 3.0").is_err());
-        assert_eq!(WindowedMetrics::new(&MetricsConfig::table4()).unwrap().len(), 2);
+        assert_eq!(
+            WindowedMetrics::new(&MetricsConfig::table4())
+                .unwrap()
+                .len(),
+            2
+        );
         // A non-multiple range: the last window is shorter.
         let m = WindowedMetrics::uniform(0.0, 70.0, 30.0, None).unwrap();
         assert_eq!(m.window(2).unwrap().end_s, 70.0);
@@ -675,14 +758,28 @@ mod tests {
     fn step_response_definitions() {
         // A response that rises to 1.3, rings, and settles inside 2 % of a unit step.
         let mut s = StepResponse::new(1.0, 0.0, 1.0, Band::default()).unwrap();
-        let ys = [(0.5, 0.0), (1.0, 0.0), (1.5, 0.8), (2.0, 1.3), (2.5, 0.95), (3.0, 1.01), (3.5, 0.97), (4.0, 1.015), (5.0, 1.0)];
+        let ys = [
+            (0.5, 0.0),
+            (1.0, 0.0),
+            (1.5, 0.8),
+            (2.0, 1.3),
+            (2.5, 0.95),
+            (3.0, 1.01),
+            (3.5, 0.97),
+            (4.0, 1.015),
+            (5.0, 1.0),
+        ];
         for (t, y) in ys {
             s.push(t, y);
         }
         let r = s.result();
         assert!((r.overshoot - 0.3).abs() < 1e-12);
         assert!((r.overshoot_relative - 0.3).abs() < 1e-12);
-        assert_eq!(r.settling_time_s, Some(3.0), "last out at 3.5 s, back in at 4.0 s");
+        assert_eq!(
+            r.settling_time_s,
+            Some(3.0),
+            "last out at 3.5 s, back in at 4.0 s"
+        );
         assert_eq!(r.samples, 8);
         // Negative step: overshoot is measured downwards.
         let mut s = StepResponse::new(0.0, 0.0, -0.3, Band::Absolute { rad: 0.01 }).unwrap();
@@ -696,7 +793,13 @@ mod tests {
         s.push(3.0, -0.2);
         assert_eq!(s.result().settling_time_s, None);
         assert!(StepResponse::new(0.0, 0.1, 0.1, Band::default()).is_err());
-        assert!(Band::Relative { fraction: 0.0 }.validate().unwrap_err().to_string().contains("fraction"));
+        assert!(
+            Band::Relative { fraction: 0.0 }
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("fraction")
+        );
     }
 
     #[test]

@@ -197,15 +197,39 @@ impl NastsmConfig {
             if value.is_finite() && ok {
                 Ok(())
             } else {
-                Err(NastsmConfigError::Invalid { field, value, reason })
+                Err(NastsmConfigError::Invalid {
+                    field,
+                    value,
+                    reason,
+                })
             }
         };
         check("ts", self.ts, self.ts > 0.0, "must be a finite number > 0")?;
         check("mu", self.mu, self.mu > 0.0, "must be a finite number > 0")?;
-        check("lambda", self.lambda, self.lambda > 0.0, "must be a finite number > 0")?;
-        check("rho0", self.rho0, self.rho0 > 0.0, "must be a finite number > 0")?;
-        check("omega", self.omega, self.omega >= 0.0, "must be a finite number >= 0")?;
-        check("g0", self.g0, self.g0 >= 0.0, "must be a finite number >= 0")?;
+        check(
+            "lambda",
+            self.lambda,
+            self.lambda > 0.0,
+            "must be a finite number > 0",
+        )?;
+        check(
+            "rho0",
+            self.rho0,
+            self.rho0 > 0.0,
+            "must be a finite number > 0",
+        )?;
+        check(
+            "omega",
+            self.omega,
+            self.omega >= 0.0,
+            "must be a finite number >= 0",
+        )?;
+        check(
+            "g0",
+            self.g0,
+            self.g0 >= 0.0,
+            "must be a finite number >= 0",
+        )?;
         check(
             "varsigma",
             self.varsigma,
@@ -213,14 +237,39 @@ impl NastsmConfig {
             "must be in (0, 1)",
         )?;
         check("o", self.o, self.o > 0.0, "must be a finite number > 0")?;
-        check("epsilon", self.epsilon, self.epsilon > 0.0, "must be a finite number > 0")?;
+        check(
+            "epsilon",
+            self.epsilon,
+            self.epsilon > 0.0,
+            "must be a finite number > 0",
+        )?;
         check("j0", self.j0, self.j0 > 0.0, "must be a finite number > 0")?;
         check("k", self.k, self.k > 0.0, "must be a finite number > 0")?;
-        check("b0", self.b0, self.b0 >= 0.0, "must be a finite number >= 0")?;
+        check(
+            "b0",
+            self.b0,
+            self.b0 >= 0.0,
+            "must be a finite number >= 0",
+        )?;
         check("eta", self.eta, true, "must be a finite number")?;
-        check("h0", self.h0, self.h0 >= 0.0, "must be a finite number >= 0")?;
-        check("rho_init", self.rho_init, self.rho_init >= 0.0, "must be a finite number >= 0")?;
-        check("phi_eq_init", self.phi_eq_init, true, "must be a finite number")?;
+        check(
+            "h0",
+            self.h0,
+            self.h0 >= 0.0,
+            "must be a finite number >= 0",
+        )?;
+        check(
+            "rho_init",
+            self.rho_init,
+            self.rho_init >= 0.0,
+            "must be a finite number >= 0",
+        )?;
+        check(
+            "phi_eq_init",
+            self.phi_eq_init,
+            true,
+            "must be a finite number",
+        )?;
         check("v_init", self.v_init, true, "must be a finite number")?;
         check(
             "rate_filter_s",
@@ -387,14 +436,19 @@ impl Controller for Nastsm {
         let tau_fric = match c.friction {
             FrictionCompensation::Input => input.friction_torque.unwrap_or(0.0),
             FrictionCompensation::None => 0.0,
-            FrictionCompensation::Coulomb { fc, velocity_scale } => fc * (rate / velocity_scale).tanh(),
+            FrictionCompensation::Coulomb { fc, velocity_scale } => {
+                fc * (rate / velocity_scale).tanh()
+            }
         };
 
         let tau_st = c.j0 * u_c / c.k;
         let tau_model = match c.reading {
             NastsmReading::Literal => 0.0,
             NastsmReading::Completed => {
-                (c.j0 * (r.delta_d_ddot - c.lambda * e_dot) + c.b0 * rate + c.eta * input.delta.tanh()) / c.k
+                (c.j0 * (r.delta_d_ddot - c.lambda * e_dot)
+                    + c.b0 * rate
+                    + c.eta * input.delta.tanh())
+                    / c.k
             }
         };
         let u = tau_st + tau_model + tau_fric / c.k;
@@ -455,8 +509,16 @@ mod tests {
     #[test]
     fn defaults_are_section5_and_toml() {
         let c = NastsmConfig::default();
-        assert_eq!((c.mu, c.lambda, c.rho0, c.omega, c.g0, c.varsigma, c.o, c.epsilon), (20.0, 2100.0, 15.0, 10.0, 5.0, 0.9, 1.0, 1.0));
-        assert_eq!((c.j0, c.k, c.reading), (5.258, 18.0, NastsmReading::Literal));
+        assert_eq!(
+            (
+                c.mu, c.lambda, c.rho0, c.omega, c.g0, c.varsigma, c.o, c.epsilon
+            ),
+            (20.0, 2100.0, 15.0, 10.0, 5.0, 0.9, 1.0, 1.0)
+        );
+        assert_eq!(
+            (c.j0, c.k, c.reading),
+            (5.258, 18.0, NastsmReading::Literal)
+        );
         c.validate().unwrap();
         let c: NastsmConfig = toml::from_str("reading = \"completed\"\nh0 = 3.0\n").unwrap();
         assert_eq!(c.reading, NastsmReading::Completed);
@@ -464,28 +526,69 @@ mod tests {
         assert!(toml::from_str::<NastsmConfig>("reading = \"other\"").is_err());
         assert!(toml::from_str::<NastsmConfig>("lamda = 1.0").is_err());
         let text = toml::to_string(&NastsmConfig::default()).unwrap();
-        assert_eq!(toml::from_str::<NastsmConfig>(&text).unwrap(), NastsmConfig::default());
+        assert_eq!(
+            toml::from_str::<NastsmConfig>(&text).unwrap(),
+            NastsmConfig::default()
+        );
     }
 
     #[test]
     fn validation_names_field_and_value() {
         let e = |c: NastsmConfig| c.validate().unwrap_err().to_string();
-        assert!(e(NastsmConfig { varsigma: 1.0, ..NastsmConfig::default() }).contains("`varsigma` = 1"));
-        assert!(e(NastsmConfig { mu: f64::INFINITY, ..NastsmConfig::default() }).contains("`mu` = inf"));
-        assert!(e(NastsmConfig { h0: -1.0, ..NastsmConfig::default() }).contains("`h0` = -1"));
-        assert!(e(NastsmConfig { epsilon: 0.0, ..NastsmConfig::default() }).contains("`epsilon`"));
-        assert!(e(NastsmConfig { output_limit: Some(-2.0), ..NastsmConfig::default() }).contains("output_limit"));
+        assert!(
+            e(NastsmConfig {
+                varsigma: 1.0,
+                ..NastsmConfig::default()
+            })
+            .contains("`varsigma` = 1")
+        );
+        assert!(
+            e(NastsmConfig {
+                mu: f64::INFINITY,
+                ..NastsmConfig::default()
+            })
+            .contains("`mu` = inf")
+        );
+        assert!(
+            e(NastsmConfig {
+                h0: -1.0,
+                ..NastsmConfig::default()
+            })
+            .contains("`h0` = -1")
+        );
+        assert!(
+            e(NastsmConfig {
+                epsilon: 0.0,
+                ..NastsmConfig::default()
+            })
+            .contains("`epsilon`")
+        );
+        assert!(
+            e(NastsmConfig {
+                output_limit: Some(-2.0),
+                ..NastsmConfig::default()
+            })
+            .contains("output_limit")
+        );
     }
 
     #[test]
     fn literal_first_step_by_hand() {
-        let mut n = Nastsm::new(NastsmConfig { h0: 25.0, ..NastsmConfig::default() }).unwrap();
+        let mut n = Nastsm::new(NastsmConfig {
+            h0: 25.0,
+            ..NastsmConfig::default()
+        })
+        .unwrap();
         // e = 1e-3, ė = 0.01 (measured rate), S = 0.01 + 2.1 = 2.11.
         let out = n.step(&input(1e-3, Some(0.01), Some(9.0)));
         let s = 0.01 + 2100.0 * 1e-3;
         let u_c = -20.0 * f64::sqrt(s);
         let expected = (9.0 + 5.258 * u_c) / 18.0;
-        assert!((out.tau_sm - expected).abs() < 1e-12, "{} vs {expected}", out.tau_sm);
+        assert!(
+            (out.tau_sm - expected).abs() < 1e-12,
+            "{} vs {expected}",
+            out.tau_sm
+        );
         assert_eq!(out.diagnostics.tau_fric_hat, 9.0);
         assert_eq!(out.diagnostics.tau_r, 0.0);
         // Adaptation after one period: g = 25 − 0 − 1 > g0, so h falls by ρ0 Ts and ρ grows.
@@ -498,10 +601,17 @@ mod tests {
 
     #[test]
     fn completed_adds_model_terms() {
-        let cfg = NastsmConfig { reading: NastsmReading::Completed, ..NastsmConfig::default() };
+        let cfg = NastsmConfig {
+            reading: NastsmReading::Completed,
+            ..NastsmConfig::default()
+        };
         let mut n = Nastsm::new(cfg).unwrap();
         let mut inp = input(0.2, Some(0.1), None);
-        inp.reference = Reference { delta_d: 0.2, delta_d_dot: 0.1, delta_d_ddot: -0.4 };
+        inp.reference = Reference {
+            delta_d: 0.2,
+            delta_d_dot: 0.1,
+            delta_d_ddot: -0.4,
+        };
         // e = ė = 0: S = 0, u_c = v(0) = 0; τ = [J0 δ̈_d + B0 δ̇ + η tanh δ] / k.
         let out = n.step(&inp);
         let expected = (5.258 * -0.4 + 16.2 * 0.1 + 950.0 * 0.2f64.tanh()) / 18.0;
@@ -517,7 +627,11 @@ mod tests {
         n.step(&input(1e-4, None, None));
         assert!((n.state().e_dot - 1.0).abs() < 1e-12);
         // Low-passed variant converges to the same rate.
-        let mut n = Nastsm::new(NastsmConfig { rate_filter_s: 1e-3, ..NastsmConfig::default() }).unwrap();
+        let mut n = Nastsm::new(NastsmConfig {
+            rate_filter_s: 1e-3,
+            ..NastsmConfig::default()
+        })
+        .unwrap();
         for k in 0..200 {
             n.step(&input(f64::from(k) * 1e-4 * 0.5, None, None));
         }
@@ -538,7 +652,12 @@ mod tests {
     #[test]
     fn exact_filter_update_matches_fine_euler() {
         // Integrate Eqs. 62–66 for one period with a very fine Euler and compare.
-        let cfg = NastsmConfig { ts: 1e-2, h0: 3.0, phi_eq_init: -0.5, ..NastsmConfig::default() };
+        let cfg = NastsmConfig {
+            ts: 1e-2,
+            h0: 3.0,
+            phi_eq_init: -0.5,
+            ..NastsmConfig::default()
+        };
         let mut n = Nastsm::new(cfg).unwrap();
         n.integrate(1.0);
         let (mut h, mut phi, mut v) = (3.0f64, -0.5f64, 0.0f64);

@@ -146,18 +146,29 @@ impl Default for PidConfig {
             kd: 30.0,
             derivative_filter: DerivativeFilter::N { n: 20.0 },
             derivative_on: DerivativeOn::Measurement,
-            anti_windup: AntiWindup::BackCalculation { tracking_time_s: None },
+            anti_windup: AntiWindup::BackCalculation {
+                tracking_time_s: None,
+            },
             output_limit: Some(100.0),
             feedforward: None,
         }
     }
 }
 
-fn check(field: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), PidConfigError> {
+fn check(
+    field: &'static str,
+    value: f64,
+    ok: bool,
+    reason: &'static str,
+) -> Result<(), PidConfigError> {
     if value.is_finite() && ok {
         Ok(())
     } else {
-        Err(PidConfigError::Invalid { field, value, reason })
+        Err(PidConfigError::Invalid {
+            field,
+            value,
+            reason,
+        })
     }
 }
 
@@ -165,12 +176,32 @@ impl PidConfig {
     /// Rejects non-finite or out-of-range values, naming the field and the value.
     pub fn validate(&self) -> Result<(), PidConfigError> {
         check("ts", self.ts, self.ts > 0.0, "must be a finite number > 0")?;
-        check("kp", self.kp, self.kp >= 0.0, "must be a finite number >= 0")?;
-        check("ki", self.ki, self.ki >= 0.0, "must be a finite number >= 0")?;
-        check("kd", self.kd, self.kd >= 0.0, "must be a finite number >= 0")?;
+        check(
+            "kp",
+            self.kp,
+            self.kp >= 0.0,
+            "must be a finite number >= 0",
+        )?;
+        check(
+            "ki",
+            self.ki,
+            self.ki >= 0.0,
+            "must be a finite number >= 0",
+        )?;
+        check(
+            "kd",
+            self.kd,
+            self.kd >= 0.0,
+            "must be a finite number >= 0",
+        )?;
         match self.derivative_filter {
             DerivativeFilter::N { n } => {
-                check("derivative_filter.n", n, n > 0.0, "must be a finite number > 0")?;
+                check(
+                    "derivative_filter.n",
+                    n,
+                    n > 0.0,
+                    "must be a finite number > 0",
+                )?;
                 if self.kd > 0.0 && self.kp == 0.0 {
                     return Err(PidConfigError::Invalid {
                         field: "kp",
@@ -180,23 +211,48 @@ impl PidConfig {
                 }
             }
             DerivativeFilter::TimeConstant { tf } => {
-                check("derivative_filter.tf", tf, tf >= 0.0, "must be a finite number >= 0")?;
+                check(
+                    "derivative_filter.tf",
+                    tf,
+                    tf >= 0.0,
+                    "must be a finite number >= 0",
+                )?;
             }
         }
         if let AntiWindup::BackCalculation {
             tracking_time_s: Some(tt),
         } = self.anti_windup
         {
-            check("anti_windup.tracking_time_s", tt, tt > 0.0, "must be a finite number > 0")?;
+            check(
+                "anti_windup.tracking_time_s",
+                tt,
+                tt > 0.0,
+                "must be a finite number > 0",
+            )?;
         }
         if let Some(l) = self.output_limit {
             check("output_limit", l, l > 0.0, "must be a finite number > 0")?;
         }
         if let Some(ff) = self.feedforward {
-            check("feedforward.j0", ff.j0, ff.j0 >= 0.0, "must be a finite number >= 0")?;
-            check("feedforward.b0", ff.b0, ff.b0 >= 0.0, "must be a finite number >= 0")?;
+            check(
+                "feedforward.j0",
+                ff.j0,
+                ff.j0 >= 0.0,
+                "must be a finite number >= 0",
+            )?;
+            check(
+                "feedforward.b0",
+                ff.b0,
+                ff.b0 >= 0.0,
+                "must be a finite number >= 0",
+            )?;
             check("feedforward.eta", ff.eta, true, "must be a finite number")?;
-            check("feedforward.k", ff.k, ff.k > 0.0, "must be a finite number > 0")?;
+            check(
+                "feedforward.k",
+                ff.k,
+                ff.k > 0.0,
+                "must be a finite number > 0",
+            )?;
         }
         Ok(())
     }
@@ -213,8 +269,12 @@ impl PidConfig {
     /// The back-calculation tracking time Tt (s), if that scheme is selected.
     pub fn tracking_time(&self) -> Option<f64> {
         match self.anti_windup {
-            AntiWindup::BackCalculation { tracking_time_s: Some(tt) } => Some(tt),
-            AntiWindup::BackCalculation { tracking_time_s: None } => {
+            AntiWindup::BackCalculation {
+                tracking_time_s: Some(tt),
+            } => Some(tt),
+            AntiWindup::BackCalculation {
+                tracking_time_s: None,
+            } => {
                 if self.ki == 0.0 {
                     // No integrator to bleed; any value works.
                     return Some(1.0);
@@ -303,7 +363,10 @@ impl Controller for Pid {
         self.state.previous = Some(x);
 
         let ff = c.feedforward.map_or(0.0, |f| {
-            (f.j0 * reference.delta_d_ddot + f.b0 * reference.delta_d_dot + f.eta * reference.delta_d.tanh()) / f.k
+            (f.j0 * reference.delta_d_ddot
+                + f.b0 * reference.delta_d_dot
+                + f.eta * reference.delta_d.tanh())
+                / f.k
         });
         let u = ff + c.kp * r + self.state.integral + self.state.derivative;
         let tau = match c.output_limit {
@@ -374,24 +437,62 @@ mod tests {
         assert_eq!(c.derivative_time_constant(), 0.01);
         assert!(toml::from_str::<PidConfig>("kpp = 1.0").is_err());
         let text = toml::to_string(&PidConfig::default()).unwrap();
-        assert_eq!(toml::from_str::<PidConfig>(&text).unwrap(), PidConfig::default());
+        assert_eq!(
+            toml::from_str::<PidConfig>(&text).unwrap(),
+            PidConfig::default()
+        );
     }
 
     #[test]
     fn validation_names_field_and_value() {
         let e = |c: PidConfig| c.validate().unwrap_err().to_string();
-        assert!(e(PidConfig { kp: -1.0, ..PidConfig::default() }).contains("`kp` = -1"));
-        assert!(e(PidConfig { ts: f64::NAN, ..PidConfig::default() }).contains("`ts` = NaN"));
-        assert!(e(PidConfig { output_limit: Some(0.0), ..PidConfig::default() }).contains("output_limit"));
-        assert!(e(PidConfig { derivative_filter: DerivativeFilter::N { n: 0.0 }, ..PidConfig::default() }).contains("derivative_filter.n"));
-        assert!(e(PidConfig { kp: 0.0, ..PidConfig::default() }).contains("`kp` = 0"));
+        assert!(
+            e(PidConfig {
+                kp: -1.0,
+                ..PidConfig::default()
+            })
+            .contains("`kp` = -1")
+        );
+        assert!(
+            e(PidConfig {
+                ts: f64::NAN,
+                ..PidConfig::default()
+            })
+            .contains("`ts` = NaN")
+        );
+        assert!(
+            e(PidConfig {
+                output_limit: Some(0.0),
+                ..PidConfig::default()
+            })
+            .contains("output_limit")
+        );
+        assert!(
+            e(PidConfig {
+                derivative_filter: DerivativeFilter::N { n: 0.0 },
+                ..PidConfig::default()
+            })
+            .contains("derivative_filter.n")
+        );
+        assert!(
+            e(PidConfig {
+                kp: 0.0,
+                ..PidConfig::default()
+            })
+            .contains("`kp` = 0")
+        );
         let bad = PidConfig {
-            anti_windup: AntiWindup::BackCalculation { tracking_time_s: Some(-1.0) },
+            anti_windup: AntiWindup::BackCalculation {
+                tracking_time_s: Some(-1.0),
+            },
             ..PidConfig::default()
         };
         assert!(e(bad).contains("tracking_time_s"));
         let bad = PidConfig {
-            feedforward: Some(Feedforward { k: 0.0, ..Feedforward::default() }),
+            feedforward: Some(Feedforward {
+                k: 0.0,
+                ..Feedforward::default()
+            }),
             ..PidConfig::default()
         };
         assert!(e(bad).contains("feedforward.k"));
@@ -399,7 +500,13 @@ mod tests {
 
     #[test]
     fn proportional_only_and_sign() {
-        let cfg = PidConfig { kp: 2.0, ki: 0.0, kd: 0.0, output_limit: None, ..PidConfig::default() };
+        let cfg = PidConfig {
+            kp: 2.0,
+            ki: 0.0,
+            kd: 0.0,
+            output_limit: None,
+            ..PidConfig::default()
+        };
         let mut pid = Pid::new(cfg).unwrap();
         let out = pid.step(&input(0.1, 0.3));
         assert!((out.tau_sm - 0.4).abs() < 1e-15, "{}", out.tau_sm);
@@ -427,24 +534,47 @@ mod tests {
         let d2 = pid.step(&input(0.0, 1.0)).tau_sm;
         assert!((d2 - 9.0).abs() < 1e-12, "{d2}");
         // On the measurement a reference step gives no kick.
-        let mut pid = Pid::new(PidConfig { derivative_on: DerivativeOn::Measurement, ..cfg }).unwrap();
+        let mut pid = Pid::new(PidConfig {
+            derivative_on: DerivativeOn::Measurement,
+            ..cfg
+        })
+        .unwrap();
         pid.step(&input(0.0, 0.0));
         assert_eq!(pid.step(&input(0.0, 1.0)).tau_sm, 0.0);
     }
 
     #[test]
     fn integrator_ramps_and_reset() {
-        let cfg = PidConfig { ts: 0.1, kp: 0.0, ki: 1.0, kd: 0.0, output_limit: None, ..PidConfig::default() };
+        let cfg = PidConfig {
+            ts: 0.1,
+            kp: 0.0,
+            ki: 1.0,
+            kd: 0.0,
+            output_limit: None,
+            ..PidConfig::default()
+        };
         let mut pid = Pid::new(cfg).unwrap();
         let outs: Vec<f64> = (0..3).map(|_| pid.step(&input(0.0, 1.0)).tau_sm).collect();
-        assert!((outs[0]).abs() < 1e-15 && (outs[1] - 0.1).abs() < 1e-15 && (outs[2] - 0.2).abs() < 1e-15, "{outs:?}");
+        assert!(
+            (outs[0]).abs() < 1e-15
+                && (outs[1] - 0.1).abs() < 1e-15
+                && (outs[2] - 0.2).abs() < 1e-15,
+            "{outs:?}"
+        );
         pid.reset();
         assert_eq!(*pid.state(), PidState::default());
     }
 
     #[test]
     fn feedforward_inverts_the_nominal_model() {
-        let cfg = PidConfig { kp: 0.0, ki: 0.0, kd: 0.0, output_limit: None, feedforward: Some(Feedforward::default()), ..PidConfig::default() };
+        let cfg = PidConfig {
+            kp: 0.0,
+            ki: 0.0,
+            kd: 0.0,
+            output_limit: None,
+            feedforward: Some(Feedforward::default()),
+            ..PidConfig::default()
+        };
         let mut pid = Pid::new(cfg).unwrap();
         let mut inp = input(0.0, 0.2);
         inp.reference.delta_d_dot = 0.1;
@@ -456,13 +586,21 @@ mod tests {
 
     #[test]
     fn windup_without_anti_windup_is_unbounded() {
-        let cfg = PidConfig { anti_windup: AntiWindup::None, output_limit: Some(1.0), ..PidConfig::default() };
+        let cfg = PidConfig {
+            anti_windup: AntiWindup::None,
+            output_limit: Some(1.0),
+            ..PidConfig::default()
+        };
         let mut pid = Pid::new(cfg).unwrap();
         for _ in 0..10_000 {
             pid.step(&input(0.0, 1.0));
         }
         // Ki Ts r N = 30000 · 1e-4 · 1 · 1e4.
-        assert!((pid.state().integral - 30_000.0).abs() < 1e-6, "{}", pid.state().integral);
+        assert!(
+            (pid.state().integral - 30_000.0).abs() < 1e-6,
+            "{}",
+            pid.state().integral
+        );
     }
 
     proptest! {

@@ -562,7 +562,11 @@ impl Chirp {
         let (phi, w, dw) = if t <= 0.0 {
             (c.phase + w0 * t, w0, 0.0)
         } else if t <= big_t {
-            (c.phase + w0 * t + 0.5 * self.beta * t * t, w0 + self.beta * t, self.beta)
+            (
+                c.phase + w0 * t + 0.5 * self.beta * t * t,
+                w0 + self.beta * t,
+                self.beta,
+            )
         } else {
             let phi_t = c.phase + w0 * big_t + 0.5 * self.beta * big_t * big_t;
             (phi_t + c.omega_end * (t - big_t), c.omega_end, 0.0)
@@ -596,7 +600,8 @@ fn nodal_derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
     for i in 1..n - 1 {
         let h0 = t[i] - t[i - 1];
         let h1 = t[i + 1] - t[i];
-        d[i] = (h0 * h0 * y[i + 1] - h1 * h1 * y[i - 1] + (h1 * h1 - h0 * h0) * y[i]) / (h0 * h1 * (h0 + h1));
+        d[i] = (h0 * h0 * y[i + 1] - h1 * h1 * y[i - 1] + (h1 * h1 - h0 * h0) * y[i])
+            / (h0 * h1 * (h0 + h1));
     }
     d
 }
@@ -611,7 +616,10 @@ impl TableReference {
         ddy: Option<Vec<f64>>,
     ) -> Result<Self, ReferenceError> {
         let n = t.len();
-        let row_err = |i: usize, message: String| ReferenceError::Csv { line: i + 1, message };
+        let row_err = |i: usize, message: String| ReferenceError::Csv {
+            line: i + 1,
+            message,
+        };
         if n < 2 {
             return Err(row_err(n, format!("need at least two samples, found {n}")));
         }
@@ -623,7 +631,11 @@ impl TableReference {
             if t[i] <= t[i - 1] {
                 return Err(row_err(
                     i,
-                    format!("time {} is not greater than the previous time {}", t[i], t[i - 1]),
+                    format!(
+                        "time {} is not greater than the previous time {}",
+                        t[i],
+                        t[i - 1]
+                    ),
                 ));
             }
         }
@@ -649,14 +661,21 @@ impl TableReference {
             let Some(layout) = cols else {
                 if fields.iter().any(|f| f.parse::<f64>().is_err()) {
                     // A header.
-                    let find = |names: &[&str]| fields.iter().position(|f| names.contains(&f.to_ascii_lowercase().as_str()));
+                    let find = |names: &[&str]| {
+                        fields
+                            .iter()
+                            .position(|f| names.contains(&f.to_ascii_lowercase().as_str()))
+                    };
                     let tc = find(&["time", "t", "time_s"])
                         .ok_or_else(|| csv_err(format!("header `{s}` has no `time` column")))?;
-                    let yc = find(&["delta_d"]).ok_or_else(|| csv_err(format!("header `{s}` has no `delta_d` column")))?;
+                    let yc = find(&["delta_d"])
+                        .ok_or_else(|| csv_err(format!("header `{s}` has no `delta_d` column")))?;
                     let dc = find(&["delta_d_dot"]);
                     let ddc = find(&["delta_d_ddot"]);
                     if ddc.is_some() && dc.is_none() {
-                        return Err(csv_err("a `delta_d_ddot` column needs a `delta_d_dot` column".into()));
+                        return Err(csv_err(
+                            "a `delta_d_ddot` column needs a `delta_d_dot` column".into(),
+                        ));
                     }
                     cols = Some((tc, yc, dc, ddc));
                     continue;
@@ -665,7 +684,11 @@ impl TableReference {
                     2 => (0, 1, None, None),
                     3 => (0, 1, Some(2), None),
                     4 => (0, 1, Some(2), Some(3)),
-                    k => return Err(csv_err(format!("expected 2 to 4 columns (time, delta_d[, delta_d_dot[, delta_d_ddot]]), found {k}"))),
+                    k => {
+                        return Err(csv_err(format!(
+                            "expected 2 to 4 columns (time, delta_d[, delta_d_dot[, delta_d_ddot]]), found {k}"
+                        )));
+                    }
                 };
                 cols = Some(layout);
                 // Fall through to parse this first data line with the layout.
@@ -692,7 +715,11 @@ impl TableReference {
             if t[i] <= t[i - 1] {
                 return Err(ReferenceError::Csv {
                     line: lines_of_rows[i],
-                    message: format!("time {} is not greater than the previous time {}", t[i], t[i - 1]),
+                    message: format!(
+                        "time {} is not greater than the previous time {}",
+                        t[i],
+                        t[i - 1]
+                    ),
                 });
             }
         }
@@ -712,7 +739,11 @@ impl TableReference {
         let get = |col: usize, name: &str| -> Result<f64, ReferenceError> {
             let text = fields.get(col).ok_or_else(|| ReferenceError::Csv {
                 line,
-                message: format!("missing column {} (`{name}`): the row has {} fields", col + 1, fields.len()),
+                message: format!(
+                    "missing column {} (`{name}`): the row has {} fields",
+                    col + 1,
+                    fields.len()
+                ),
             })?;
             let v: f64 = text.parse().map_err(|_| ReferenceError::Csv {
                 line,
@@ -813,10 +844,11 @@ impl ReferenceGenerator {
             ReferenceConfig::Ramp(c) => Self::Ramp(Ramp::new(*c)?),
             ReferenceConfig::Chirp(c) => Self::Chirp(Chirp::new(*c)?),
             ReferenceConfig::Csv(c) => {
-                let text = std::fs::read_to_string(&c.path).map_err(|source| ReferenceError::Io {
-                    path: c.path.clone(),
-                    source,
-                })?;
+                let text =
+                    std::fs::read_to_string(&c.path).map_err(|source| ReferenceError::Io {
+                        path: c.path.clone(),
+                        source,
+                    })?;
                 Self::Table(TableReference::parse_csv(&text)?)
             }
             ReferenceConfig::Preset { name } => Self::new(&name.config())?,
@@ -848,7 +880,10 @@ mod tests {
     /// Central differences of δ_d and δ̇_d at t.
     fn finite_diff(g: &ReferenceGenerator, t: f64, h: f64) -> (f64, f64) {
         let (a, b) = (g.sample(t - h), g.sample(t + h));
-        ((b.delta_d - a.delta_d) / (2.0 * h), (b.delta_d_dot - a.delta_d_dot) / (2.0 * h))
+        (
+            (b.delta_d - a.delta_d) / (2.0 * h),
+            (b.delta_d_dot - a.delta_d_dot) / (2.0 * h),
+        )
     }
 
     #[test]
@@ -858,12 +893,19 @@ mod tests {
         assert!((r.delta_d - 0.3 * 0.4f64.sin()).abs() < 1e-15);
         assert!((r.delta_d_dot - 0.12 * 0.4f64.cos()).abs() < 1e-15);
         assert!((r.delta_d_ddot + 0.048 * 0.4f64.sin()).abs() < 1e-15);
-        assert_eq!(build(&ReferenceConfig::Preset { name: ReferencePreset::Section5Sine }), g);
+        assert_eq!(
+            build(&ReferenceConfig::Preset {
+                name: ReferencePreset::Section5Sine
+            }),
+            g
+        );
     }
 
     #[test]
     fn table6_preset_values() {
-        let g = build(&ReferenceConfig::Preset { name: ReferencePreset::Table6Steps });
+        let g = build(&ReferenceConfig::Preset {
+            name: ReferencePreset::Table6Steps,
+        });
         let at = |t| g.sample(t).delta_d;
         assert_eq!(at(0.0), 0.0);
         assert_eq!(at(52.999), 0.0);
@@ -874,42 +916,87 @@ mod tests {
         assert_eq!(at(304.0), 0.0);
         assert_eq!(at(1000.0), 0.0);
         assert_eq!(g.sample(60.0).delta_d_dot, 0.0);
-        let ReferenceGenerator::Steps(s) = &g else { panic!() };
+        let ReferenceGenerator::Steps(s) = &g else {
+            panic!()
+        };
         let sw: Vec<_> = s.switches().collect();
-        assert_eq!(sw, vec![(53.0, 0.0, -0.3), (124.0, -0.3, 0.0), (233.0, 0.0, 0.3), (304.0, 0.3, 0.0)]);
+        assert_eq!(
+            sw,
+            vec![
+                (53.0, 0.0, -0.3),
+                (124.0, -0.3, 0.0),
+                (233.0, 0.0, 0.3),
+                (304.0, 0.3, 0.0)
+            ]
+        );
     }
 
     #[test]
     fn toml_variants() {
         let parse = |s: &str| toml::from_str::<ReferenceConfig>(s);
-        assert_eq!(parse("kind = \"sine\"").unwrap(), ReferenceConfig::default());
+        assert_eq!(
+            parse("kind = \"sine\"").unwrap(),
+            ReferenceConfig::default()
+        );
         let c = parse("kind = \"sine\"\namplitude = 0.1\nomega = 2.0").unwrap();
-        assert_eq!(c, ReferenceConfig::Sine(SineConfig { amplitude: 0.1, omega: 2.0, ..SineConfig::default() }));
+        assert_eq!(
+            c,
+            ReferenceConfig::Sine(SineConfig {
+                amplitude: 0.1,
+                omega: 2.0,
+                ..SineConfig::default()
+            })
+        );
         let c = parse(
             "kind = \"steps\"\ninitial = 0.1\nsteps = [[1.0, 0.2], [2.5, -0.2]]\ntransition = { kind = \"rate_limit\", rate = 0.5 }",
         )
         .unwrap();
-        let ReferenceConfig::Steps(s) = &c else { panic!("{c:?}") };
+        let ReferenceConfig::Steps(s) = &c else {
+            panic!("{c:?}")
+        };
         assert_eq!(s.steps, vec![(1.0, 0.2), (2.5, -0.2)]);
         assert_eq!(s.transition, Transition::RateLimit { rate: 0.5 });
         let c = parse("kind = \"preset\"\nname = \"table6_steps\"").unwrap();
-        assert_eq!(c, ReferenceConfig::Preset { name: ReferencePreset::Table6Steps });
-        assert!(matches!(parse("kind = \"ramp\"\nslope = 1.0\nend_s = 3.0").unwrap(), ReferenceConfig::Ramp(_)));
-        assert!(matches!(parse("kind = \"chirp\"\nomega_end = 5.0").unwrap(), ReferenceConfig::Chirp(_)));
-        assert!(matches!(parse("kind = \"csv\"\npath = \"a.csv\"").unwrap(), ReferenceConfig::Csv(_)));
+        assert_eq!(
+            c,
+            ReferenceConfig::Preset {
+                name: ReferencePreset::Table6Steps
+            }
+        );
+        assert!(matches!(
+            parse("kind = \"ramp\"\nslope = 1.0\nend_s = 3.0").unwrap(),
+            ReferenceConfig::Ramp(_)
+        ));
+        assert!(matches!(
+            parse("kind = \"chirp\"\nomega_end = 5.0").unwrap(),
+            ReferenceConfig::Chirp(_)
+        ));
+        assert!(matches!(
+            parse("kind = \"csv\"\npath = \"a.csv\"").unwrap(),
+            ReferenceConfig::Csv(_)
+        ));
         assert!(parse("kind = \"sine\"\namplitud = 0.1").is_err());
         assert!(parse("kind = \"triangle\"").is_err());
         // Round trip through TOML.
         let text = toml::to_string(&ReferenceConfig::Steps(StepsConfig::table6())).unwrap();
-        assert_eq!(parse(&text).unwrap(), ReferenceConfig::Steps(StepsConfig::table6()));
+        assert_eq!(
+            parse(&text).unwrap(),
+            ReferenceConfig::Steps(StepsConfig::table6())
+        );
     }
 
     #[test]
     fn invalid_configs_name_field_and_value() {
         let err = |c: ReferenceConfig| ReferenceGenerator::new(&c).unwrap_err().to_string();
-        let m = err(ReferenceConfig::Sine(SineConfig { omega: f64::NAN, ..SineConfig::default() }));
+        let m = err(ReferenceConfig::Sine(SineConfig {
+            omega: f64::NAN,
+            ..SineConfig::default()
+        }));
         assert!(m.contains("`omega`") && m.contains("NaN"), "{m}");
-        let m = err(ReferenceConfig::Chirp(ChirpConfig { duration_s: 0.0, ..ChirpConfig::default() }));
+        let m = err(ReferenceConfig::Chirp(ChirpConfig {
+            duration_s: 0.0,
+            ..ChirpConfig::default()
+        }));
         assert!(m.contains("`duration_s`"), "{m}");
         let m = err(ReferenceConfig::Steps(StepsConfig {
             steps: vec![(1.0, 0.1), (1.0, 0.2)],
@@ -921,9 +1008,15 @@ mod tests {
             ..StepsConfig::default()
         }));
         assert!(m.contains("`rate`") && m.contains("-1"), "{m}");
-        let m = err(ReferenceConfig::Ramp(RampConfig { start_s: 2.0, end_s: Some(1.0), ..RampConfig::default() }));
+        let m = err(ReferenceConfig::Ramp(RampConfig {
+            start_s: 2.0,
+            end_s: Some(1.0),
+            ..RampConfig::default()
+        }));
         assert!(m.contains("`end_s`"), "{m}");
-        let m = err(ReferenceConfig::Csv(CsvConfig { path: "/nonexistent/ref.csv".into() }));
+        let m = err(ReferenceConfig::Csv(CsvConfig {
+            path: "/nonexistent/ref.csv".into(),
+        }));
         assert!(m.contains("/nonexistent/ref.csv"), "{m}");
     }
 
@@ -961,7 +1054,12 @@ mod tests {
 
     #[test]
     fn ramp_pieces() {
-        let g = build(&ReferenceConfig::Ramp(RampConfig { start_s: 1.0, start_value: 0.1, slope: 0.2, end_s: Some(2.0) }));
+        let g = build(&ReferenceConfig::Ramp(RampConfig {
+            start_s: 1.0,
+            start_value: 0.1,
+            slope: 0.2,
+            end_s: Some(2.0),
+        }));
         assert_eq!(g.sample(0.0).delta_d, 0.1);
         assert!((g.sample(1.5).delta_d - 0.2).abs() < 1e-15);
         assert_eq!(g.sample(1.5).delta_d_dot, 0.2);
@@ -971,7 +1069,14 @@ mod tests {
 
     #[test]
     fn chirp_instantaneous_frequency() {
-        let c = ChirpConfig { amplitude: 1.0, omega_start: 1.0, omega_end: 3.0, duration_s: 10.0, phase: 0.0, offset: 0.0 };
+        let c = ChirpConfig {
+            amplitude: 1.0,
+            omega_start: 1.0,
+            omega_end: 3.0,
+            duration_s: 10.0,
+            phase: 0.0,
+            offset: 0.0,
+        };
         let g = build(&ReferenceConfig::Chirp(c));
         // Phase at T = ω0 T + (ω1 − ω0) T / 2 = 10 + 10 = 20; after that ω1.
         assert!((g.sample(10.0).delta_d - 20f64.sin()).abs() < 1e-12);
@@ -989,8 +1094,20 @@ mod tests {
         assert_eq!(r.delta_d_dot, 1.0);
         assert_eq!(r.delta_d_ddot, 0.0);
         // Held outside.
-        assert_eq!(t.sample(5.0), Reference { delta_d: 2.0, ..Reference::default() });
-        assert_eq!(t.sample(-5.0), Reference { delta_d: 0.0, ..Reference::default() });
+        assert_eq!(
+            t.sample(5.0),
+            Reference {
+                delta_d: 2.0,
+                ..Reference::default()
+            }
+        );
+        assert_eq!(
+            t.sample(-5.0),
+            Reference {
+                delta_d: 0.0,
+                ..Reference::default()
+            }
+        );
         // Columns in another order, extra column ignored.
         let t = TableReference::parse_csv("delta_d,extra,t\n1,9,0\n3,9,1\n").unwrap();
         assert_eq!(t.sample(0.5).delta_d, 2.0);
@@ -1007,7 +1124,10 @@ mod tests {
         let m = err("0,0,0,0,0\n");
         assert!(m.contains("line 1") && m.contains("found 5"), "{m}");
         let m = err("0,0\n1\n");
-        assert!(m.contains("line 2") && m.contains("missing column 2"), "{m}");
+        assert!(
+            m.contains("line 2") && m.contains("missing column 2"),
+            "{m}"
+        );
         let m = err("time,angle\n0,0\n");
         assert!(m.contains("line 1") && m.contains("delta_d"), "{m}");
         let m = err("0,0\n");
@@ -1044,7 +1164,12 @@ mod tests {
             let (a, b) = (tab.sample(tt), sine.sample(tt));
             assert!((a.delta_d - b.delta_d).abs() < 1e-5, "{tt}");
             assert!((a.delta_d_dot - b.delta_d_dot).abs() < 1e-4, "{tt}");
-            assert!((a.delta_d_ddot - b.delta_d_ddot).abs() < 1e-3, "{tt}: {} vs {}", a.delta_d_ddot, b.delta_d_ddot);
+            assert!(
+                (a.delta_d_ddot - b.delta_d_ddot).abs() < 1e-3,
+                "{tt}: {} vs {}",
+                a.delta_d_ddot,
+                b.delta_d_ddot
+            );
         }
     }
 

@@ -5,7 +5,9 @@
 //! The `explore_*` tests are ignored; run them with `--ignored --nocapture` to print the tables.
 
 use sbw_controller::kalman::{Filtered, KalmanConfig, MeasurementFilterConfig};
-use sbw_controller::metrics::{Band, MetricsConfig, StepMetrics, StepResult, WindowStats, WindowedMetrics};
+use sbw_controller::metrics::{
+    Band, MetricsConfig, StepMetrics, StepResult, WindowStats, WindowedMetrics,
+};
 use sbw_controller::nastsm::{FrictionCompensation, Nastsm, NastsmConfig, NastsmReading};
 use sbw_controller::pid::{Pid, PidConfig};
 use sbw_controller::reference::{ReferenceConfig, ReferenceGenerator, ReferencePreset};
@@ -66,7 +68,9 @@ fn run(ctrl: &mut dyn Controller, sc: &Scenario) -> Run {
     let mut plant = Plant::new(plant_cfg).unwrap();
     let reference = ReferenceGenerator::new(&sc.reference).unwrap();
     let mut steps = match (&reference, sc.band) {
-        (ReferenceGenerator::Steps(s), Some(band)) => Some(StepMetrics::new(s.switches(), band).unwrap()),
+        (ReferenceGenerator::Steps(s), Some(band)) => {
+            Some(StepMetrics::new(s.switches(), band).unwrap())
+        }
         _ => None,
     };
     let mut m = WindowedMetrics::new(&sc.metrics).unwrap();
@@ -88,7 +92,11 @@ fn run(ctrl: &mut dyn Controller, sc: &Scenario) -> Run {
             friction_torque: sc.friction_torque.then(|| plant.friction_torque()),
         };
         let out = ctrl.step(&input);
-        assert!(out.tau_sm.is_finite() && plant.angle().is_finite(), "{} diverged at t = {t}", ctrl.name());
+        assert!(
+            out.tau_sm.is_finite() && plant.angle().is_finite(),
+            "{} diverged at t = {t}",
+            ctrl.name()
+        );
         max_tau = max_tau.max(out.tau_sm.abs());
         plant.step(out.tau_sm, ts);
     }
@@ -101,17 +109,39 @@ fn run(ctrl: &mut dyn Controller, sc: &Scenario) -> Run {
 
 fn show(label: &str, r: &Run) {
     eprintln!("{label}: max|tau| = {:.2} N·m", r.max_tau);
-    for w in r.metrics.windows().chain(std::iter::once(r.metrics.overall())) {
-        let WindowStats { start_s, end_s, mae, rmse, variance, sd, .. } = w;
-        eprintln!("  [{start_s:6.1}, {end_s:6.1}] MAE {mae:.3e} RMSE {rmse:.3e} var {variance:.3e} SD {sd:.3e}");
+    for w in r
+        .metrics
+        .windows()
+        .chain(std::iter::once(r.metrics.overall()))
+    {
+        let WindowStats {
+            start_s,
+            end_s,
+            mae,
+            rmse,
+            variance,
+            sd,
+            ..
+        } = w;
+        eprintln!(
+            "  [{start_s:6.1}, {end_s:6.1}] MAE {mae:.3e} RMSE {rmse:.3e} var {variance:.3e} SD {sd:.3e}"
+        );
     }
     for s in &r.steps {
-        eprintln!("  step {:.0} s {:+.1} -> {:+.1}: overshoot {:.4} rad, settling {:?} s", s.switch_s, s.from, s.to, s.overshoot, s.settling_time_s);
+        eprintln!(
+            "  step {:.0} s {:+.1} -> {:+.1}: overshoot {:.4} rad, settling {:?} s",
+            s.switch_s, s.from, s.to, s.overshoot, s.settling_time_s
+        );
     }
 }
 
 fn nastsm(reading: NastsmReading, friction: FrictionCompensation) -> Nastsm {
-    Nastsm::new(NastsmConfig { reading, friction, ..NastsmConfig::default() }).unwrap()
+    Nastsm::new(NastsmConfig {
+        reading,
+        friction,
+        ..NastsmConfig::default()
+    })
+    .unwrap()
 }
 
 fn halves(r: &Run) -> (WindowStats, WindowStats) {
@@ -123,14 +153,20 @@ fn halves(r: &Run) -> (WindowStats, WindowStats) {
 /// nothing for the change at 100 s to disturb.
 #[test]
 fn nastsm_literal_with_true_friction_tracks_at_the_papers_level() {
-    let r = run(&mut nastsm(NastsmReading::Literal, FrictionCompensation::Input), &Scenario::table4(FrictionPreset::Table4Case1));
+    let r = run(
+        &mut nastsm(NastsmReading::Literal, FrictionCompensation::Input),
+        &Scenario::table4(FrictionPreset::Table4Case1),
+    );
     show("nastsm literal, true friction, case 1", &r);
     let (a, b) = halves(&r);
     for w in [a, b] {
         assert!(w.mae < 6e-3 && w.mae > 2e-3, "{w:?}");
         assert!(w.rmse < 3e-3, "{w:?}");
     }
-    assert!((b.rmse / a.rmse - 1.0).abs() < 0.1, "no change at 100 s: {a:?} {b:?}");
+    assert!(
+        (b.rmse / a.rmse - 1.0).abs() < 0.1,
+        "no change at 100 s: {a:?} {b:?}"
+    );
 }
 
 /// The paper's story (similar before the friction change at 100 s, worse after) appears with
@@ -138,14 +174,26 @@ fn nastsm_literal_with_true_friction_tracks_at_the_papers_level() {
 /// change (Coulomb F_c = 10 N·m), or none at all.
 #[test]
 fn nastsm_literal_with_stale_friction_degrades_after_the_change() {
-    for friction in [FrictionCompensation::Coulomb { fc: 10.0, velocity_scale: 1e-3 }, FrictionCompensation::None] {
+    for friction in [
+        FrictionCompensation::Coulomb {
+            fc: 10.0,
+            velocity_scale: 1e-3,
+        },
+        FrictionCompensation::None,
+    ] {
         for case in [FrictionPreset::Table4Case1, FrictionPreset::Table4Case2] {
-            let sc = Scenario { friction_torque: false, ..Scenario::table4(case) };
+            let sc = Scenario {
+                friction_torque: false,
+                ..Scenario::table4(case)
+            };
             let r = run(&mut nastsm(NastsmReading::Literal, friction), &sc);
             show(&format!("nastsm literal, {friction:?}, {case:?}"), &r);
             let (a, b) = halves(&r);
             assert!(a.mae < 6e-3, "similar to AIT2FLSC before 100 s: {a:?}");
-            assert!(b.rmse > 1.5 * a.rmse && b.mae > 1.3 * a.mae, "worse after 100 s: {a:?} {b:?}");
+            assert!(
+                b.rmse > 1.5 * a.rmse && b.mae > 1.3 * a.mae,
+                "worse after 100 s: {a:?} {b:?}"
+            );
         }
     }
 }
@@ -156,15 +204,24 @@ fn nastsm_literal_with_stale_friction_degrades_after_the_change() {
 #[test]
 fn nastsm_completed_is_model_exact() {
     let case1 = Scenario::table4(FrictionPreset::Table4Case1);
-    let r = run(&mut nastsm(NastsmReading::Completed, FrictionCompensation::Input), &case1);
+    let r = run(
+        &mut nastsm(NastsmReading::Completed, FrictionCompensation::Input),
+        &case1,
+    );
     show("nastsm completed, true friction", &r);
     let (a, b) = halves(&r);
     assert!(a.mae < 1e-4 && b.mae < 1e-4, "{a:?} {b:?}");
     // The first samples dominate the MAE; after them the error is tiny.
     assert!(a.rmse < 1e-5 && b.rmse < 1e-6, "{a:?} {b:?}");
 
-    let blind = Scenario { friction_torque: false, ..case1 };
-    let r = run(&mut nastsm(NastsmReading::Completed, FrictionCompensation::Input), &blind);
+    let blind = Scenario {
+        friction_torque: false,
+        ..case1
+    };
+    let r = run(
+        &mut nastsm(NastsmReading::Completed, FrictionCompensation::Input),
+        &blind,
+    );
     show("nastsm completed, no friction input", &r);
     let (a, b) = halves(&r);
     assert!(a.rmse < 1e-5, "{a:?}");
@@ -175,11 +232,21 @@ fn nastsm_completed_is_model_exact() {
 #[test]
 fn nastsm_rate_estimate_matches_measured_rate() {
     let with = Scenario::table4(FrictionPreset::Table4Case2);
-    let without = Scenario { rate: false, ..with.clone() };
+    let without = Scenario {
+        rate: false,
+        ..with.clone()
+    };
     for reading in [NastsmReading::Literal, NastsmReading::Completed] {
-        let a = run(&mut nastsm(reading, FrictionCompensation::Input), &with).metrics.overall();
-        let b = run(&mut nastsm(reading, FrictionCompensation::Input), &without).metrics.overall();
-        assert!((b.rmse / a.rmse - 1.0).abs() < 0.2, "{reading:?}: {a:?} vs {b:?}");
+        let a = run(&mut nastsm(reading, FrictionCompensation::Input), &with)
+            .metrics
+            .overall();
+        let b = run(&mut nastsm(reading, FrictionCompensation::Input), &without)
+            .metrics
+            .overall();
+        assert!(
+            (b.rmse / a.rmse - 1.0).abs() < 0.2,
+            "{reading:?}: {a:?} vs {b:?}"
+        );
     }
 }
 
@@ -187,8 +254,14 @@ fn nastsm_rate_estimate_matches_measured_rate() {
 /// start-up transient, inside its torque limit.
 #[test]
 fn pid_defaults_track_the_paper_sine() {
-    for env in [FrictionPreset::Table1Environment1, FrictionPreset::Table1Environment2] {
-        let r = run(&mut Pid::new(PidConfig::default()).unwrap(), &Scenario::table1(env));
+    for env in [
+        FrictionPreset::Table1Environment1,
+        FrictionPreset::Table1Environment2,
+    ] {
+        let r = run(
+            &mut Pid::new(PidConfig::default()).unwrap(),
+            &Scenario::table1(env),
+        );
         show(&format!("pid default, {env:?}"), &r);
         let windows: Vec<_> = r.metrics.windows().collect();
         assert_eq!(windows.len(), 6);
@@ -203,7 +276,11 @@ fn pid_defaults_track_the_paper_sine() {
 /// The PID rides through Table 4's 200 N·m friction with its integrator.
 #[test]
 fn pid_survives_table4_friction_change() {
-    let sc = Scenario { rate: false, friction_torque: false, ..Scenario::table4(FrictionPreset::Table4Case2) };
+    let sc = Scenario {
+        rate: false,
+        friction_torque: false,
+        ..Scenario::table4(FrictionPreset::Table4Case2)
+    };
     let r = run(&mut Pid::new(PidConfig::default()).unwrap(), &sc);
     show("pid default, Table 4 case 2", &r);
     let (a, b) = halves(&r);
@@ -215,8 +292,14 @@ fn pid_survives_table4_friction_change() {
 #[test]
 fn pid_step_schedule_settles() {
     let sc = Scenario {
-        reference: ReferenceConfig::Preset { name: ReferencePreset::Table6Steps },
-        metrics: MetricsConfig { end_s: 360.0, window_s: 60.0, ..MetricsConfig::default() },
+        reference: ReferenceConfig::Preset {
+            name: ReferencePreset::Table6Steps,
+        },
+        metrics: MetricsConfig {
+            end_s: 360.0,
+            window_s: 60.0,
+            ..MetricsConfig::default()
+        },
         band: Some(Band::default()),
         ..Scenario::table1(FrictionPreset::Table1Environment1)
     };
@@ -235,8 +318,15 @@ fn pid_step_schedule_settles() {
 #[test]
 fn kalman_filtered_pid_beats_raw_pid_on_a_noisy_sensor() {
     let sc = Scenario {
-        sensor: SensorConfig { noise_std: 2e-3, seed: 7, ..SensorConfig::default() },
-        metrics: MetricsConfig { end_s: 60.0, ..MetricsConfig::default() },
+        sensor: SensorConfig {
+            noise_std: 2e-3,
+            seed: 7,
+            ..SensorConfig::default()
+        },
+        metrics: MetricsConfig {
+            end_s: 60.0,
+            ..MetricsConfig::default()
+        },
         ..Scenario::table1(FrictionPreset::Table1Environment1)
     };
     let raw = run(&mut Pid::new(PidConfig::default()).unwrap(), &sc);
@@ -245,7 +335,10 @@ fn kalman_filtered_pid_beats_raw_pid_on_a_noisy_sensor() {
     let kal = run(&mut filtered, &sc);
     show("pid raw, noisy sensor", &raw);
     show("pid + Kalman, noisy sensor", &kal);
-    let (a, b) = (raw.metrics.window(1).unwrap(), kal.metrics.window(1).unwrap());
+    let (a, b) = (
+        raw.metrics.window(1).unwrap(),
+        kal.metrics.window(1).unwrap(),
+    );
     assert!(b.rmse < 0.7 * a.rmse, "raw {a:?} filtered {b:?}");
 }
 
@@ -257,7 +350,10 @@ fn explore_nastsm() {
             for friction in [
                 FrictionCompensation::Input,
                 FrictionCompensation::None,
-                FrictionCompensation::Coulomb { fc: 10.0, velocity_scale: 1e-3 },
+                FrictionCompensation::Coulomb {
+                    fc: 10.0,
+                    velocity_scale: 1e-3,
+                },
             ] {
                 let r = run(&mut nastsm(reading, friction), &Scenario::table4(case));
                 show(&format!("{case:?} {reading:?} {friction:?}"), &r);
@@ -269,9 +365,20 @@ fn explore_nastsm() {
 #[test]
 #[ignore = "exploration: NASTSM start-up for several h(0)"]
 fn explore_nastsm_h0() {
-    let sc = Scenario { metrics: MetricsConfig { end_s: 40.0, window_s: 10.0, ..MetricsConfig::table4() }, ..Scenario::table4(FrictionPreset::Table4Case1) };
+    let sc = Scenario {
+        metrics: MetricsConfig {
+            end_s: 40.0,
+            window_s: 10.0,
+            ..MetricsConfig::table4()
+        },
+        ..Scenario::table4(FrictionPreset::Table4Case1)
+    };
     for h0 in [0.0, 5.0, 25.0, 100.0] {
-        let mut c = Nastsm::new(NastsmConfig { h0, ..NastsmConfig::default() }).unwrap();
+        let mut c = Nastsm::new(NastsmConfig {
+            h0,
+            ..NastsmConfig::default()
+        })
+        .unwrap();
         let r = run(&mut c, &sc);
         show(&format!("literal h0 = {h0}"), &r);
     }
