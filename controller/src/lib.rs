@@ -11,7 +11,10 @@
 
 // Fuzzy systems, observer and adaptive fuzzy controllers (AIT2FLSC, AT1FLSC): module list below.
 // -- fuzzy-core modules --
+pub mod design;
 pub mod fuzzy;
+pub mod nussbaum;
+pub mod observer;
 
 // Baselines, filters, references and metrics: module list below.
 // -- baseline modules --
