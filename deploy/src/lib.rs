@@ -3,3 +3,7 @@
 
 pub mod toml_loc;
 pub mod scenario;
+pub mod sim;
+mod fuzzy_bridge;
+pub mod output;
+pub mod plot;

@@ -31,7 +31,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use sbw_controller::kalman::MeasurementFilterConfig;
 use sbw_controller::metrics::MetricsConfig;
+use sbw_controller::nastsm::NastsmConfig;
 use sbw_controller::pid::PidConfig;
 use sbw_controller::reference::ReferenceConfig;
 use sbw_plant::PlantConfig;
@@ -97,10 +99,13 @@ pub struct ControllerSections {
     pub at1fls: Option<toml::Table>,
     /// NASTSM configuration (Eqs. 59-66 defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub nastsm: Option<toml::Table>,
+    pub nastsm: Option<NastsmConfig>,
     /// PID configuration.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pid: Option<PidConfig>,
+    /// Filter on the measured angle before any controller sees it (Section 6: Kalman).
+    #[serde(default)]
+    pub filter: MeasurementFilterConfig,
 }
 
 impl Default for ControllerSections {
@@ -111,6 +116,7 @@ impl Default for ControllerSections {
             at1fls: None,
             nastsm: None,
             pid: None,
+            filter: MeasurementFilterConfig::None,
         }
     }
 }
@@ -313,7 +319,8 @@ fn field_in_message(message: &str) -> Option<String> {
     ok.then(|| head.trim_end_matches(':').to_owned())
 }
 
-fn from_library(section: &str, message: String) -> FieldError {
+/// A library error message (plant, controller crates) as a [`FieldError`] under `section`.
+pub fn field_error_from_library(section: &str, message: String) -> FieldError {
     match field_in_message(&message) {
         Some(f) if !f.is_empty() => FieldError::new(format!("{section}.{f}"), message),
         _ => FieldError::new(section, message),
@@ -431,20 +438,33 @@ impl Scenario {
             ));
         }
         sbw_controller::reference::ReferenceGenerator::new(&self.reference)
-            .map_err(|e| from_library("reference", e.to_string()))?;
-        self.plant.validate().map_err(|e| from_library("plant", e.to_string()))?;
+            .map_err(|e| field_error_from_library("reference", e.to_string()))?;
+        self.plant.validate().map_err(|e| field_error_from_library("plant", e.to_string()))?;
         sbw_controller::metrics::WindowedMetrics::new(&self.metrics)
-            .map_err(|e| from_library("metrics", e.to_string()))?;
+            .map_err(|e| field_error_from_library("metrics", e.to_string()))?;
         self.step_analysis
             .band
             .validate()
-            .map_err(|e| from_library("step_analysis.band", e.to_string()))?;
+            .map_err(|e| field_error_from_library("step_analysis.band", e.to_string()))?;
         check_positive("output.record_period", self.output.record_period)?;
         check_positive("divergence.max_angle", self.divergence.max_angle)?;
         check_positive("divergence.max_rate", self.divergence.max_rate)?;
+        // Each controller section is checked with the scenario's period (the one it will run at).
         if let Some(pid) = &self.controller.pid {
-            pid.validate().map_err(|e| from_library("controller.pid", e.to_string()))?;
+            let mut pid = pid.clone();
+            pid.ts = self.ts;
+            pid.validate().map_err(|e| field_error_from_library("controller.pid", e.to_string()))?;
         }
+        if let Some(n) = &self.controller.nastsm {
+            let mut n = *n;
+            n.ts = self.ts;
+            n.validate().map_err(|e| field_error_from_library("controller.nastsm", e.to_string()))?;
+        }
+        self.controller
+            .filter
+            .validate()
+            .map_err(|e| field_error_from_library("controller.filter", e.to_string()))?;
+        crate::fuzzy_bridge::validate(self)?;
         // A controller section may not contradict the scenario's control period.
         if let Some(controller) = raw.and_then(|r| r.get("controller")).and_then(|c| c.as_table()) {
             for (name, section) in controller {
