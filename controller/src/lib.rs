@@ -11,6 +11,7 @@
 
 // Fuzzy systems, observer and adaptive fuzzy controllers (AIT2FLSC, AT1FLSC): module list below.
 // -- fuzzy-core modules --
+pub mod ait2fls;
 pub mod design;
 pub mod fuzzy;
 pub mod nussbaum;

@@ -1,0 +1,548 @@
+//! AIT2FLSC and AT1FLSC: the observer-based adaptive fuzzy controllers of Section 4.
+//!
+//! Control law (Eqs. 24-26, 35):
+//! - τ̂_Δfric = ½Θᵀ(ξ_l(ê) + ξ_r(ê))                                           (Eq. 24)
+//! - τ_sm = τ_c + τ_r                                                          (Eq. 25)
+//! - τ_c = (δ̈_d − Kcᵀê − τ̂_Δfric) / g                                          (Eq. 26)
+//! - τ_r = (ỹϖ̂² / (ϖ̂|ỹ| + σ²) + KoᵀP1ê) N(ζ),  ỹ = e1 − ê1                     (Eq. 35)
+//!
+//! Adaptive laws with the dead zone of Remark 3 on ζ, ϖ̂ and σ only (gate: |e| ≥ ε):
+//! - ζ̇ = gate·(ỹ²ϖ̂² / (ϖ̂|ỹ| + σ²) + ỹ KoᵀP1ê)                                 (Eqs. 36, 55)
+//! - Θ̇ = ½γ1 ỹ (ξ_l + ξ_r), projected onto ‖Θ‖ ≤ M when it points outward      (Eqs. 37, 40)
+//! - ϖ̂̇ = gate·γ2|ỹ|,  σ̇ = −gate·γ3 σ                                       (Eqs. 38-39, 56-57)
+//!
+//! The dead zone is not applied to Θ: paper-notes found that doing so roughly doubles the error,
+//! and Eq. 37 is printed without it.
+//!
+//! AT1FLSC is the same code with [`FuzzyType::Type1Upper`]: type-1 sets equal to the IT2 upper
+//! membership functions, ξ_l = ξ_r = f̄/Σf̄.
+//!
+//! # Discretisation
+//! The controller runs at period Ts and its torque is held over [t_k, t_{k+1}) (zero-order
+//! hold on the output). At sample k it first integrates its own continuous-time states over
+//! the elapsed period [t_{k−1}, t_k], then evaluates the law at t_k:
+//! - observer: exact solution of the linear Eq. 22 with e1 linear between the two samples
+//!   (first-order hold; matrix exponential precomputed, see [`crate::observer`]);
+//! - Θ, ϖ̂, ζ: trapezoid of their right-hand sides at t_{k−1} and t_k; each right-hand side
+//!   depends on states already known at t_k (ξ(ê_k), ỹ_k, then ϖ̂_k, σ_k), so the scheme is
+//!   explicit. The dead-zone gate is sampled with the rates (a gated rate is 0);
+//! - σ: exact exponential decay exp(−γ3 Ts) (half of it when only one end is gated).
+//!
+//! Why: the error states of the law are linear between samples, so an exact update is free
+//! (one 2×2 product), and the trapezoid is second order while costing one stored rate vector:
+//! one step evaluates the fuzzy system once (20 exp for the IT2 Section 5 sets). An RK4 of the
+//! law would need four. The closed loop then differs from the continuous-time law (integrated
+//! jointly with the plant, see [`ContinuousAit2fls`]) only by the output hold. The switch
+//! points for ξ(ê_k) use the consequent order of Θ_{k−1}, which differs from Θ_k's only when
+//! two consequents cross within one period.
+//!
+//! Non-finite measurements: a NaN or infinite δ or reference is replaced by the last valid
+//! error (and δ̈_d by 0) so the states never become NaN; the step is otherwise normal.
+
+pub mod config;
+pub mod continuous;
+
+pub use config::{AdaptationRule, Ait2flsConfig, Discretisation};
+pub use continuous::ContinuousAit2fls;
+
+use crate::design::{self, DesignError, DesignInputs, DesignReport};
+use crate::fuzzy::{FuzzyError, FuzzyType, TskFls};
+use crate::nussbaum::nussbaum;
+use crate::observer::{ErrorObserver, ObserverDesign};
+use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
+
+/// Why a configuration was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A scalar parameter is out of range.
+    #[error("{field} = {value}: {reason}")]
+    InvalidParameter {
+        /// Field path.
+        field: String,
+        /// Value.
+        value: f64,
+        /// Reason.
+        reason: &'static str,
+    },
+    /// Θ(0) does not have one entry per rule.
+    #[error("theta0 has {got} entries but the rule base has {rules} rules")]
+    ThetaLength {
+        /// Entries in theta0.
+        got: usize,
+        /// Rules.
+        rules: usize,
+    },
+    /// The fuzzy system is invalid.
+    #[error("rule_base: {0}")]
+    Fuzzy(#[from] FuzzyError),
+    /// A design condition of Section 4 fails.
+    #[error("design check: {0}")]
+    Design(#[from] DesignError),
+}
+
+impl Ait2flsConfig {
+    /// Checks every scalar (finite, in range) and Θ(0); the rule base and the design conditions
+    /// are checked by [`Ait2fls::new`].
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let bad = |field: &str, value: f64, reason| {
+            Err(ConfigError::InvalidParameter {
+                field: field.into(),
+                value,
+                reason,
+            })
+        };
+        for (field, v) in [
+            ("g", self.g),
+            ("gamma1", self.gamma1),
+            ("sigma0", self.sigma0),
+            ("projection_bound", self.projection_bound),
+            ("zeta_max", self.zeta_max),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(field, v, "must be finite and > 0");
+            }
+        }
+        for (field, v) in [
+            ("gamma2", self.gamma2),
+            ("gamma3", self.gamma3),
+            ("epsilon", self.epsilon),
+            ("varpi0", self.varpi0),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return bad(field, v, "must be finite and >= 0");
+            }
+        }
+        if !self.zeta0.is_finite() || self.zeta0.abs() > self.zeta_max {
+            return bad("zeta0", self.zeta0, "must be finite and within ±zeta_max");
+        }
+        if let Some(l) = self.torque_limit {
+            if !(l.is_finite() && l > 0.0) {
+                return bad("torque_limit", l, "must be finite and > 0");
+            }
+        }
+        for (i, &t) in self.theta0.iter().enumerate() {
+            if !t.is_finite() {
+                return bad(&format!("theta0[{i}]"), t, "must be finite");
+            }
+        }
+        let norm = self.theta0.iter().map(|t| t * t).sum::<f64>().sqrt();
+        if norm > self.projection_bound {
+            return bad(
+                "projection_bound",
+                self.projection_bound,
+                "must be at least ‖theta0‖ (Θ starts inside the ball ‖Θ‖ ≤ M)",
+            );
+        }
+        Ok(())
+    }
+
+    /// The design-check inputs of this configuration at period `ts`.
+    pub fn design_inputs(&self, ts: f64) -> DesignInputs {
+        DesignInputs {
+            kc: self.kc,
+            ko: self.ko,
+            q1: self.q1,
+            q2: self.q2,
+            l_b1: self.l_b1,
+            ts,
+        }
+    }
+}
+
+/// The parts of the law shared by the sampled controller and the continuous-time reference.
+#[derive(Debug, Clone)]
+pub(crate) struct Law {
+    pub(crate) kc: [f64; 2],
+    pub(crate) ko: [f64; 2],
+    pub(crate) ko_p1: [f64; 2],
+    pub(crate) inv_g: f64,
+    pub(crate) half_gamma1: f64,
+    pub(crate) gamma2: f64,
+    pub(crate) gamma3: f64,
+    pub(crate) epsilon: f64,
+    pub(crate) bound: f64,
+    pub(crate) zeta_max: f64,
+    pub(crate) fls: TskFls,
+    /// ξ_l + ξ_r of the last fuzzy evaluation (original rule order).
+    pub(crate) xi_sum: Vec<f64>,
+}
+
+/// Robust-term pieces at one instant.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Robust {
+    /// ỹϖ̂²/(ϖ̂|ỹ| + σ²).
+    pub(crate) adaptive: f64,
+    /// KoᵀP1ê.
+    pub(crate) linear: f64,
+}
+
+impl Law {
+    pub(crate) fn new(config: &Ait2flsConfig, report: &DesignReport) -> Result<Self, ConfigError> {
+        let fls = TskFls::new(&config.rule_base, config.type_reducer, config.fuzzy_type)?;
+        if config.theta0.len() != fls.rules() {
+            return Err(ConfigError::ThetaLength {
+                got: config.theta0.len(),
+                rules: fls.rules(),
+            });
+        }
+        let m = fls.rules();
+        Ok(Law {
+            kc: config.kc,
+            ko: config.ko,
+            ko_p1: [report.ko_p1[0], report.ko_p1[1]],
+            inv_g: 1.0 / config.g,
+            half_gamma1: 0.5 * config.gamma1,
+            gamma2: config.gamma2,
+            gamma3: config.gamma3,
+            epsilon: config.epsilon,
+            bound: config.projection_bound,
+            zeta_max: config.zeta_max,
+            fls,
+            xi_sum: vec![0.0; m],
+        })
+    }
+
+    /// Evaluates the fuzzy system at ê, fills `xi_sum`; returns false if it could not (only
+    /// on non-finite ê, which the callers prevent), leaving ξ = 0.
+    #[inline]
+    pub(crate) fn fuzzy(&mut self, e_hat: [f64; 2], theta: &[f64]) -> bool {
+        match self.fls.eval(&e_hat, theta) {
+            Ok(_) => {
+                let (l, r) = (self.fls.xi_l(), self.fls.xi_r());
+                for i in 0..self.xi_sum.len() {
+                    self.xi_sum[i] = l[i] + r[i];
+                }
+                true
+            }
+            Err(_) => {
+                self.xi_sum.fill(0.0);
+                false
+            }
+        }
+    }
+
+    /// ½Θᵀ(ξ_l + ξ_r) with the last ξ.
+    #[inline]
+    pub(crate) fn tau_hat(&self, theta: &[f64]) -> f64 {
+        0.5 * theta
+            .iter()
+            .zip(&self.xi_sum)
+            .map(|(t, x)| t * x)
+            .sum::<f64>()
+    }
+
+    #[inline]
+    pub(crate) fn robust(&self, y: f64, e_hat: [f64; 2], varpi: f64, sigma: f64) -> Robust {
+        let den = varpi * y.abs() + sigma * sigma;
+        // ϖ̂ = 0 and σ = 0 together: the term's limit is 0 (ϖ̂ → 0 first).
+        let adaptive = if den > 0.0 {
+            y * varpi * varpi / den
+        } else {
+            0.0
+        };
+        Robust {
+            adaptive,
+            linear: self.ko_p1[0] * e_hat[0] + self.ko_p1[1] * e_hat[1],
+        }
+    }
+
+    #[inline]
+    pub(crate) fn gate(&self, e: f64) -> bool {
+        e.abs() >= self.epsilon
+    }
+
+    /// τ_c of Eq. 26.
+    #[inline]
+    pub(crate) fn tau_c(&self, ddot_d: f64, e_hat: [f64; 2], tau_hat: f64) -> f64 {
+        (ddot_d - self.kc[0] * e_hat[0] - self.kc[1] * e_hat[1] - tau_hat) * self.inv_g
+    }
+}
+
+/// Sampled AIT2FLSC / AT1FLSC.
+#[derive(Debug, Clone)]
+pub struct Ait2fls {
+    config: Ait2flsConfig,
+    ts: f64,
+    report: DesignReport,
+    law: Law,
+    observer: ErrorObserver,
+    theta: Vec<f64>,
+    zeta: f64,
+    varpi: f64,
+    sigma: f64,
+    /// Θ̇ at the previous and at the current sample (unprojected, for the trapezoid).
+    theta_rate_prev: Vec<f64>,
+    theta_rate: Vec<f64>,
+    zeta_rate: f64,
+    varpi_rate: f64,
+    gate: bool,
+    e_prev: f64,
+    started: bool,
+    /// exp(−γ3 Ts) and exp(−γ3 Ts / 2).
+    sigma_decay: [f64; 2],
+}
+
+impl Ait2fls {
+    /// Validates the configuration, runs the design checks (errors reject; warnings are kept in
+    /// [`Self::design_report`] and logged once through `tracing`) and allocates everything.
+    pub fn new(config: Ait2flsConfig, ts: f64) -> Result<Self, ConfigError> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(ConfigError::InvalidParameter {
+                field: "ts".into(),
+                value: ts,
+                reason: "must be finite and > 0",
+            });
+        }
+        config.validate()?;
+        let report = design::check(&config.design_inputs(ts))?;
+        for w in &report.warnings {
+            tracing::warn!(target: "sbw_controller::ait2fls", "{w}");
+        }
+        let law = Law::new(&config, &report)?;
+        let observer = ErrorObserver::new(
+            ObserverDesign {
+                kc: config.kc,
+                ko: config.ko,
+                ts,
+                hold: config.discretisation.observer,
+            },
+            [0.0; 2],
+        )?;
+        let m = config.theta0.len();
+        let mut c = Ait2fls {
+            ts,
+            report,
+            law,
+            observer,
+            theta: config.theta0.clone(),
+            zeta: 0.0,
+            varpi: 0.0,
+            sigma: 0.0,
+            theta_rate_prev: vec![0.0; m],
+            theta_rate: vec![0.0; m],
+            zeta_rate: 0.0,
+            varpi_rate: 0.0,
+            gate: false,
+            e_prev: 0.0,
+            started: false,
+            sigma_decay: [
+                (-config.gamma3 * ts).exp(),
+                (-0.5 * config.gamma3 * ts).exp(),
+            ],
+            config,
+        };
+        c.reset();
+        Ok(c)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &Ait2flsConfig {
+        &self.config
+    }
+
+    /// P1, KoᵀP1, poles, SPR margin, P2 and the warnings of the design checks.
+    pub fn design_report(&self) -> &DesignReport {
+        &self.report
+    }
+
+    /// Observer state ê.
+    pub fn e_hat(&self) -> [f64; 2] {
+        self.observer.state()
+    }
+
+    /// Current (ζ, ϖ̂, σ).
+    pub fn robust_state(&self) -> (f64, f64, f64) {
+        (self.zeta, self.varpi, self.sigma)
+    }
+
+    /// Sets (ζ, ϖ̂, σ), e.g. to exercise the Nussbaum machinery away from its initial values;
+    /// ζ is clamped to ±zeta_max, ϖ̂ and σ to ≥ 0.
+    pub fn set_robust_state(&mut self, zeta: f64, varpi: f64, sigma: f64) {
+        self.zeta = zeta.clamp(-self.law.zeta_max, self.law.zeta_max);
+        self.varpi = varpi.max(0.0);
+        self.sigma = sigma.max(0.0);
+    }
+
+    /// Overwrites Θ (length must match; extra entries are ignored, missing ones kept).
+    pub fn set_theta(&mut self, theta: &[f64]) {
+        for (t, &v) in self.theta.iter_mut().zip(theta) {
+            if v.is_finite() {
+                *t = v;
+            }
+        }
+    }
+
+    #[inline]
+    fn increment(&self, prev: f64, now: f64) -> f64 {
+        match self.config.discretisation.adaptation {
+            AdaptationRule::Trapezoidal => 0.5 * self.ts * (prev + now),
+            AdaptationRule::ForwardEuler => self.ts * prev,
+        }
+    }
+
+    /// Θ += ΔΘ with the projection of Eqs. 37/40; returns whether it acted.
+    fn update_theta(&mut self) -> bool {
+        let m = self.theta.len();
+        let norm2: f64 = self.theta.iter().map(|t| t * t).sum();
+        let mut radial = 0.0;
+        for i in 0..m {
+            radial += self.increment(self.theta_rate_prev[i], self.theta_rate[i]) * self.theta[i];
+        }
+        let bound = self.law.bound;
+        // Eq. 37: on (or past) the boundary and pointing outward, remove the radial part (Eq. 40).
+        let project = norm2 >= bound * bound && radial > 0.0;
+        for i in 0..m {
+            let mut d = self.increment(self.theta_rate_prev[i], self.theta_rate[i]);
+            if project {
+                d -= radial / norm2 * self.theta[i];
+            }
+            self.theta[i] += d;
+        }
+        // A finite step can still leave the ball (curvature of the sphere, or crossing it from
+        // inside): radial projection back onto ‖Θ‖ = M.
+        let after = self.theta.iter().map(|t| t * t).sum::<f64>().sqrt();
+        if after > bound {
+            let s = bound / after;
+            self.theta.iter_mut().for_each(|t| *t *= s);
+            return true;
+        }
+        project
+    }
+
+    fn sigma_factor(&self, gate_prev: bool, gate_now: bool) -> f64 {
+        match self.config.discretisation.adaptation {
+            AdaptationRule::Trapezoidal => match (gate_prev, gate_now) {
+                (true, true) => self.sigma_decay[0],
+                (false, false) => 1.0,
+                _ => self.sigma_decay[1],
+            },
+            AdaptationRule::ForwardEuler => {
+                if gate_prev {
+                    self.sigma_decay[0]
+                } else {
+                    1.0
+                }
+            }
+        }
+    }
+}
+
+impl Controller for Ait2fls {
+    fn name(&self) -> &'static str {
+        match self.config.fuzzy_type {
+            FuzzyType::It2 => "ait2fls",
+            FuzzyType::Type1Upper => "at1fls",
+        }
+    }
+
+    fn period(&self) -> f64 {
+        self.ts
+    }
+
+    fn step(&mut self, input: &ControlInput) -> ControlOutput {
+        let raw_e = input.delta - input.reference.delta_d;
+        let e = if raw_e.is_finite() {
+            raw_e
+        } else if self.started {
+            self.e_prev
+        } else {
+            0.0
+        };
+        let ddot_d = if input.reference.delta_d_ddot.is_finite() {
+            input.reference.delta_d_ddot
+        } else {
+            0.0
+        };
+        let first = !self.started;
+        if !first {
+            self.observer.advance(self.e_prev, e);
+        }
+        let e_hat = self.observer.state();
+        let y = e - e_hat[0];
+        let gate = self.law.gate(e);
+
+        // ξ(ê_k) with the consequent order of Θ_{k−1}.
+        self.law.fuzzy(e_hat, &self.theta);
+        for i in 0..self.theta.len() {
+            self.theta_rate[i] = self.law.half_gamma1 * y * self.law.xi_sum[i];
+        }
+        let varpi_rate = if gate { self.law.gamma2 * y.abs() } else { 0.0 };
+        let mut projected = false;
+        if !first {
+            self.varpi += self.increment(self.varpi_rate, varpi_rate);
+            self.sigma *= self.sigma_factor(self.gate, gate);
+            projected = self.update_theta();
+        }
+        let robust = self.law.robust(y, e_hat, self.varpi, self.sigma);
+        let zeta_rate = if gate {
+            y * robust.adaptive + y * robust.linear
+        } else {
+            0.0
+        };
+        if !first {
+            self.zeta = (self.zeta + self.increment(self.zeta_rate, zeta_rate))
+                .clamp(-self.law.zeta_max, self.law.zeta_max);
+        }
+        let n = nussbaum(self.zeta);
+        let tau_hat = self.law.tau_hat(&self.theta);
+        let tau_c = self.law.tau_c(ddot_d, e_hat, tau_hat);
+        let tau_r = (robust.adaptive + robust.linear) * n;
+        let mut tau = tau_c + tau_r;
+        let mut saturated = false;
+        if let Some(limit) = self.config.torque_limit {
+            if tau.abs() > limit {
+                tau = limit.copysign(tau);
+                saturated = true;
+            }
+        }
+        if !tau.is_finite() {
+            tau = 0.0;
+            saturated = true;
+        }
+
+        std::mem::swap(&mut self.theta_rate_prev, &mut self.theta_rate);
+        self.zeta_rate = zeta_rate;
+        self.varpi_rate = varpi_rate;
+        self.gate = gate;
+        self.e_prev = e;
+        self.started = true;
+
+        ControlOutput {
+            tau_sm: tau,
+            diagnostics: Diagnostics {
+                e,
+                e_hat,
+                y_tilde: y,
+                tau_c,
+                tau_r,
+                tau_fric_hat: tau_hat,
+                zeta: self.zeta,
+                nussbaum: n,
+                varpi_hat: self.varpi,
+                sigma: self.sigma,
+                theta_norm: self.theta.iter().map(|t| t * t).sum::<f64>().sqrt(),
+                projection_active: projected,
+                saturated,
+            },
+        }
+    }
+
+    fn reset(&mut self) {
+        self.observer.reset();
+        self.theta.copy_from_slice(&self.config.theta0);
+        self.zeta = self.config.zeta0;
+        self.varpi = self.config.varpi0;
+        self.sigma = self.config.sigma0;
+        self.theta_rate_prev.fill(0.0);
+        self.theta_rate.fill(0.0);
+        self.zeta_rate = 0.0;
+        self.varpi_rate = 0.0;
+        self.gate = false;
+        self.e_prev = 0.0;
+        self.started = false;
+    }
+
+    fn theta(&self) -> &[f64] {
+        &self.theta
+    }
+}
