@@ -1,0 +1,366 @@
+//! Receiver-side end-to-end checks in the spirit of AUTOSAR E2E profile 4 (counter, data id,
+//! CRC), extended with a schema version and a staleness bound.
+//!
+//! Order of the checks (the first that fails decides):
+//! 1. length and CRC-32/AUTOSAR → CORRUPT;
+//! 2. schema version → WRONG_VERSION;
+//! 3. data id of the topic → CORRUPT (a misrouted or masquerading frame);
+//! 4. body decodes (postcard, no trailing bytes, finite values) → CORRUPT;
+//! 5. sequence counter against the last accepted one of the same source:
+//!    Δ = 0 → REPEATED; 1 ≤ Δ ≤ `max_delta_counter` → OK (Δ−1 counted as lost);
+//!    otherwise → WRONG_SEQUENCE;
+//! 6. age `now − mono_time_ns` > `max_age_ns` → STALE.
+//!
+//! Deviations from profile 4, chosen for a control loop and documented in WIRE.md:
+//! - A counter that goes *backwards* (Δ ≥ 2³¹ in wrapping arithmetic: a reordered or replayed
+//!   frame) is WRONG_SEQUENCE and does **not** move the state, so a late duplicate can never be
+//!   accepted afterwards. A publisher that restarted (counter back at 0) is re-adopted once
+//!   `resync_after` consecutive frames (each +1 from the previous) arrived; the last of them is OK.
+//! - A *forward* jump larger than `max_delta_counter` is WRONG_SEQUENCE and moves the state
+//!   forward (as profile 4 does), so the next frame is OK again.
+//! - STALE frames are in order: they move the state, they are just too old to use.
+
+use crate::frame::{DecodeError, Header, check_frame, decode_body};
+use crate::messages::{E2eCounters, Message};
+use crate::Signal;
+
+/// Classification of one received frame.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum E2eStatus {
+    /// Intact, in order, fresh: may be used.
+    Ok,
+    /// Same counter as the last accepted frame of this source.
+    Repeated,
+    /// Counter went backwards or jumped too far forward.
+    WrongSequence,
+    /// Length, CRC, data id or body check failed.
+    Corrupt,
+    /// Intact and in order but older than the configured bound.
+    Stale,
+    /// Intact but of another schema version.
+    WrongVersion,
+}
+
+impl E2eStatus {
+    /// The upper-case name used in logs and reports (`OK`, `WRONG_SEQUENCE`, ...).
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            E2eStatus::Ok => "OK",
+            E2eStatus::Repeated => "REPEATED",
+            E2eStatus::WrongSequence => "WRONG_SEQUENCE",
+            E2eStatus::Corrupt => "CORRUPT",
+            E2eStatus::Stale => "STALE",
+            E2eStatus::WrongVersion => "WRONG_VERSION",
+        }
+    }
+}
+
+impl core::fmt::Display for E2eStatus {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl From<&DecodeError> for E2eStatus {
+    fn from(e: &DecodeError) -> Self {
+        match e {
+            DecodeError::WrongVersion { .. } => E2eStatus::WrongVersion,
+            _ => E2eStatus::Corrupt,
+        }
+    }
+}
+
+/// Limits of the checker.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "std", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "std", serde(default, deny_unknown_fields))]
+pub struct E2eConfig {
+    /// Largest accepted counter step (profile 4 "MaxDeltaCounter"); Δ−1 frames count as lost.
+    /// Default 1000: 0.1 s of loss at 10 kHz.
+    pub max_delta_counter: u32,
+    /// Consecutive frames (+1 each) after which a counter that went backwards is adopted as a
+    /// restarted publisher. Default 3.
+    pub resync_after: u32,
+    /// Frames older than this (receiver's monotonic clock minus `mono_time_ns`) are STALE.
+    /// `None` (default) disables the check: only meaningful when publisher and receiver share
+    /// a monotonic clock (same machine).
+    pub max_age_ns: Option<u64>,
+}
+
+impl Default for E2eConfig {
+    fn default() -> Self {
+        E2eConfig {
+            max_delta_counter: 1000,
+            resync_after: 3,
+            max_age_ns: None,
+        }
+    }
+}
+
+/// A rejected [`E2eConfig`] field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum E2eConfigError {
+    /// `max_delta_counter` must be in 1..2³¹.
+    #[error("e2e.max_delta_counter = {0}: must be in 1..=2147483647")]
+    MaxDeltaCounter(u32),
+    /// `resync_after` must be at least 1.
+    #[error("e2e.resync_after = {0}: must be at least 1")]
+    ResyncAfter(u32),
+    /// `max_age_ns` must be positive.
+    #[error("e2e.max_age_ns = 0: must be positive (omit it to disable)")]
+    MaxAge,
+}
+
+impl E2eConfig {
+    /// Rejects values that would make the checker meaningless.
+    pub fn validate(&self) -> Result<(), E2eConfigError> {
+        if self.max_delta_counter == 0 || self.max_delta_counter >= 1 << 31 {
+            return Err(E2eConfigError::MaxDeltaCounter(self.max_delta_counter));
+        }
+        if self.resync_after == 0 {
+            return Err(E2eConfigError::ResyncAfter(self.resync_after));
+        }
+        if self.max_age_ns == Some(0) {
+            return Err(E2eConfigError::MaxAge);
+        }
+        Ok(())
+    }
+}
+
+/// Sources tracked per checker; a further source evicts the one heard from least recently
+/// (whose next frame is then accepted as a first frame).
+pub const MAX_SOURCES: usize = 8;
+
+#[derive(Debug, Clone, Copy, Default)]
+struct SourceState {
+    in_use: bool,
+    source: u32,
+    last: u32,
+    /// Backward chain: last counter seen and its length.
+    chain_last: u32,
+    chain_len: u32,
+    last_seen: u64,
+}
+
+/// The verdict on one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Checked<T> {
+    /// Classification.
+    pub status: E2eStatus,
+    /// Frames lost just before this one (counter gap), for OK frames.
+    pub lost: u32,
+    /// The header, when the frame was intact (all but CORRUPT by length/CRC).
+    pub header: Option<Header>,
+    /// The message, when it decoded (OK, REPEATED, WRONG_SEQUENCE, STALE).
+    pub message: Option<T>,
+}
+
+impl<T> Checked<T> {
+    /// The message if and only if the status is OK.
+    pub fn ok(self) -> Option<(Header, T)> {
+        match (self.status, self.header, self.message) {
+            (E2eStatus::Ok, Some(h), Some(m)) => Some((h, m)),
+            _ => None,
+        }
+    }
+}
+
+/// Stateful checker for one topic: tracks the counter of each source (up to [`MAX_SOURCES`])
+/// and counts every classification. No allocation.
+#[derive(Debug, Clone)]
+pub struct E2eChecker {
+    signal: Signal,
+    config: E2eConfig,
+    sources: [SourceState; MAX_SOURCES],
+    tick: u64,
+    counters: E2eCounters,
+}
+
+impl E2eChecker {
+    /// A checker for topics of `signal`. `config` should have passed [`E2eConfig::validate`];
+    /// out-of-range values are clamped into range.
+    pub fn new(signal: Signal, config: E2eConfig) -> E2eChecker {
+        let config = E2eConfig {
+            max_delta_counter: config.max_delta_counter.clamp(1, (1 << 31) - 1),
+            resync_after: config.resync_after.max(1),
+            max_age_ns: config.max_age_ns,
+        };
+        E2eChecker {
+            signal,
+            config,
+            sources: [SourceState::default(); MAX_SOURCES],
+            tick: 0,
+            counters: E2eCounters::default(),
+        }
+    }
+
+    /// The signal checked.
+    pub fn signal(&self) -> Signal {
+        self.signal
+    }
+
+    /// Counts so far.
+    pub fn counters(&self) -> &E2eCounters {
+        &self.counters
+    }
+
+    /// Forgets every source (counts are kept).
+    pub fn reset_sources(&mut self) {
+        self.sources = [SourceState::default(); MAX_SOURCES];
+    }
+
+    /// Checks and decodes one frame of message type `M`. `now_mono_ns` is the receiver's
+    /// CLOCK_MONOTONIC (only used when `max_age_ns` is set).
+    pub fn check<M: Message>(&mut self, bytes: &[u8], now_mono_ns: u64) -> Checked<M> {
+        debug_assert_eq!(M::SIGNAL, self.signal);
+        let (header, body) = match check_frame(bytes, self.signal) {
+            Ok(v) => v,
+            Err(e) => return self.reject(&e, bytes),
+        };
+        let message = match decode_body::<M>(body) {
+            Ok(m) => m,
+            Err(e) => return self.reject(&e, bytes),
+        };
+        let (status, lost) = self.sequence_and_age(&header, now_mono_ns);
+        Checked {
+            status,
+            lost,
+            header: Some(header),
+            message: Some(message),
+        }
+    }
+
+    /// Checks a frame without decoding its body (for recorders and bridges of raw bytes):
+    /// steps 1–3, 5 and 6.
+    pub fn check_raw(&mut self, bytes: &[u8], now_mono_ns: u64) -> Checked<()> {
+        let header = match check_frame(bytes, self.signal) {
+            Ok((h, _)) => h,
+            Err(e) => return self.reject(&e, bytes),
+        };
+        let (status, lost) = self.sequence_and_age(&header, now_mono_ns);
+        Checked {
+            status,
+            lost,
+            header: Some(header),
+            message: Some(()),
+        }
+    }
+
+    fn reject<T>(&mut self, e: &DecodeError, bytes: &[u8]) -> Checked<T> {
+        let status = E2eStatus::from(e);
+        self.count(status, 0);
+        // Keep the header when the frame was intact but of another version / topic / body.
+        let header = match e {
+            DecodeError::WrongVersion { .. }
+            | DecodeError::WrongDataId { .. }
+            | DecodeError::Body(_)
+            | DecodeError::Invalid(_) => bytes
+                .first_chunk::<{ crate::HEADER_LEN }>()
+                .map(Header::read),
+            _ => None,
+        };
+        Checked {
+            status,
+            lost: 0,
+            header,
+            message: None,
+        }
+    }
+
+    fn count(&mut self, status: E2eStatus, lost: u32) {
+        let c = &mut self.counters;
+        let slot = match status {
+            E2eStatus::Ok => &mut c.ok,
+            E2eStatus::Repeated => &mut c.repeated,
+            E2eStatus::WrongSequence => &mut c.wrong_sequence,
+            E2eStatus::Corrupt => &mut c.corrupt,
+            E2eStatus::Stale => &mut c.stale,
+            E2eStatus::WrongVersion => &mut c.wrong_version,
+        };
+        *slot = slot.saturating_add(1);
+        c.lost = c.lost.saturating_add(u64::from(lost));
+    }
+
+    fn slot_of(&mut self, source: u32) -> (&mut SourceState, bool) {
+        let idx = self
+            .sources
+            .iter()
+            .position(|s| s.in_use && s.source == source);
+        match idx {
+            Some(i) => (&mut self.sources[i], true),
+            None => {
+                // Free slot, else the least recently seen one.
+                let mut victim = 0;
+                for (i, s) in self.sources.iter().enumerate() {
+                    if !s.in_use {
+                        victim = i;
+                        break;
+                    }
+                    if s.last_seen < self.sources[victim].last_seen {
+                        victim = i;
+                    }
+                }
+                (&mut self.sources[victim], false)
+            }
+        }
+    }
+
+    fn sequence_and_age(&mut self, header: &Header, now_mono_ns: u64) -> (E2eStatus, u32) {
+        self.tick += 1;
+        let tick = self.tick;
+        let config = self.config;
+        let seq = header.sequence;
+        let (state, known) = self.slot_of(header.source);
+        let (mut status, lost) = if !known {
+            *state = SourceState {
+                in_use: true,
+                source: header.source,
+                last: seq,
+                chain_last: 0,
+                chain_len: 0,
+                last_seen: tick,
+            };
+            (E2eStatus::Ok, 0)
+        } else {
+            state.last_seen = tick;
+            let delta = seq.wrapping_sub(state.last);
+            if delta == 0 {
+                (E2eStatus::Repeated, 0)
+            } else if delta <= config.max_delta_counter {
+                state.last = seq;
+                state.chain_len = 0;
+                (E2eStatus::Ok, delta - 1)
+            } else if delta < 1 << 31 {
+                // Forward jump beyond the bound: reject, then follow (profile 4).
+                state.last = seq;
+                state.chain_len = 0;
+                (E2eStatus::WrongSequence, 0)
+            } else {
+                // Backwards: reject; adopt only a consistent new stream (restart).
+                if state.chain_len > 0 && seq == state.chain_last.wrapping_add(1) {
+                    state.chain_len += 1;
+                } else {
+                    state.chain_len = 1;
+                }
+                state.chain_last = seq;
+                if state.chain_len >= config.resync_after {
+                    state.last = seq;
+                    state.chain_len = 0;
+                    (E2eStatus::Ok, 0)
+                } else {
+                    (E2eStatus::WrongSequence, 0)
+                }
+            }
+        };
+        if status == E2eStatus::Ok {
+            if let Some(max_age) = config.max_age_ns {
+                if now_mono_ns.saturating_sub(header.mono_time_ns) > max_age {
+                    status = E2eStatus::Stale;
+                }
+            }
+        }
+        let lost = if status == E2eStatus::Ok { lost } else { 0 };
+        self.count(status, lost);
+        (status, lost)
+    }
+}
