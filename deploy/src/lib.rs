@@ -7,3 +7,8 @@ pub mod sim;
 mod fuzzy_bridge;
 pub mod output;
 pub mod plot;
+pub mod cli;
+pub mod presets;
+pub mod progress;
+pub mod reproduce;
+pub mod sweep;

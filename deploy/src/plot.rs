@@ -205,7 +205,8 @@ where
 
 fn format_tick(v: f64) -> String {
     let a = v.abs();
-    if v == 0.0 {
+    // Ticks computed as sums land on ±1e-17 instead of 0.
+    if a < 1e-12 {
         "0".to_owned()
     } else if !(1e-2..1e4).contains(&a) {
         format!("{v:.1e}")
