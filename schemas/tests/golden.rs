@@ -1,0 +1,148 @@
+//! Golden byte vectors: the wire format cannot drift silently. The vectors were produced by the
+//! independent Python implementation `schemas/python/sbw_wire.py` (written from WIRE.md alone);
+//! if a change here is intended, bump `SCHEMA_VERSION`, update WIRE.md, the Python module and these.
+
+use sbw_schemas::*;
+
+fn hex(s: &str) -> Vec<u8> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).unwrap())
+        .collect()
+}
+
+fn check<M: Message + PartialEq>(msg: M, meta: FrameMeta, golden: &str) {
+    let mut buf = [0u8; MAX_FRAME_LEN];
+    let n = encode(&msg, &meta, &mut buf).unwrap();
+    let want = hex(golden);
+    assert_eq!(
+        &buf[..n],
+        &want[..],
+        "encoding of {msg:?} drifted from the golden vector"
+    );
+    let (h, back) = decode::<M>(&want).unwrap();
+    assert_eq!(back, msg);
+    assert_eq!(
+        (h.source, h.sequence, h.sim_time_ns, h.mono_time_ns),
+        (meta.source, meta.sequence, meta.sim_time_ns, meta.mono_time_ns)
+    );
+    assert_eq!(h.schema_version, SCHEMA_VERSION);
+    assert_eq!(h.data_id, M::SIGNAL.data_id());
+}
+
+fn meta(source: u32, sequence: u32, sim_time_ns: u64, mono_time_ns: u64) -> FrameMeta {
+    FrameMeta {
+        source,
+        sequence,
+        sim_time_ns,
+        mono_time_ns,
+    }
+}
+
+#[test]
+fn golden_sensor_sample() {
+    check(
+        SensorSample {
+            steering_angle: 0.3,
+            motor_angle: Some(5.25),
+            motor_velocity: None,
+            status: SensorStatus::Ok,
+        },
+        meta(1, 42, 4_200_000, 123_456_789_012),
+        "01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000",
+    );
+}
+
+#[test]
+fn golden_actuator_command() {
+    check(
+        ActuatorCommand {
+            torque: -12.5,
+            mode: CommandMode::Run,
+            answers: 42,
+        },
+        meta(2, 300, 4_200_000, 123_456_799_999),
+        "01020a00020000002c0100004016400000000000ff4499be1c000000ca8bc46500000000000029c0002a",
+    );
+}
+
+#[test]
+fn golden_reference_sample() {
+    check(
+        ReferenceSample {
+            delta_d: 0.125,
+            delta_d_dot: 0.05,
+            delta_d_ddot: -0.02,
+        },
+        meta(3, 0, 0, 1),
+        "01031800030000000000000000000000000000000100000000000000e08b32a6000000000000c03f9a9999999999a93f7b14ae47e17a94bf",
+    );
+}
+
+#[test]
+fn golden_controller_telemetry() {
+    check(
+        ControllerTelemetry {
+            answers: 70_000,
+            e: -0.001,
+            y_tilde: 0.0005,
+            e_hat: [-0.0012, 0.03],
+            tau_c: 1.5,
+            tau_r: -0.25,
+            tau_sm: 1.25,
+            theta: Theta::from_slice(&[-420.0, -210.0, 0.0, 210.0, 420.0]).unwrap(),
+            zeta: 0.0,
+            varpi_hat: 0.0,
+            sigma: 0.001,
+            compute_time_ns: 1500,
+        },
+        meta(2, 70_000, 7_000_000_000, 1 << 40),
+        "01047e00020000007011010000863ba1010000000000000000010000091f44cff0a204fca9f1d24d6250bffca9f1d24d62403f613255302aa953bfb81e85eb51b89e3f000000000000f83f000000000000d0bf000000000000f43f050000000000407ac00000000000406ac000000000000000000000000000406a400000000000407a4000000000000000000000000000000000fca9f1d24d62503fdc0b",
+    );
+}
+
+#[test]
+fn golden_node_status() {
+    check(
+        NodeStatus {
+            role: NodeRole::Controller,
+            state: NodeState::Running,
+            heartbeat: 7,
+            uptime_ms: 1234,
+            published: 5000,
+            e2e: E2eCounters {
+                ok: 4999,
+                repeated: 0,
+                wrong_sequence: 0,
+                corrupt: 3,
+                stale: 0,
+                wrong_version: 0,
+                lost: 1,
+            },
+            deadline_misses: 0,
+            late: 2,
+        },
+        meta(2, 6, 0, 99),
+        "0106110002000000060000000000000000000000630000000000000082ce53dd010207d209882787270000030000010002",
+    );
+}
+
+#[test]
+fn golden_control() {
+    check(
+        Control {
+            command: ControlCommand::EStop,
+            target: Some(2),
+        },
+        meta(100, u32::MAX, 0, 5),
+        "0105030064000000ffffffff000000000000000005000000000000008fed38df040102",
+    );
+}
+
+#[test]
+fn worked_example_of_wire_md() {
+    // WIRE.md section 5 prints this frame byte by byte, CRC included.
+    let f = hex("01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000");
+    assert_eq!(&f[28..32], &[0xe5, 0xfc, 0x92, 0x22]);
+    assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x2292_fce5);
+}
