@@ -28,6 +28,7 @@ fn bench(c: &mut Criterion) {
             Integrator::Rk4ExponentialBristle,
         ),
         ("plant_step_lugre_rk4", Integrator::Rk4),
+        ("plant_step_lugre_hybrid", Integrator::Hybrid),
     ] {
         let mut p = plant(method, lugre());
         let mut k = 0u64;

@@ -74,6 +74,12 @@ pub trait FrictionModel {
 
     /// Stiffness bounds, see [`FrictionStiffness`].
     fn stiffness(&self) -> FrictionStiffness;
+
+    /// Upper bound of the bristle decay rate per unit speed, max over v of a(v)/|v|
+    /// (σ0/F_c for LuGre and Dahl, 0 without state). [`crate::Integrator::Hybrid`] uses it.
+    fn bristle_rate_per_velocity(&self) -> f64 {
+        0.0
+    }
 }
 
 /// sign(v) with sign(0) = 0 (the steady-state maps are odd and vanish at rest).
@@ -92,9 +98,39 @@ fn sign0(v: f64) -> f64 {
 /// z(dt) = z + (v − a z)·dt·φ(a dt), φ(x) = (1 − e^{−x})/x, φ(0) = 1.
 #[inline]
 pub(crate) fn bristle_advance(z: f64, v: f64, a: f64, dt: f64) -> f64 {
-    let x = a * dt;
-    let phi = if x > 0.0 { -(-x).exp_m1() / x } else { 1.0 };
-    z + (v - a * z) * dt * phi
+    z + (v - a * z) * dt * phi1(a * dt)
+}
+
+/// φ(x) = (1 − e^{−x})/x for x ≥ 0, φ(0) = 1.
+///
+/// Below x = 0.2 (the usual case: Section 5 at 1e-4 s has x ≈ 0.01) a Taylor polynomial
+/// Σ (−x)^n/(n+1)!, n ≤ 10, is used: truncation error < 4e-17 relative, and about twice as fast as
+/// `exp_m1` plus a division on the step's critical path.
+#[inline]
+pub(crate) fn phi1(x: f64) -> f64 {
+    if x < 0.2 {
+        // Coefficients (−1)^n/(n+1)!, highest first.
+        const C: [f64; 11] = [
+            1.0 / 39_916_800.0,
+            -1.0 / 3_628_800.0,
+            1.0 / 362_880.0,
+            -1.0 / 40_320.0,
+            1.0 / 5040.0,
+            -1.0 / 720.0,
+            1.0 / 120.0,
+            -1.0 / 24.0,
+            1.0 / 6.0,
+            -0.5,
+            1.0,
+        ];
+        let mut acc = C[0];
+        for &c in &C[1..] {
+            acc = acc * x + c;
+        }
+        acc
+    } else {
+        -(-x).exp_m1() / x
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -462,6 +498,10 @@ impl FrictionModel for LuGre {
             spring: self.sigma0,
         }
     }
+    fn bristle_rate_per_velocity(&self) -> f64 {
+        // G(v) ≥ F_c.
+        self.sigma0 / self.fc
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -534,6 +574,9 @@ impl FrictionModel for Dahl {
             damping: 0.0,
             spring: self.sigma0,
         }
+    }
+    fn bristle_rate_per_velocity(&self) -> f64 {
+        self.sigma0 / self.fc
     }
 }
 
@@ -635,6 +678,9 @@ impl FrictionModel for Friction {
     }
     fn stiffness(&self) -> FrictionStiffness {
         with_model!(self, m => m.stiffness())
+    }
+    fn bristle_rate_per_velocity(&self) -> f64 {
+        with_model!(self, m => m.bristle_rate_per_velocity())
     }
 }
 
@@ -772,6 +818,16 @@ mod tests {
             prop_assert_eq!(z1, z2);
             prop_assert_eq!(tau1, f.torque(v, &z2));
         }
+    }
+
+    #[test]
+    fn phi1_is_accurate_on_both_branches() {
+        for i in 0..=4000 {
+            let x = f64::from(i) * 1e-4;
+            let exact = if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x };
+            assert!((phi1(x) - exact).abs() <= 4e-16 * exact, "x = {x}");
+        }
+        assert_eq!(phi1(1e300), 1e-300);
     }
 
     #[test]

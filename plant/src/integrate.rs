@@ -39,8 +39,13 @@ pub enum Integrator {
     /// exponential solution at each stage's velocity (ż = v − a(v) z is linear in z at fixed v).
     /// Stable for any bristle rate a·h; second order in z (the final update uses the step's mean
     /// velocity Δx/h). Identical to [`Integrator::Rk4`] for models without state.
-    #[default]
     Rk4ExponentialBristle,
+    /// Per substep, [`Integrator::Rk4`] while the bristle is mild — the bound
+    /// a·h ≤ (σ0/F_c)(|v| + 2h|v̇|)·h ≤ 0.5, a sixth of RK4's stability limit — and
+    /// [`Integrator::Rk4ExponentialBristle`] otherwise. Fourth order and as fast as RK4 in the
+    /// Section 5 regime (a·h ≈ 0.03 at 1e-4 s), stiff-safe where it matters. The default.
+    #[default]
+    Hybrid,
 }
 
 impl Integrator {
@@ -51,12 +56,28 @@ impl Integrator {
         M: Mechanics + ?Sized,
         F: FrictionModel + ?Sized,
     {
-        match self {
-            Self::Rk4 => rk4(mech, friction, t, h, s),
-            Self::Rk4ExponentialBristle => rk4_exponential_bristle(mech, friction, t, h, s),
+        let w = mech.inv_inertia();
+        // Stage 1 is the same for all methods.
+        let (tau1, kz1) = friction.torque_and_derivative(s.v, &s.z);
+        let kv1 = w * (mech.force(t, s.x, s.v) - tau1);
+        let explicit = match self {
+            Self::Rk4 => true,
+            Self::Rk4ExponentialBristle => false,
+            Self::Hybrid => {
+                let v_bound = s.v.abs() + 2.0 * h * kv1.abs();
+                friction.bristle_rate_per_velocity() * v_bound * h <= HYBRID_THRESHOLD
+            }
+        };
+        if explicit {
+            rk4(mech, friction, t, h, s, kv1, &kz1);
+        } else {
+            rk4_exponential_bristle(mech, friction, t, h, s, kv1);
         }
     }
 }
+
+/// Largest estimated bristle rate × substep for which [`Integrator::Hybrid`] uses explicit RK4.
+pub const HYBRID_THRESHOLD: f64 = 0.5;
 
 #[inline(always)]
 fn axpy(z: &FrictionState, a: f64, k: &FrictionState) -> FrictionState {
@@ -68,7 +89,7 @@ fn axpy(z: &FrictionState, a: f64, k: &FrictionState) -> FrictionState {
 }
 
 #[inline]
-fn rk4<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState)
+fn rk4<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState, kv1: f64, kz1: &FrictionState)
 where
     M: Mechanics + ?Sized,
     F: FrictionModel + ?Sized,
@@ -77,10 +98,7 @@ where
     let hh = 0.5 * h;
     let (x, v, z) = (s.x, s.v, s.z);
 
-    let (tau1, kz1) = fr.torque_and_derivative(v, &z);
-    let kv1 = w * (mech.force(t, x, v) - tau1);
-
-    let (x2, v2, z2) = (x + hh * v, v + hh * kv1, axpy(&z, hh, &kz1));
+    let (x2, v2, z2) = (x + hh * v, v + hh * kv1, axpy(&z, hh, kz1));
     let (tau2, kz2) = fr.torque_and_derivative(v2, &z2);
     let kv2 = w * (mech.force(t + hh, x2, v2) - tau2);
 
@@ -101,7 +119,7 @@ where
 }
 
 #[inline]
-fn rk4_exponential_bristle<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState)
+fn rk4_exponential_bristle<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState, kv1: f64)
 where
     M: Mechanics + ?Sized,
     F: FrictionModel + ?Sized,
@@ -112,9 +130,6 @@ where
 
     // Each stage sees the bristle state the exact solution gives after the stage offset c·h at the
     // stage velocity, instead of an explicit extrapolation z + c·h·ż that overshoots when a·h > 2.
-    let tau1 = fr.torque(v, &z);
-    let kv1 = w * (mech.force(t, x, v) - tau1);
-
     let (x2, v2) = (x + hh * v, v + hh * kv1);
     let (_, tau2) = fr.advance_and_torque(v2, &z, hh);
     let kv2 = w * (mech.force(t + hh, x2, v2) - tau2);
@@ -181,13 +196,15 @@ mod tests {
             x: 1.0,
             ..Default::default()
         };
-        let mut b = a;
+        let (mut b, mut c) = (a, a);
         for i in 0..1000 {
             let t = i as f64 * 1e-3;
             Integrator::Rk4.step(&Oscillator, &fr, t, 1e-3, &mut a);
             Integrator::Rk4ExponentialBristle.step(&Oscillator, &fr, t, 1e-3, &mut b);
+            Integrator::Hybrid.step(&Oscillator, &fr, t, 1e-3, &mut c);
         }
         assert_eq!(a, b);
+        assert_eq!(a, c);
     }
 
     #[test]
@@ -215,12 +232,14 @@ mod tests {
             v: 1.0,
             z: [0.0],
         };
-        let (mut a, mut b) = (start, start);
+        let (mut a, mut b, mut c) = (start, start, start);
         for i in 0..100 {
             let t = i as f64 * 1e-3;
             Integrator::Rk4.step(&Drive, &fr, t, 1e-3, &mut a);
             Integrator::Rk4ExponentialBristle.step(&Drive, &fr, t, 1e-3, &mut b);
+            Integrator::Hybrid.step(&Drive, &fr, t, 1e-3, &mut c);
         }
+        assert_eq!(b, c, "hybrid must take the stiff-safe branch here");
         assert!(
             a.z[0].is_nan() || a.z[0].abs() >= 1.0,
             "rk4 should diverge, z = {}",

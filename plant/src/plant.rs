@@ -13,7 +13,8 @@ use crate::sensor::{Sensor, SensorConfig};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct IntegratorConfig {
-    /// Integration method. Default: the stiff-safe [`Integrator::Rk4ExponentialBristle`].
+    /// Integration method. Default: [`Integrator::Hybrid`] (RK4, switching to the stiff-safe
+    /// exponential bristle update per substep when a·h is not small).
     pub method: Integrator,
     /// Fixed number of substeps per control period. Default: none, i.e. the fewest substeps with
     /// h ≤ `max_substep`.
@@ -142,6 +143,9 @@ struct SbwMechanics {
     t0: f64,
     /// 1/T of the motor lag, 0 without lag.
     inv_lag: f64,
+    /// δ at the substep start and tanh of it, for the expansion in [`Self::tanh_near`].
+    x0: f64,
+    tanh_x0: f64,
 }
 
 impl SbwMechanics {
@@ -155,6 +159,24 @@ impl SbwMechanics {
     }
 }
 
+impl SbwMechanics {
+    /// tanh(x) by its Taylor expansion about the substep start x0 when |x − x0| ≤ 1e-3 (the RK
+    /// stages move δ by |δ̇| h ≈ 1e-5 rad), else `tanh`. With T = tanh x0, s = 1 − T²:
+    /// tanh(x0 + d) = T + s d (1 − T d + (T² − 1/3) d²) + O(d⁴), and |tanh⁗|/24 < 0.1, so the
+    /// error is below 1e-13 (below 1e-18 at Section 5 steps). Saves three `tanh` per substep.
+    #[inline]
+    fn tanh_near(&self, x: f64) -> f64 {
+        let d = x - self.x0;
+        if d.abs() <= 1e-3 {
+            let t = self.tanh_x0;
+            let s = 1.0 - t * t;
+            t + s * d * (1.0 - t * d + (t * t - 1.0 / 3.0) * d * d)
+        } else {
+            x.tanh()
+        }
+    }
+}
+
 impl Mechanics for SbwMechanics {
     #[inline]
     fn inv_inertia(&self) -> f64 {
@@ -162,7 +184,7 @@ impl Mechanics for SbwMechanics {
     }
     #[inline]
     fn force(&self, t: f64, x: f64, v: f64) -> f64 {
-        self.k * self.actuator_torque(t) - self.b_e * v - self.eta * x.tanh()
+        self.k * self.actuator_torque(t) - self.b_e * v - self.eta * self.tanh_near(x)
     }
 }
 
@@ -303,6 +325,8 @@ impl Plant {
                 tau0: self.actuator_torque,
                 t0,
                 inv_lag: self.inv_lag,
+                x0: self.state.x,
+                tanh_x0: self.state.x.tanh(),
             };
             let friction = &self.config.friction.segments[self.segment].friction;
             let method = self.method;

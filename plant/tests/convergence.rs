@@ -64,7 +64,11 @@ fn halving_the_substep_changes_the_trajectory_by_less_than_2e_9_rad() {
         FrictionPreset::Table1Environment1,
         FrictionPreset::Table1Environment2,
     ] {
-        for method in [Integrator::Rk4, Integrator::Rk4ExponentialBristle] {
+        for method in [
+            Integrator::Rk4,
+            Integrator::Rk4ExponentialBristle,
+            Integrator::Hybrid,
+        ] {
             let a = trajectory(preset, method, 1e-4, 1, SECONDS);
             let b = trajectory(preset, method, 1e-4, 2, SECONDS);
             let d = max_diff(&a, &b);
@@ -93,6 +97,9 @@ fn both_integrators_give_the_same_section_5_trajectory() {
         eprintln!("{preset:?} rk4 vs stiff-safe: {d:e}");
         // Measured: 1e-9 rad, against tracking errors of order 1e-2 rad.
         assert!(d < 3e-9, "{preset:?}: {d:e}");
+        // In this regime (a·h ≈ 0.03) the hybrid method never leaves RK4.
+        let c = trajectory(preset, Integrator::Hybrid, 1e-4, 1, SECONDS);
+        assert_eq!(a, c);
     }
 }
 

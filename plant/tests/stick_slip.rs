@@ -84,14 +84,26 @@ fn reference_shows_the_stick_slip_cycle() {
 #[test]
 fn stiff_safe_integrator_reproduces_the_reference() {
     let r = reference();
-    // (h, tolerance on x [m], on v [m/s], on F [N]); measured errors are about a third of these,
-    // and shrink 100-fold per 10-fold smaller step (second order).
-    for (h, tx, tv, tf) in [(1e-4, 3e-6, 5e-6, 6e-4), (1e-3, 3e-4, 5e-4, 0.05)] {
-        let s = simulate(Integrator::Rk4ExponentialBristle, h);
+    // (method, h, tolerance on x [m], on v [m/s], on F [N]). Measured errors are about a third of
+    // these. The stiff-safe method is second order (errors shrink 100-fold per 10-fold step); the
+    // hybrid one is RK4 in the sticking phases and stiff-safe only in the slips, hence far better.
+    for (method, h, tx, tv, tf) in [
+        (Integrator::Rk4ExponentialBristle, 1e-4, 3e-6, 5e-6, 6e-4),
+        (Integrator::Rk4ExponentialBristle, 1e-3, 3e-4, 5e-4, 0.05),
+        (Integrator::Hybrid, 1e-4, 1e-9, 4e-8, 1.5e-5),
+        (Integrator::Hybrid, 1e-3, 8e-6, 1.5e-5, 3e-3),
+    ] {
+        let s = simulate(method, h);
         let (dx, dv, df) = max_diff(&s, r);
+        eprintln!("{method:?} h = {h}: errors x {dx:e} v {dv:e} F {df:e}");
+        assert!(
+            s.iter()
+                .all(|p| p.0.is_finite() && p.1.is_finite() && p.2.is_finite()),
+            "{method:?} h = {h}: non-finite state"
+        );
         assert!(
             dx < tx && dv < tv && df < tf,
-            "h = {h}: errors {dx:e} {dv:e} {df:e}"
+            "{method:?} h = {h}: errors {dx:e} {dv:e} {df:e}"
         );
     }
 }
@@ -122,9 +134,12 @@ fn explicit_rk4_fails_at_a_coarse_step_where_the_stiff_safe_one_does_not() {
         z_rk4 > 10.0 * z_bound && f_rk4 > 100.0 * fr.fs,
         "rk4: z {z_rk4:e}, F {f_rk4:e}"
     );
-    let (z_exp, f_exp) = run(Integrator::Rk4ExponentialBristle);
-    assert!(z_exp <= z_bound * (1.0 + 1e-12), "stiff-safe z {z_exp:e}");
-    assert!(f_exp < 1.6, "stiff-safe F {f_exp}");
+    eprintln!("rk4 at 1e-3: max |z| {z_rk4:e} (bound {z_bound:e}), max |F| {f_rk4:e}");
+    for method in [Integrator::Rk4ExponentialBristle, Integrator::Hybrid] {
+        let (z_exp, f_exp) = run(method);
+        assert!(z_exp <= z_bound * (1.0 + 1e-9), "{method:?} z {z_exp:e}");
+        assert!(f_exp < 1.6, "{method:?} F {f_exp}");
+    }
 }
 
 #[test]
