@@ -546,3 +546,299 @@ impl Controller for Ait2fls {
         &self.theta
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Reference;
+
+    fn input(t: f64, delta: f64) -> ControlInput {
+        ControlInput {
+            t,
+            delta,
+            reference: Reference::default(),
+            rate: None,
+            friction_torque: None,
+        }
+    }
+
+    /// Drives the controller with a measured angle sequence δ(t) for `n` steps.
+    fn drive(c: &mut Ait2fls, n: usize, delta: impl Fn(f64) -> f64) -> Vec<ControlOutput> {
+        let ts = c.period();
+        (0..n)
+            .map(|k| {
+                let t = k as f64 * ts;
+                c.step(&input(t, delta(t)))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn names_and_presets() {
+        for name in Ait2flsConfig::PRESETS {
+            let cfg = Ait2flsConfig::preset(name).expect("known");
+            let c = Ait2fls::new(cfg, 1e-4).expect("preset builds");
+            let want = if name.ends_with("at1fls") {
+                "at1fls"
+            } else {
+                "ait2fls"
+            };
+            assert_eq!(c.name(), want);
+            assert_eq!(c.theta().len(), 5);
+        }
+        assert!(Ait2flsConfig::preset("section7").is_none());
+        assert_eq!(Ait2flsConfig::default(), Ait2flsConfig::section5());
+    }
+
+    #[test]
+    fn presets_round_trip_through_toml() {
+        for name in Ait2flsConfig::PRESETS {
+            let cfg = Ait2flsConfig::preset(name).expect("known");
+            let text = toml::to_string(&cfg).expect("serialises");
+            let back: Ait2flsConfig = toml::from_str(&text).expect("parses");
+            assert_eq!(back, cfg, "{name}:\n{text}");
+        }
+    }
+
+    #[test]
+    fn partial_toml_falls_back_to_section5_and_typos_are_rejected() {
+        let cfg: Ait2flsConfig =
+            toml::from_str("fuzzy_type = \"type1_upper\"\ngamma1 = 1e6\n").expect("parses");
+        assert_eq!(cfg.gamma1, 1e6);
+        assert_eq!(cfg.kc, [100.0, 3200.0]);
+        assert_eq!(cfg.fuzzy_type, FuzzyType::Type1Upper);
+        assert!(toml::from_str::<Ait2flsConfig>("gama1 = 1e6").is_err());
+        let nested =
+            "[discretisation]\nobserver = \"zero_order_hold\"\nadaptaton = \"forward_euler\"\n";
+        assert!(toml::from_str::<Ait2flsConfig>(nested).is_err());
+    }
+
+    #[test]
+    fn bad_configurations_name_field_and_value() {
+        let msg = |cfg: Ait2flsConfig, ts: f64| Ait2fls::new(cfg, ts).unwrap_err().to_string();
+        let s5 = Ait2flsConfig::section5;
+        let m = msg(
+            Ait2flsConfig {
+                gamma1: f64::NAN,
+                ..s5()
+            },
+            1e-4,
+        );
+        assert!(m.contains("gamma1") && m.contains("NaN"), "{m}");
+        let m = msg(
+            Ait2flsConfig {
+                sigma0: 0.0,
+                ..s5()
+            },
+            1e-4,
+        );
+        assert!(m.contains("sigma0 = 0"), "{m}");
+        let m = msg(
+            Ait2flsConfig {
+                theta0: vec![0.0; 4],
+                ..s5()
+            },
+            1e-4,
+        );
+        assert!(
+            m.contains("theta0 has 4 entries") && m.contains("5 rules"),
+            "{m}"
+        );
+        let m = msg(s5(), 0.0);
+        assert!(m.contains("ts = 0"), "{m}");
+        let m = msg(
+            Ait2flsConfig {
+                kc: [100.0, -1.0],
+                ..s5()
+            },
+            1e-4,
+        );
+        assert!(m.contains("Hurwitz") && m.contains("-1"), "{m}");
+        let m = msg(
+            Ait2flsConfig {
+                projection_bound: 500.0,
+                ..s5()
+            },
+            1e-4,
+        );
+        assert!(m.contains("projection_bound = 500"), "{m}");
+        let mut bad_mf = s5();
+        bad_mf.rule_base.inputs[1].sets[2].upper = crate::fuzzy::MembershipFunction::Gaussian {
+            mean: 0.0,
+            sigma: -0.1,
+        };
+        let m = msg(bad_mf, 1e-4);
+        assert!(m.contains("inputs[1].sets[2].upper.sigma = -0.1"), "{m}");
+        // The paper's sigmoids cross beyond |x| = 1.03: rejected if asked to.
+        let mut reject = s5();
+        reject.rule_base.lower_policy = crate::fuzzy::LowerPolicy::Reject;
+        let m = msg(reject, 1e-4);
+        assert!(m.contains("lower membership exceeds upper"), "{m}");
+    }
+
+    #[test]
+    fn design_report_carries_the_papers_numbers() {
+        let c = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        let r = c.design_report();
+        assert!((r.ko_p1[0] - 14.71).abs() < 0.01 && (r.ko_p1[1] - 1.567).abs() < 1e-3);
+        assert!(!r.warnings.is_empty());
+    }
+
+    #[test]
+    fn at_rest_with_zero_error_the_output_is_zero() {
+        for cfg in [Ait2flsConfig::section5(), Ait2flsConfig::section5_at1fls()] {
+            let mut c = Ait2fls::new(cfg, 1e-4).expect("builds");
+            // Θ(0) is antisymmetric and the sets symmetric: τ̂(0) = 0.
+            let out = drive(&mut c, 10, |_| 0.0);
+            for o in out {
+                assert!(o.tau_sm.abs() < 1e-9, "{}", o.tau_sm);
+            }
+        }
+    }
+
+    #[test]
+    fn in_the_dead_zone_only_theta_adapts() {
+        let mut c = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        // |e| = 0.002 < ε = 0.005.
+        let out = drive(&mut c, 2000, |_| 0.002);
+        let last = out.last().expect("steps").diagnostics;
+        assert_eq!((last.zeta, last.varpi_hat, last.sigma), (0.0, 0.0, 0.001));
+        assert_eq!(last.nussbaum, 1.0);
+        assert!(c.theta() != Ait2flsConfig::section5().theta0.as_slice());
+        // τ_r = KoᵀP1ê only (ϖ̂ = 0), N = 1.
+        let kp = c.design_report().ko_p1;
+        let want = kp[0] * last.e_hat[0] + kp[1] * last.e_hat[1];
+        assert!((last.tau_r - want).abs() < 1e-12 * (1.0 + want.abs()));
+    }
+
+    #[test]
+    fn outside_the_dead_zone_the_nussbaum_machinery_moves() {
+        let cfg = Ait2flsConfig {
+            epsilon: 0.001,
+            varpi0: 1.0,
+            gamma2: 10.0,
+            gamma3: 50.0,
+            ..Ait2flsConfig::section5()
+        };
+        let mut c = Ait2fls::new(cfg, 1e-4).expect("builds");
+        let out = drive(&mut c, 5000, |t| 0.02 * (1.0 + (3.0 * t).sin()));
+        let d = out.last().expect("steps").diagnostics;
+        assert!(d.zeta != 0.0, "ζ stayed 0");
+        assert!(d.varpi_hat > 1.0, "ϖ̂ did not grow: {}", d.varpi_hat);
+        // σ decays as exp(−γ3 t) while gated: 0.001·exp(−50·0.5) (0.5 s).
+        let want_sigma = 0.001 * (-50.0f64 * 0.4999).exp();
+        assert!(
+            (d.sigma / want_sigma - 1.0).abs() < 1e-2,
+            "{} vs {want_sigma}",
+            d.sigma
+        );
+        assert_eq!(d.nussbaum, nussbaum(d.zeta));
+        let robust = d.tau_r / d.nussbaum;
+        let want = d.y_tilde * d.varpi_hat * d.varpi_hat
+            / (d.varpi_hat * d.y_tilde.abs() + d.sigma * d.sigma)
+            + c.design_report().ko_p1[0] * d.e_hat[0]
+            + c.design_report().ko_p1[1] * d.e_hat[1];
+        assert!(
+            (robust - want).abs() < 1e-9 * (1.0 + want.abs()),
+            "{robust} vs {want}"
+        );
+    }
+
+    #[test]
+    fn zeta_saturates_without_overflow() {
+        let cfg = Ait2flsConfig {
+            epsilon: 0.0,
+            varpi0: 1e3,
+            zeta_max: 4.0,
+            ..Ait2flsConfig::section5()
+        };
+        let mut c = Ait2fls::new(cfg, 1e-4).expect("builds");
+        let out = drive(&mut c, 20000, |t| 0.5 * (5.0 * t).sin());
+        for o in &out {
+            assert!(o.tau_sm.is_finite());
+            assert!(o.diagnostics.zeta.abs() <= 4.0);
+        }
+        assert!(
+            out.iter().any(|o| o.diagnostics.zeta.abs() == 4.0),
+            "never saturated"
+        );
+        // A Nussbaum gain of the wrong sign flips the robust term (first step after a reset
+        // integrates nothing, so ζ is exactly the value set).
+        c.reset();
+        c.set_robust_state(2.0, 0.0, 1e-3);
+        let o = c.step(&input(2.0, 0.01));
+        assert!((o.diagnostics.nussbaum + 4f64.exp()).abs() < 1e-9);
+        let kp = c.design_report().ko_p1;
+        let e_hat = o.diagnostics.e_hat;
+        let linear = kp[0] * e_hat[0] + kp[1] * e_hat[1];
+        assert!((o.diagnostics.tau_r - linear * o.diagnostics.nussbaum).abs() < 1e-12);
+    }
+
+    #[test]
+    fn projection_keeps_theta_in_the_ball() {
+        let theta0 = Ait2flsConfig::section5().theta0;
+        let norm0 = theta0.iter().map(|t| t * t).sum::<f64>().sqrt();
+        let cfg = Ait2flsConfig {
+            projection_bound: norm0 + 1.0,
+            ..Ait2flsConfig::section5()
+        };
+        let mut c = Ait2fls::new(cfg, 1e-4).expect("builds");
+        let out = drive(&mut c, 20000, |t| 0.03 * (2.0 * t).sin() + 0.01);
+        assert!(
+            out.iter().any(|o| o.diagnostics.projection_active),
+            "never projected"
+        );
+        for o in &out {
+            assert!(o.diagnostics.theta_norm <= (norm0 + 1.0) * (1.0 + 1e-12));
+        }
+        // Without the tight bound the same drive leaves the ball.
+        let mut free = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        let out = drive(&mut free, 20000, |t| 0.03 * (2.0 * t).sin() + 0.01);
+        assert!(out.iter().any(|o| o.diagnostics.theta_norm > norm0 + 1.0));
+    }
+
+    #[test]
+    fn non_finite_measurements_keep_the_state_finite() {
+        let mut c = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        drive(&mut c, 100, |_| 0.001);
+        for bad in [f64::NAN, f64::INFINITY] {
+            let o = c.step(&input(0.01, bad));
+            assert!(o.tau_sm.is_finite());
+        }
+        let o = c.step(&input(0.0101, 0.001));
+        assert!(o.tau_sm.is_finite() && c.theta().iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn reset_reproduces_the_run_bit_for_bit() {
+        let mut c = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        let a = drive(&mut c, 3000, |t| 0.01 * (4.0 * t).sin());
+        c.reset();
+        let b = drive(&mut c, 3000, |t| 0.01 * (4.0 * t).sin());
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn type1_and_it2_differ_only_in_the_fuzzy_part() {
+        let mut it2 = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        let mut t1 = Ait2fls::new(Ait2flsConfig::section5_at1fls(), 1e-4).expect("builds");
+        let a = drive(&mut it2, 500, |t| 0.01 * (4.0 * t).sin());
+        let b = drive(&mut t1, 500, |t| 0.01 * (4.0 * t).sin());
+        let (da, db) = (a[499].diagnostics, b[499].diagnostics);
+        // Same observer (driven by the same measurements), different fuzzy estimate.
+        assert_eq!(da.e_hat, db.e_hat);
+        assert!(da.tau_fric_hat != db.tau_fric_hat);
+    }
+
+    #[test]
+    fn torque_limit_saturates_and_flags() {
+        let cfg = Ait2flsConfig {
+            torque_limit: Some(1.0),
+            ..Ait2flsConfig::section5()
+        };
+        let mut c = Ait2fls::new(cfg, 1e-4).expect("builds");
+        let out = drive(&mut c, 100, |_| 0.2);
+        assert!(out.iter().all(|o| o.tau_sm.abs() <= 1.0));
+        assert!(out.iter().any(|o| o.diagnostics.saturated));
+    }
+}
