@@ -956,6 +956,12 @@ mod tests {
         };
         assert_eq!(s.steps, vec![(1.0, 0.2), (2.5, -0.2)]);
         assert_eq!(s.transition, Transition::RateLimit { rate: 0.5 });
+        // TOML integers are accepted where floats are expected.
+        let c = parse("kind = \"steps\"\nsteps = [[53, -0.3], [124, 0]]").unwrap();
+        let ReferenceConfig::Steps(s) = &c else {
+            panic!("{c:?}")
+        };
+        assert_eq!(s.steps, vec![(53.0, -0.3), (124.0, 0.0)]);
         let c = parse("kind = \"preset\"\nname = \"table6_steps\"").unwrap();
         assert_eq!(
             c,
