@@ -1,4 +1,6 @@
-//! One control period (Ts = 1e-4 s) of the plant with LuGre friction (Section 5, Environment 1).
+//! One control period (Ts = 1e-4 s) of the plant with LuGre friction (Section 5, Environment 1),
+//! inside a realistic closed loop: a PD law with model feedforward tracking δ_d = 0.3 sin(0.4 t)
+//! (a few ns; the reference comes from a rotation recurrence, no trigonometry per step).
 
 use std::hint::black_box;
 
@@ -8,50 +10,72 @@ use sbw_plant::{
     PlantConfig,
 };
 
-fn plant(method: Integrator, friction: FrictionSchedule) -> Plant {
-    Plant::new(PlantConfig {
-        friction,
-        integrator: IntegratorConfig {
-            method,
+const TS: f64 = 1e-4;
+
+struct Loop {
+    plant: Plant,
+    /// (sin, cos) of 0.4 t, advanced by a rotation each step.
+    sc: (f64, f64),
+    rot: (f64, f64),
+}
+
+impl Loop {
+    fn new(method: Integrator, friction: FrictionSchedule) -> Self {
+        let plant = Plant::new(PlantConfig {
+            friction,
+            integrator: IntegratorConfig {
+                method,
+                ..Default::default()
+            },
             ..Default::default()
-        },
-        ..Default::default()
-    })
-    .unwrap()
+        })
+        .unwrap();
+        Self {
+            plant,
+            sc: (0.0, 1.0),
+            rot: ((0.4 * TS).sin(), (0.4 * TS).cos()),
+        }
+    }
+
+    #[inline]
+    fn control(&mut self) -> f64 {
+        let (s, c) = self.sc;
+        self.sc = (
+            s * self.rot.1 + c * self.rot.0,
+            c * self.rot.1 - s * self.rot.0,
+        );
+        let (d, dd) = (0.3 * s, 0.12 * c);
+        let p = &self.plant;
+        // J_e (Kp e + Kd ė) + B_e δ̇_d + η δ_d (tanh δ_d ≈ δ_d is fine for a load generator).
+        (5.258 * (400.0 * (d - p.angle()) + 40.0 * (dd - p.rate())) + 16.2 * dd + 950.0 * d) / 18.0
+    }
 }
 
 fn bench(c: &mut Criterion) {
     let lugre = || FrictionSchedule::constant(Friction::LuGre(LuGre::default()));
-    for (name, method) in [
+    for (name, method, friction) in [
+        ("plant_step_lugre_hybrid", Integrator::Hybrid, lugre()),
+        ("plant_step_lugre_rk4", Integrator::Rk4, lugre()),
         (
             "plant_step_lugre_rk4_exponential_bristle",
             Integrator::Rk4ExponentialBristle,
+            lugre(),
         ),
-        ("plant_step_lugre_rk4", Integrator::Rk4),
-        ("plant_step_lugre_hybrid", Integrator::Hybrid),
+        (
+            "plant_step_environment2_hybrid",
+            Integrator::Hybrid,
+            FrictionPreset::Table1Environment2.schedule(),
+        ),
     ] {
-        let mut p = plant(method, lugre());
-        let mut k = 0u64;
+        let mut l = Loop::new(method, friction);
         c.bench_function(name, |b| {
             b.iter(|| {
-                // A slowly varying command keeps the wheel sliding back and forth.
-                k = k.wrapping_add(1);
-                let tau = if (k / 20_000) % 2 == 0 { 120.0 } else { -120.0 };
-                p.step(black_box(tau), black_box(1e-4));
-                black_box(p.angle())
+                let tau = l.control();
+                l.plant.step(black_box(tau), black_box(TS));
+                black_box(l.plant.angle())
             })
         });
     }
-    let mut p = plant(
-        Integrator::default(),
-        FrictionPreset::Table1Environment2.schedule(),
-    );
-    c.bench_function("plant_step_environment2_coulomb_segment", |b| {
-        b.iter(|| {
-            p.step(black_box(50.0), black_box(1e-4));
-            black_box(p.angle())
-        })
-    });
 }
 
 criterion_group!(benches, bench);
