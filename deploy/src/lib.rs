@@ -4,7 +4,7 @@
 pub mod toml_loc;
 pub mod scenario;
 pub mod sim;
-mod fuzzy_bridge;
+pub mod fuzzy_bridge;
 pub mod output;
 pub mod plot;
 pub mod cli;

@@ -31,6 +31,7 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use sbw_controller::ait2fls::Ait2flsConfig;
 use sbw_controller::kalman::MeasurementFilterConfig;
 use sbw_controller::metrics::MetricsConfig;
 use sbw_controller::nastsm::NastsmConfig;
@@ -93,10 +94,10 @@ pub struct ControllerSections {
     pub default: ControllerKind,
     /// AIT2FLSC configuration (Section 5 defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub ait2fls: Option<toml::Table>,
+    pub ait2fls: Option<Ait2flsConfig>,
     /// AT1FLSC configuration (when absent: the AIT2FLSC section with type-1 sets).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub at1fls: Option<toml::Table>,
+    pub at1fls: Option<Ait2flsConfig>,
     /// NASTSM configuration (Eqs. 59-66 defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub nastsm: Option<NastsmConfig>,
