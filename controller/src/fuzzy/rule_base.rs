@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::FuzzyError;
-use super::membership::{It2Set, LowerPolicy};
+use super::membership::{It2Set, LowerPolicy, PreparedMf};
 use super::type_reduction::{TypeReduced, TypeReducer, TypeReductionWorkspace};
 
 /// t-norm ⋆ of Eq. 13.
@@ -167,8 +167,8 @@ impl RuleBaseConfig {
 pub struct It2RuleBase {
     tnorm: TNorm,
     sets: Vec<It2Set>,
-    /// First set of input i in `sets`.
-    offsets: Vec<usize>,
+    /// (input index, UMF, LMF) of every set, constants precomputed.
+    prepared: Vec<(usize, PreparedMf, PreparedMf)>,
     /// antecedent set (global index in `sets`) of rule j, input i at j·n + i.
     antecedents: Vec<usize>,
     n: usize,
@@ -186,9 +186,16 @@ impl It2RuleBase {
         let n = config.inputs.len();
         let mut offsets = Vec::with_capacity(n);
         let mut sets = Vec::new();
-        for input in &config.inputs {
+        let mut prepared = Vec::new();
+        for (i, input) in config.inputs.iter().enumerate() {
             offsets.push(sets.len());
             sets.extend(input.sets.iter().copied());
+            prepared.extend(
+                input
+                    .sets
+                    .iter()
+                    .map(|s| (i, PreparedMf::new(&s.upper), PreparedMf::new(&s.lower))),
+            );
         }
         let antecedents = rows
             .iter()
@@ -200,7 +207,7 @@ impl It2RuleBase {
             mu_lo: vec![0.0; sets.len()],
             mu_hi: vec![0.0; sets.len()],
             sets,
-            offsets,
+            prepared,
             antecedents,
             n,
             f_lo: vec![0.0; m],
@@ -235,17 +242,19 @@ impl It2RuleBase {
         Ok(())
     }
 
-    fn input_of(&self, set: usize) -> usize {
-        self.offsets.partition_point(|&o| o <= set) - 1
+    /// The IT2 sets, all inputs concatenated.
+    pub fn sets(&self) -> &[It2Set] {
+        &self.sets
     }
 
     /// Firing intervals [f̲ʲ, f̄ʲ] of every rule at x (Eq. 13, singleton fuzzifier). Each set
     /// is evaluated once, however many rules use it.
     pub fn fire(&mut self, x: &[f64]) -> Result<(&[f64], &[f64]), FuzzyError> {
         self.check_input(x)?;
-        for s in 0..self.sets.len() {
-            let (lo, hi) = self.sets[s].eval(x[self.input_of(s)]);
-            self.mu_lo[s] = lo;
+        for (s, (input, upper, lower)) in self.prepared.iter().enumerate() {
+            let hi = upper.eval(x[*input]);
+            // LMF clipped to the UMF, as in It2Set::eval.
+            self.mu_lo[s] = lower.eval(x[*input]).min(hi);
             self.mu_hi[s] = hi;
         }
         self.combine(true);
@@ -256,8 +265,8 @@ impl It2RuleBase {
     /// Section 5 uses "the upper bound of the corresponding membership function").
     pub fn fire_upper(&mut self, x: &[f64]) -> Result<&[f64], FuzzyError> {
         self.check_input(x)?;
-        for s in 0..self.sets.len() {
-            self.mu_hi[s] = self.sets[s].upper.eval(x[self.input_of(s)]);
+        for (s, (input, upper, _)) in self.prepared.iter().enumerate() {
+            self.mu_hi[s] = upper.eval(x[*input]);
         }
         self.combine(false);
         Ok(&self.f_hi)
@@ -410,8 +419,8 @@ mod tests {
             let (lo, hi) = (lo.to_vec(), hi.to_vec());
             let a = cfg.inputs[0].sets[0].eval(x[0]);
             let b = cfg.inputs[1].sets[2].eval(x[1]);
-            assert_eq!(lo[0], tnorm.apply(a.0, b.0));
-            assert_eq!(hi[0], tnorm.apply(a.1, b.1));
+            assert!((lo[0] - tnorm.apply(a.0, b.0)).abs() < 1e-15);
+            assert!((hi[0] - tnorm.apply(a.1, b.1)).abs() < 1e-15);
             let up = rb.fire_upper(&x).expect("finite");
             assert_eq!(up[0], hi[0]);
         }

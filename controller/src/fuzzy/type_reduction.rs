@@ -210,8 +210,9 @@ impl TypeReductionWorkspace {
             return Ok(TypeReduced::default());
         }
         let mut y = 0.0;
+        let inv = 1.0 / den;
         for i in 0..firing.len() {
-            let xi = firing[i] / den;
+            let xi = firing[i] * inv;
             self.xi_l[i] = xi;
             self.xi_r[i] = xi;
             y += b[i] * xi;
@@ -247,10 +248,11 @@ impl TypeReductionWorkspace {
             0
         };
         let (mut y_l, mut y_r) = (0.0, 0.0);
+        let (inv_l, inv_r) = (1.0 / d_l, 1.0 / d_r);
         for k in 0..m {
             let orig = self.order[k];
-            let wl = if k < l { hi[k] } else { lo[k] } / d_l;
-            let wr = if k < r { lo[k] } else { hi[k] } / d_r;
+            let wl = if k < l { hi[k] } else { lo[k] } * inv_l;
+            let wr = if k < r { lo[k] } else { hi[k] } * inv_r;
             self.xi_l[orig] = wl;
             self.xi_r[orig] = wr;
             y_l += self.b[k] * wl;
