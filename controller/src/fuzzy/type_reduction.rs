@@ -14,7 +14,8 @@
 //! All three reducers are exact: at their fixed point every rule with b_i < y_l takes f̄_i and
 //! every rule with b_i > y_l takes f̲_i, which makes y_l the minimum of Eq. 14 over the whole
 //! firing box (and symmetrically for y_r); the tests compare them with a brute-force search
-//! over all switch points. Ties (equal consequents, b_i = y) may give different but equally
+//! over all switch points. A final local check of the switch point with fresh sums guards the
+//! one place where rounding can break this (see `polish`). Ties (equal consequents, b_i = y) may give different but equally
 //! optimal switch points; y_l and y_r are the same.
 //!
 //! Zero total firing (Σ f̄ = 0, hence Σ f̲ = 0): Eq. 14 is undefined. We return y_l = y_r = 0,
@@ -190,11 +191,21 @@ impl TypeReductionWorkspace {
         }
         self.sort(b, lower, upper);
         let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
+        // The first and last rule that fire at all bound the switch points: y_l ≥ b of the
+        // first and y_r ≤ b of the last, so they always take f̄ there. This keeps every
+        // candidate denominator positive even when rounding puts y just outside [b_1, b_M].
+        let first = hi.iter().position(|&h| h > 0.0).unwrap_or(0);
+        let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(hi.len() - 1);
+        let (min_l, max_r) = (first + 1, last);
         let (l, r) = match reducer {
-            TypeReducer::KarnikMendel => (km_left(sb, lo, hi), km_right(sb, lo, hi)),
-            TypeReducer::EnhancedKarnikMendel => (ekm_left(sb, lo, hi), ekm_right(sb, lo, hi)),
+            TypeReducer::KarnikMendel => (km_left(sb, lo, hi, min_l), km_right(sb, lo, hi, max_r)),
+            TypeReducer::EnhancedKarnikMendel => {
+                (ekm_left(sb, lo, hi, min_l), ekm_right(sb, lo, hi, max_r))
+            }
             TypeReducer::Eiasc => (eiasc_left(sb, lo, hi), eiasc_right(sb, lo, hi)),
         };
+        let l = polish(sb, hi, lo, l, |a, b| a < b);
+        let r = polish(sb, lo, hi, r, |a, b| a > b);
         Ok(self.finish(l, r))
     }
 
@@ -210,9 +221,9 @@ impl TypeReductionWorkspace {
             return Ok(TypeReduced::default());
         }
         let mut y = 0.0;
-        let inv = 1.0 / den;
+        // Division, not a reciprocal: 1/den overflows for subnormal firing (found by proptest).
         for i in 0..firing.len() {
-            let xi = firing[i] * inv;
+            let xi = firing[i] / den;
             self.xi_l[i] = xi;
             self.xi_r[i] = xi;
             y += b[i] * xi;
@@ -248,11 +259,11 @@ impl TypeReductionWorkspace {
             0
         };
         let (mut y_l, mut y_r) = (0.0, 0.0);
-        let (inv_l, inv_r) = (1.0 / d_l, 1.0 / d_r);
+        // Divisions, not reciprocals: 1/d overflows for subnormal firing strengths.
         for k in 0..m {
             let orig = self.order[k];
-            let wl = if k < l { hi[k] } else { lo[k] } * inv_l;
-            let wr = if k < r { lo[k] } else { hi[k] } * inv_r;
+            let wl = if k < l { hi[k] } else { lo[k] } / d_l;
+            let wr = if k < r { lo[k] } else { hi[k] } / d_r;
             self.xi_l[orig] = wl;
             self.xi_r[orig] = wr;
             y_l += self.b[k] * wl;
@@ -297,14 +308,82 @@ fn mid_point(b: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
 /// Counting ties as "upper" guarantees a positive denominator: y is a weighted average with
 /// positive weights only on rules with f̄ > 0, so some such rule has b_i ≤ y.
 #[inline]
-fn left_switch(b: &[f64], y: f64) -> usize {
-    b.partition_point(|&v| v <= y)
+fn left_switch(b: &[f64], y: f64, min_l: usize) -> usize {
+    b.partition_point(|&v| v <= y).max(min_l)
 }
 
 /// Switch point for y_r: every rule with b_i < y takes f̲ (ties take f̄, same argument).
 #[inline]
-fn right_switch(b: &[f64], y: f64) -> usize {
-    b.partition_point(|&v| v < y)
+fn right_switch(b: &[f64], y: f64, max_r: usize) -> usize {
+    b.partition_point(|&v| v < y).min(max_r)
+}
+
+/// Local check of a switch point with fresh sums: walk towards a better neighbour (smaller y
+/// for y_l, larger for y_r) and return the best switch point seen.
+///
+/// In exact arithmetic the fixed point of KM/EKM/EIASC needs no check (y(k) is unimodal in k
+/// and the fixed point is its extremum). In floating point, firing strengths spanning many
+/// orders of magnitude (a sigmoid tail of 1e-22 next to 0.5, or 1e-203 next to 1e-85) can round
+/// y(k) onto a consequent b_k, and the tie then picks the wrong side: y_l = 411 instead of 0 in
+/// a case the property tests found. The walk crosses plateaus (rules with f̲ = f̄ change nothing;
+/// ties change y only by rounding) and stops at the first strictly worse neighbour, so in the
+/// common case it costs two extra O(M) sums per end point.
+#[inline]
+fn polish(
+    b: &[f64],
+    first: &[f64],
+    rest: &[f64],
+    k: usize,
+    better: impl Fn(f64, f64) -> bool,
+) -> usize {
+    let y_at = |k: usize| {
+        let (n, d) = split_sums(b, first, rest, k);
+        if d > 0.0 { Some(n / d) } else { None }
+    };
+    let Some(y0) = y_at(k) else {
+        return k;
+    };
+    let m = b.len();
+    let mut best = (k, y0);
+    // Downwards: moving the switch point from j + 1 to j changes rule j.
+    let (mut j, mut y) = (k, y0);
+    while j > 0 {
+        j -= 1;
+        if first[j] == rest[j] {
+            continue;
+        }
+        match y_at(j) {
+            Some(y2) if !better(y, y2) => {
+                if better(y2, best.1) {
+                    best = (j, y2);
+                }
+                y = y2;
+            }
+            _ => break,
+        }
+    }
+    if best.0 != k {
+        return best.0;
+    }
+    // Upwards: moving from j to j + 1 changes rule j.
+    let (mut j, mut y) = (k, y0);
+    while j < m {
+        let changed = j;
+        j += 1;
+        if first[changed] == rest[changed] {
+            continue;
+        }
+        match y_at(j) {
+            Some(y2) if !better(y, y2) => {
+                if better(y2, best.1) {
+                    best = (j, y2);
+                }
+                y = y2;
+            }
+            _ => break,
+        }
+    }
+    best.0
 }
 
 /// Iteration cap: KM converges in at most M iterations; the cap only guards rounding cycles.
@@ -312,11 +391,11 @@ fn cap(m: usize) -> usize {
     m + 2
 }
 
-fn km_left(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let mut k = left_switch(b, mid_point(b, lo, hi));
+fn km_left(b: &[f64], lo: &[f64], hi: &[f64], min_l: usize) -> usize {
+    let mut k = left_switch(b, mid_point(b, lo, hi), min_l);
     for _ in 0..cap(b.len()) {
         let (num, den) = split_sums(b, hi, lo, k);
-        let k2 = left_switch(b, num / den);
+        let k2 = left_switch(b, num / den, min_l);
         if k2 == k {
             return k;
         }
@@ -325,11 +404,11 @@ fn km_left(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
     eiasc_left(b, lo, hi)
 }
 
-fn km_right(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let mut k = right_switch(b, mid_point(b, lo, hi));
+fn km_right(b: &[f64], lo: &[f64], hi: &[f64], max_r: usize) -> usize {
+    let mut k = right_switch(b, mid_point(b, lo, hi), max_r);
     for _ in 0..cap(b.len()) {
         let (num, den) = split_sums(b, lo, hi, k);
-        let k2 = right_switch(b, num / den);
+        let k2 = right_switch(b, num / den, max_r);
         if k2 == k {
             return k;
         }
@@ -345,16 +424,16 @@ fn ekm_start(m: usize, ratio: f64) -> usize {
     k.clamp(1.min(m), m.saturating_sub(1).max(1.min(m)))
 }
 
-fn ekm_left(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let mut k = ekm_start(b.len(), 2.4);
+fn ekm_left(b: &[f64], lo: &[f64], hi: &[f64], min_l: usize) -> usize {
+    let mut k = ekm_start(b.len(), 2.4).max(min_l);
     let (mut num, mut den) = split_sums(b, hi, lo, k);
     if den <= 0.0 {
         // The heuristic start has no weight at all: restart from the KM mid point.
-        k = left_switch(b, mid_point(b, lo, hi));
+        k = left_switch(b, mid_point(b, lo, hi), min_l);
         (num, den) = split_sums(b, hi, lo, k);
     }
     for _ in 0..cap(b.len()) {
-        let k2 = left_switch(b, num / den);
+        let k2 = left_switch(b, num / den, min_l);
         if k2 == k {
             return k;
         }
@@ -382,15 +461,15 @@ fn ekm_left(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
     eiasc_left(b, lo, hi)
 }
 
-fn ekm_right(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let mut k = ekm_start(b.len(), 1.7);
+fn ekm_right(b: &[f64], lo: &[f64], hi: &[f64], max_r: usize) -> usize {
+    let mut k = ekm_start(b.len(), 1.7).min(max_r);
     let (mut num, mut den) = split_sums(b, lo, hi, k);
     if den <= 0.0 {
-        k = right_switch(b, mid_point(b, lo, hi));
+        k = right_switch(b, mid_point(b, lo, hi), max_r);
         (num, den) = split_sums(b, lo, hi, k);
     }
     for _ in 0..cap(b.len()) {
-        let k2 = right_switch(b, num / den);
+        let k2 = right_switch(b, num / den, max_r);
         if k2 == k {
             return k;
         }
@@ -567,6 +646,12 @@ mod tests {
                     1 => (0.0..1.0f64).prop_map(|a| (0.0, a)),
                     1 => Just((0.0, 0.0)),
                     1 => (0.0..1.0f64).prop_map(|a| (a, a)),
+                    // Firing spanning hundreds of orders of magnitude (Gaussian and sigmoid
+                    // tails), subnormals included: where rounding bites.
+                    1 => (-320.0..0.0f64, 0.0..1.0f64).prop_map(|(e, f)| {
+                        let v = 10f64.powf(e);
+                        (v * f.round(), v)
+                    }),
                 ],
                 m,
             );
