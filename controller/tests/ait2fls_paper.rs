@@ -199,3 +199,41 @@ fn environment2_reproduces_table3() {
         }
     }
 }
+
+/// The Section 6 (HIL) preset on the simulated Section 5 plant. The paper's Table 5 comes from a
+/// real bench (MAE 0.0652 AIT2FLSC, 0.0718 AT1FLSC), so only the qualitative result is checked:
+/// stable at a dSPACE-like Ts = 1 ms, no design warning, AIT2FLSC better than AT1FLSC.
+/// Measured: max |e| ≈ 0.091 vs 0.094 rad over 60 s.
+#[test]
+fn section6_preset_is_stable_on_the_simulated_plant() {
+    let max_err = |config: Ait2flsConfig| {
+        let ts = 1e-3;
+        let mut ctrl = Ait2fls::new(config, ts).expect("valid preset");
+        assert!(ctrl.design_report().warnings.is_empty());
+        let mut plant = Plant::new(PlantConfig::default()).expect("plant");
+        let reference = ReferenceGenerator::new(&ReferenceConfig::default()).expect("sine");
+        let mut worst = 0.0f64;
+        for k in 0..60_000u32 {
+            let t = f64::from(k) * ts;
+            let r = reference.sample(t);
+            let delta = plant.measure();
+            worst = worst.max((delta - r.delta_d).abs());
+            let out = ctrl.step(&ControlInput {
+                t,
+                delta,
+                reference: r,
+                rate: None,
+                friction_torque: None,
+            });
+            plant.step(out.tau_sm, ts);
+        }
+        worst
+    };
+    let (a, b) = (
+        max_err(Ait2flsConfig::section6()),
+        max_err(Ait2flsConfig::section6_at1fls()),
+    );
+    eprintln!("Section 6 preset, simulated plant: max |e| AIT2FLSC {a:.4e}, AT1FLSC {b:.4e}");
+    assert!(a < 0.15 && b < 0.15, "{a} {b}");
+    assert!(a < b);
+}
