@@ -93,7 +93,6 @@ impl Ait2flsConfig {
         };
         for (field, v) in [
             ("g", self.g),
-            ("gamma1", self.gamma1),
             ("sigma0", self.sigma0),
             ("projection_bound", self.projection_bound),
             ("zeta_max", self.zeta_max),
@@ -102,7 +101,9 @@ impl Ait2flsConfig {
                 return bad(field, v, "must be finite and > 0");
             }
         }
+        // γ1 = 0 freezes Θ (adaptation switched off, for fair comparisons); allowed.
         for (field, v) in [
+            ("gamma1", self.gamma1),
             ("gamma2", self.gamma2),
             ("gamma3", self.gamma3),
             ("epsilon", self.epsilon),

@@ -51,7 +51,7 @@ pub struct Ait2flsConfig {
     pub q2: [[f64; 2]; 2],
     /// b1 of L(s) = s + b1 (only checked: H(s)L(s) must be SPR).
     pub l_b1: f64,
-    /// γ1, adaptation gain of Θ (Eq. 37).
+    /// γ1, adaptation gain of Θ (Eq. 37); 0 freezes Θ at Θ(0).
     pub gamma1: f64,
     /// γ2, adaptation gain of ϖ̂ (Eq. 38).
     pub gamma2: f64,
