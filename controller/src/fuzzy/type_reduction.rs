@@ -243,8 +243,8 @@ impl TypeReductionWorkspace {
     fn finish(&mut self, l: usize, r: usize) -> TypeReduced {
         let m = self.rules();
         let (lo, hi) = (&self.lo, &self.hi);
-        let mut d_l: f64 = (0..m).map(|i| if i < l { hi[i] } else { lo[i] }).sum();
-        let mut d_r: f64 = (0..m).map(|i| if i < r { lo[i] } else { hi[i] }).sum();
+        let mut d_l = hi[..l].iter().sum::<f64>() + lo[l..].iter().sum::<f64>();
+        let mut d_r = lo[..r].iter().sum::<f64>() + hi[r..].iter().sum::<f64>();
         // Cannot happen at an exact switch point (see km_left); guard against rounding anyway.
         let l = if d_l > 0.0 {
             l
@@ -283,10 +283,14 @@ impl TypeReductionWorkspace {
 #[inline]
 fn split_sums(b: &[f64], first: &[f64], rest: &[f64], k: usize) -> (f64, f64) {
     let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..b.len() {
-        let w = if i < k { first[i] } else { rest[i] };
-        num += b[i] * w;
-        den += w;
+    // Two branch-free loops (same summation order as one loop with a branch).
+    for i in 0..k {
+        num += b[i] * first[i];
+        den += first[i];
+    }
+    for i in k..b.len() {
+        num += b[i] * rest[i];
+        den += rest[i];
     }
     (num, den)
 }
