@@ -95,7 +95,15 @@ impl BenchReport {
     pub fn table(&self) -> String {
         let mut s = format!(
             "{:<9} {:<20} {:>8} {:>9} {:>9} {:>9} {:>10} {:>10} {:>10} {:>7}\n",
-            "transport", "wait", "samples", "p50 µs", "p90 µs", "p99 µs", "max µs", "raw p50", "raw p99",
+            "transport",
+            "wait",
+            "samples",
+            "p50 µs",
+            "p90 µs",
+            "p99 µs",
+            "max µs",
+            "raw p50",
+            "raw p99",
             "ratio"
         );
         let opt = |v: Option<f64>| v.map_or("-".to_owned(), |v| format!("{v:.2}"));
@@ -303,7 +311,12 @@ fn measure_ours(
         let mut sub = bus.subscriber::<SensorSample>(&ping_t)?;
         let mut publ = bus.publisher::<SensorSample>(&pong_t)?;
         if !publ.wait_for_subscribers(Instant::now() + Duration::from_secs(10))? {
-            return Err(BusError::backend("bench", pong_t.as_str(), "connect", "no subscriber"));
+            return Err(BusError::backend(
+                "bench",
+                pong_t.as_str(),
+                "connect",
+                "no subscriber",
+            ));
         }
         let _ = ready.send(Ok(()));
         while !stop.load(Ordering::Relaxed) {
@@ -315,7 +328,12 @@ fn measure_ours(
     })?;
     let result = (|| {
         if !publ.wait_for_subscribers(Instant::now() + Duration::from_secs(10))? {
-            return Err(BusError::backend("bench", ping.as_str(), "connect", "no subscriber"));
+            return Err(BusError::backend(
+                "bench",
+                ping.as_str(),
+                "connect",
+                "no subscriber",
+            ));
         }
         let msg = payload();
         let mut rtts = Vec::with_capacity(n);
@@ -350,9 +368,11 @@ struct RawIox {
     notifier: Option<iceoryx2::port::notifier::Notifier<ipc::Service>>,
     subscriber: iceoryx2::port::subscriber::Subscriber<ipc::Service, [u8], ()>,
     listener: Option<iceoryx2::port::listener::Listener<ipc::Service>>,
-    out_service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    out_service:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
     _keep: Vec<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>>,
-    _in_service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
+    _in_service:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, [u8], ()>,
     _node: Node<ipc::Service>,
 }
 
@@ -418,7 +438,10 @@ impl RawIox {
     }
 
     fn send(&self, data: &[u8]) -> Result<(), BusError> {
-        let s = self.publisher.loan_slice_uninit(data.len()).map_err(e("loan"))?;
+        let s = self
+            .publisher
+            .loan_slice_uninit(data.len())
+            .map_err(e("loan"))?;
         s.write_from_slice(data).send().map_err(e("send"))?;
         if let Some(n) = &self.notifier {
             n.notify().map_err(e("notify"))?;
@@ -427,7 +450,12 @@ impl RawIox {
     }
 
     /// Waits for one sample with `wait`; copies it into `buf`.
-    fn recv(&self, buf: &mut [u8], wait: WaitStrategy, deadline: Instant) -> Result<bool, BusError> {
+    fn recv(
+        &self,
+        buf: &mut [u8],
+        wait: WaitStrategy,
+        deadline: Instant,
+    ) -> Result<bool, BusError> {
         let mut spins = match wait {
             WaitStrategy::SpinThenBlock { spins } => spins,
             _ => 0,
@@ -513,16 +541,16 @@ fn zerr<T: std::fmt::Display>(what: &'static str) -> impl FnOnce(T) -> BusError 
     move |err| BusError::backend("zenoh", "-", what, err)
 }
 
-type ZSub = zenoh::pubsub::Subscriber<
-    zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>,
->;
+type ZSub = zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
 
 fn zenoh_side(
     cfg: &ZenohConfig,
     out: &str,
     inp: &str,
 ) -> Result<(zenoh::Session, zenoh::pubsub::Publisher<'static>, ZSub), BusError> {
-    let s = zenoh::open(crate::zenoh_config(cfg)?).wait().map_err(zerr("open"))?;
+    let s = zenoh::open(crate::zenoh_config(cfg)?)
+        .wait()
+        .map_err(zerr("open"))?;
     let p = s
         .declare_publisher(out.to_owned())
         .congestion_control(zenoh::qos::CongestionControl::Block)
@@ -555,11 +583,17 @@ fn zrecv(sub: &ZSub, wait: WaitStrategy, deadline: Instant) -> Result<bool, BusE
         std::hint::spin_loop();
         i = i.saturating_add(1);
     }
-    Ok(sub.recv_deadline(deadline).map_err(zerr("receive"))?.is_some())
+    Ok(sub
+        .recv_deadline(deadline)
+        .map_err(zerr("receive"))?
+        .is_some())
 }
 
 fn zmatched(p: &zenoh::pubsub::Publisher<'static>) -> bool {
-    p.matching_status().wait().map(|m| m.matching()).unwrap_or(false)
+    p.matching_status()
+        .wait()
+        .map(|m| m.matching())
+        .unwrap_or(false)
 }
 
 fn raw_zenoh(wait: WaitStrategy, n: usize, opts: &BenchOptions) -> Result<Vec<u64>, BusError> {
@@ -595,7 +629,9 @@ fn raw_zenoh(wait: WaitStrategy, n: usize, opts: &BenchOptions) -> Result<Vec<u6
                 got = sub.recv_deadline(deadline).map_err(zerr("receive"))?;
             }
             if let Some(sample) = got {
-                publ.put(sample.payload().clone()).wait().map_err(zerr("put"))?;
+                publ.put(sample.payload().clone())
+                    .wait()
+                    .map_err(zerr("put"))?;
             }
         }
         Ok(())
@@ -664,12 +700,27 @@ mod tests {
         keys.sort();
         assert_eq!(
             keys,
-            ["max_us", "name", "p50_us", "p90_us", "p99_us", "raw_p50_us", "raw_p99_us", "samples", "wait"]
+            [
+                "max_us",
+                "name",
+                "p50_us",
+                "p90_us",
+                "p99_us",
+                "raw_p50_us",
+                "raw_p99_us",
+                "samples",
+                "wait"
+            ]
         );
         assert_eq!(t["name"], "inproc");
         assert_eq!(t["samples"], 200);
         assert!(t["raw_p50_us"].is_null());
-        let (p50, p90, p99, max) = (r.transports[0].p50_us, r.transports[0].p90_us, r.transports[0].p99_us, r.transports[0].max_us);
+        let (p50, p90, p99, max) = (
+            r.transports[0].p50_us,
+            r.transports[0].p90_us,
+            r.transports[0].p99_us,
+            r.transports[0].max_us,
+        );
         assert!(p50 > 0.0 && p50 <= p90 && p90 <= p99 && p99 <= max);
         assert!(r.table().contains("inproc"));
     }

@@ -284,7 +284,8 @@ pub const MAX_MESSAGE_LEN_LIMIT: usize = sbw_schemas::HEADER_LEN + u16::MAX as u
 impl BusConfig {
     /// Parses TOML and validates.
     pub fn from_toml(text: &str) -> Result<BusConfig, BusError> {
-        let c: BusConfig = toml::from_str(text).map_err(|e| BusError::ConfigParse(e.to_string()))?;
+        let c: BusConfig =
+            toml::from_str(text).map_err(|e| BusError::ConfigParse(e.to_string()))?;
         c.validate()?;
         Ok(c)
     }
@@ -314,7 +315,11 @@ impl BusConfig {
             .validate()
             .map_err(|e| BusError::config("e2e", format!("{:?}", self.e2e), e.to_string()))?;
         if self.inproc.domain.is_empty() {
-            return Err(BusError::config("inproc.domain", "\"\"", "must not be empty"));
+            return Err(BusError::config(
+                "inproc.domain",
+                "\"\"",
+                "must not be empty",
+            ));
         }
         let i = &self.iceoryx2;
         for (field, v) in [
@@ -327,9 +332,8 @@ impl BusConfig {
             }
         }
         if let Some(name) = &i.node_name {
-            iceoryx2::prelude::NodeName::new(name).map_err(|e| {
-                BusError::config("iceoryx2.node_name", name, format!("{e:?}"))
-            })?;
+            iceoryx2::prelude::NodeName::new(name)
+                .map_err(|e| BusError::config("iceoryx2.node_name", name, format!("{e:?}")))?;
         }
         let z = &self.zenoh;
         for (field, list) in [("zenoh.connect", &z.connect), ("zenoh.listen", &z.listen)] {
@@ -411,36 +415,52 @@ mod tests {
             BusConfig::from_toml("[zenoh]\nmulticast = true"),
             Err(BusError::ConfigParse(_))
         ));
-        let e = BusConfig::from_toml("queue_depth = 0").unwrap_err().to_string();
+        let e = BusConfig::from_toml("queue_depth = 0")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("queue_depth = 0"), "{e}");
-        let e = BusConfig::from_toml("max_message_len = 100").unwrap_err().to_string();
+        let e = BusConfig::from_toml("max_message_len = 100")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("max_message_len = 100"), "{e}");
-        let e = BusConfig::from_toml("[e2e]\nresync_after = 0").unwrap_err().to_string();
+        let e = BusConfig::from_toml("[e2e]\nresync_after = 0")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("resync_after"), "{e}");
         let e = BusConfig::from_toml("transport = \"zenoh\"\n[zenoh]\nconnect = [\"nonsense\"]")
             .unwrap_err()
             .to_string();
         assert!(e.contains("zenoh.connect = nonsense"), "{e}");
-        let e = BusConfig::from_toml("transport = \"zenoh\"").unwrap_err().to_string();
+        let e = BusConfig::from_toml("transport = \"zenoh\"")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("reaches nobody"), "{e}");
         let e = BusConfig::from_toml("transport = \"zenoh\"\n[zenoh]\nmode = \"client\"")
             .unwrap_err()
             .to_string();
         assert!(e.contains("router"), "{e}");
-        let e = BusConfig::from_toml("[iceoryx2]\nmax_nodes = 0").unwrap_err().to_string();
+        let e = BusConfig::from_toml("[iceoryx2]\nmax_nodes = 0")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("iceoryx2.max_nodes = 0"), "{e}");
         assert!(BusConfig::from_toml("transport = \"carrier-pigeon\"").is_err());
     }
 
     #[test]
     fn wait_strategy_from_str() {
-        assert_eq!("block".parse::<WaitStrategy>().unwrap(), WaitStrategy::Block);
+        assert_eq!(
+            "block".parse::<WaitStrategy>().unwrap(),
+            WaitStrategy::Block
+        );
         assert_eq!("spin".parse::<WaitStrategy>().unwrap(), WaitStrategy::Spin);
         assert_eq!(
             "spin_then_block:20".parse::<WaitStrategy>().unwrap(),
             WaitStrategy::SpinThenBlock { spins: 20 }
         );
         assert!("spin-then-block:x".parse::<WaitStrategy>().is_err());
-        assert_eq!("zenoh".parse::<TransportKind>().unwrap(), TransportKind::Zenoh);
+        assert_eq!(
+            "zenoh".parse::<TransportKind>().unwrap(),
+            TransportKind::Zenoh
+        );
     }
 }

@@ -11,10 +11,10 @@ use std::time::Instant;
 
 use sbw_schemas::Topic;
 
+use crate::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };
-use crate::BusError;
 
 const NAME: &str = "inproc";
 
@@ -194,7 +194,11 @@ impl RawPublisher for InprocPublisher {
                 max: self.max_len,
             });
         }
-        let subs = self.state.subscribers.read().unwrap_or_else(|p| p.into_inner());
+        let subs = self
+            .state
+            .subscribers
+            .read()
+            .unwrap_or_else(|p| p.into_inner());
         for q in subs.iter() {
             q.push(frame);
         }

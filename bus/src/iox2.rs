@@ -183,9 +183,18 @@ fn transient_pubsub(e: &PublishSubscribeOpenOrCreateError) -> bool {
     matches!(
         e,
         E::SystemInFlux
-            | E::PublishSubscribeOpenError(O::DoesNotExist | O::ServiceInCorruptedState | O::HangsInCreation | O::IsMarkedForDestruction | O::InternalFailure)
+            | E::PublishSubscribeOpenError(
+                O::DoesNotExist
+                    | O::ServiceInCorruptedState
+                    | O::HangsInCreation
+                    | O::IsMarkedForDestruction
+                    | O::InternalFailure
+            )
             | E::PublishSubscribeCreateError(
-                C::IsBeingCreatedByAnotherInstance | C::AlreadyExists | C::HangsInCreation | C::ServiceInCorruptedState
+                C::IsBeingCreatedByAnotherInstance
+                    | C::AlreadyExists
+                    | C::HangsInCreation
+                    | C::ServiceInCorruptedState
             )
     )
 }
@@ -197,8 +206,16 @@ fn transient_event(e: &EventOpenOrCreateError) -> bool {
     matches!(
         e,
         E::SystemInFlux
-            | E::EventOpenError(O::DoesNotExist | O::ServiceInCorruptedState | O::HangsInCreation | O::IsMarkedForDestruction | O::InternalFailure)
-            | E::EventCreateError(C::IsBeingCreatedByAnotherInstance | C::AlreadyExists | C::ServiceInCorruptedState)
+            | E::EventOpenError(
+                O::DoesNotExist
+                    | O::ServiceInCorruptedState
+                    | O::HangsInCreation
+                    | O::IsMarkedForDestruction
+                    | O::InternalFailure
+            )
+            | E::EventCreateError(
+                C::IsBeingCreatedByAnotherInstance | C::AlreadyExists | C::ServiceInCorruptedState
+            )
     )
 }
 
@@ -219,11 +236,12 @@ impl Transport for Iceoryx2Transport {
             .initial_max_slice_len(options.max_message_len)
             .allocation_strategy(AllocationStrategy::Static)
             .create()
-            .map_err(|e| BusError::backend(NAME, topic.as_str(), "create publisher", format!("{e:?}")))?;
-        let notifier = events
-            .notifier_builder()
-            .create()
-            .map_err(|e| BusError::backend(NAME, topic.as_str(), "create notifier", format!("{e:?}")))?;
+            .map_err(|e| {
+                BusError::backend(NAME, topic.as_str(), "create publisher", format!("{e:?}"))
+            })?;
+        let notifier = events.notifier_builder().create().map_err(|e| {
+            BusError::backend(NAME, topic.as_str(), "create notifier", format!("{e:?}"))
+        })?;
         Ok(Box::new(IoxPublisher {
             publisher,
             notifier,
@@ -246,7 +264,9 @@ impl Transport for Iceoryx2Transport {
             .subscriber_builder()
             .buffer_size(options.queue_depth.min(self.queue_depth).max(1))
             .create()
-            .map_err(|e| BusError::backend(NAME, topic.as_str(), "create subscriber", format!("{e:?}")))?;
+            .map_err(|e| {
+                BusError::backend(NAME, topic.as_str(), "create subscriber", format!("{e:?}"))
+            })?;
         let listener = if options.wait.may_block() {
             Some(events.listener_builder().create().map_err(|e| {
                 BusError::backend(NAME, topic.as_str(), "create listener", format!("{e:?}"))
@@ -278,7 +298,9 @@ struct IoxPublisher {
 
 impl std::fmt::Debug for IoxPublisher {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("IoxPublisher").field("topic", &self.topic).finish_non_exhaustive()
+        f.debug_struct("IoxPublisher")
+            .field("topic", &self.topic)
+            .finish_non_exhaustive()
     }
 }
 
@@ -338,7 +360,12 @@ impl RawSubscriber for IoxSubscriber {
                 Ok(Some(p.len()))
             }
             Ok(None) => Ok(None),
-            Err(e) => Err(BusError::backend(NAME, &self.topic, "receive", format!("{e:?}"))),
+            Err(e) => Err(BusError::backend(
+                NAME,
+                &self.topic,
+                "receive",
+                format!("{e:?}"),
+            )),
         }
     }
 

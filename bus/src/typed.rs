@@ -4,9 +4,7 @@ use std::marker::PhantomData;
 use std::sync::Arc;
 use std::time::Instant;
 
-use sbw_schemas::{
-    Checked, E2eChecker, E2eCounters, FrameMeta, Header, Message, Topic, encode,
-};
+use sbw_schemas::{Checked, E2eChecker, E2eCounters, FrameMeta, Header, Message, Topic, encode};
 
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport, monotonic_ns,

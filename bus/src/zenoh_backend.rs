@@ -28,9 +28,8 @@ const NAME: &str = "zenoh";
 /// Builds the Zenoh configuration of a session from ours.
 pub fn zenoh_config(c: &ZenohConfig) -> Result<zenoh::Config, BusError> {
     let mut z = match &c.config_file {
-        Some(path) => zenoh::Config::from_file(path).map_err(|e| {
-            BusError::config("zenoh.config_file", path.display(), e.to_string())
-        })?,
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| BusError::config("zenoh.config_file", path.display(), e.to_string()))?,
         None => zenoh::Config::default(),
     };
     let mode = match c.mode {

@@ -40,7 +40,10 @@ fn bench(c: &mut Criterion) {
     // Decode plus the stateful sequence check, as a subscriber does it.
     let mut frames: Vec<Vec<u8>> = Vec::new();
     for seq in 0..1024u32 {
-        let m = FrameMeta { sequence: seq, ..meta };
+        let m = FrameMeta {
+            sequence: seq,
+            ..meta
+        };
         let n = encode(&s, &m, &mut buf).unwrap();
         frames.push(buf[..n].to_vec());
     }
@@ -52,7 +55,9 @@ fn bench(c: &mut Criterion) {
             if i == 0 {
                 checker.reset_sources();
             }
-            checker.check::<SensorSample>(black_box(&frames[i]), 0).status
+            checker
+                .check::<SensorSample>(black_box(&frames[i]), 0)
+                .status
         })
     });
 }

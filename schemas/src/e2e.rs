@@ -14,15 +14,24 @@
 //! Deviations from profile 4, chosen for a control loop and documented in WIRE.md:
 //! - A counter that goes *backwards* (Δ ≥ 2³¹ in wrapping arithmetic: a reordered or replayed
 //!   frame) is WRONG_SEQUENCE and does **not** move the state, so a late duplicate can never be
-//!   accepted afterwards. A publisher that restarted (counter back at 0) is re-adopted once
-//!   `resync_after` consecutive frames (each +1 from the previous) arrived; the last of them is OK.
+//!   accepted afterwards.
+//! - A restarted publisher (counter back at 0) is recognised by its `mono_time_ns`: a frame whose
+//!   counter did not advance (Δ = 0 or backwards) but whose monotonic time is *later* than that of
+//!   the last accepted frame of the source cannot be a duplicate or a reordered frame (those carry
+//!   the same or an older time), so it is OK and restarts the state. Where that clue is missing
+//!   (publishers that send 0, a rebooted machine), `resync_after` consecutive frames counting up
+//!   by one re-adopt the stream; the last of them is OK.
+//! - Conversely a frame whose counter advances but whose `mono_time_ns` is *earlier* than that
+//!   of the last accepted frame is a late frame of an earlier incarnation (iceoryx2 keeps one
+//!   queue per publisher, so a dead publisher's samples can surface after its successor's):
+//!   WRONG_SEQUENCE, state unchanged (with the same `resync_after` escape).
 //! - A *forward* jump larger than `max_delta_counter` is WRONG_SEQUENCE and moves the state
 //!   forward (as profile 4 does), so the next frame is OK again.
 //! - STALE frames are in order: they move the state, they are just too old to use.
 
+use crate::Signal;
 use crate::frame::{DecodeError, Header, check_frame, decode_body};
 use crate::messages::{E2eCounters, Message};
-use crate::Signal;
 
 /// Classification of one received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -136,10 +145,40 @@ struct SourceState {
     in_use: bool,
     source: u32,
     last: u32,
+    /// `mono_time_ns` of the frame that last moved the state.
+    last_mono: u64,
     /// Backward chain: last counter seen and its length.
     chain_last: u32,
     chain_len: u32,
     last_seen: u64,
+}
+
+impl SourceState {
+    /// A frame that neither advances the counter nor is newer in time: rejected, unless it
+    /// completes a chain of `resync_after` frames counting up by one (a restarted stream
+    /// without a usable time), which is adopted.
+    fn backward(
+        &mut self,
+        seq: u32,
+        mono: u64,
+        resync_after: u32,
+        reject: E2eStatus,
+    ) -> (E2eStatus, u32) {
+        if self.chain_len > 0 && seq == self.chain_last.wrapping_add(1) {
+            self.chain_len += 1;
+        } else {
+            self.chain_len = 1;
+        }
+        self.chain_last = seq;
+        if self.chain_len >= resync_after {
+            self.last = seq;
+            self.last_mono = mono;
+            self.chain_len = 0;
+            (E2eStatus::Ok, 0)
+        } else {
+            (reject, 0)
+        }
+    }
 }
 
 /// The verdict on one frame.
@@ -316,6 +355,7 @@ impl E2eChecker {
                 in_use: true,
                 source: header.source,
                 last: seq,
+                last_mono: header.mono_time_ns,
                 chain_last: 0,
                 chain_len: 0,
                 last_seen: tick,
@@ -324,32 +364,51 @@ impl E2eChecker {
         } else {
             state.last_seen = tick;
             let delta = seq.wrapping_sub(state.last);
-            if delta == 0 {
+            let forward = delta != 0 && delta < 1 << 31;
+            let older = header.mono_time_ns < state.last_mono;
+            if !forward && header.mono_time_ns > state.last_mono {
+                // Not advanced, yet newer than anything accepted: a restarted publisher.
+                state.last = seq;
+                state.last_mono = header.mono_time_ns;
+                state.chain_len = 0;
+                (E2eStatus::Ok, 0)
+            } else if delta == 0 && older {
+                // Same counter from the past: part of a possible restarted stream.
+                state.backward(
+                    seq,
+                    header.mono_time_ns,
+                    config.resync_after,
+                    E2eStatus::Repeated,
+                )
+            } else if delta == 0 {
                 (E2eStatus::Repeated, 0)
+            } else if forward && older {
+                // Ahead in counter but from the past: a late frame of an earlier incarnation.
+                state.backward(
+                    seq,
+                    header.mono_time_ns,
+                    config.resync_after,
+                    E2eStatus::WrongSequence,
+                )
             } else if delta <= config.max_delta_counter {
                 state.last = seq;
+                state.last_mono = header.mono_time_ns;
                 state.chain_len = 0;
                 (E2eStatus::Ok, delta - 1)
-            } else if delta < 1 << 31 {
+            } else if forward {
                 // Forward jump beyond the bound: reject, then follow (profile 4).
                 state.last = seq;
+                state.last_mono = header.mono_time_ns;
                 state.chain_len = 0;
                 (E2eStatus::WrongSequence, 0)
             } else {
                 // Backwards: reject; adopt only a consistent new stream (restart).
-                if state.chain_len > 0 && seq == state.chain_last.wrapping_add(1) {
-                    state.chain_len += 1;
-                } else {
-                    state.chain_len = 1;
-                }
-                state.chain_last = seq;
-                if state.chain_len >= config.resync_after {
-                    state.last = seq;
-                    state.chain_len = 0;
-                    (E2eStatus::Ok, 0)
-                } else {
-                    (E2eStatus::WrongSequence, 0)
-                }
+                state.backward(
+                    seq,
+                    header.mono_time_ns,
+                    config.resync_after,
+                    E2eStatus::WrongSequence,
+                )
             }
         };
         if status == E2eStatus::Ok {

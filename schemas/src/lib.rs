@@ -38,7 +38,9 @@ pub use messages::{
 pub use theta::{THETA_CAPACITY, Theta, ThetaTooLong};
 #[cfg(feature = "std")]
 pub use topic::Topic;
-pub use topic::{MAX_NAME_LEN, Signal, TopicError, parse_topic_name, validate_name, write_topic_name};
+pub use topic::{
+    MAX_NAME_LEN, Signal, TopicError, parse_topic_name, validate_name, write_topic_name,
+};
 
 /// Version of the body layouts. Bump it whenever any message's fields change.
 pub const SCHEMA_VERSION: u8 = 1;

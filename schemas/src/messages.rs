@@ -314,7 +314,10 @@ impl Message for Control {
 pub const MAX_BODY_LEN: usize = max(
     max(
         max(SensorSample::MAX_BODY_LEN, ActuatorCommand::MAX_BODY_LEN),
-        max(ReferenceSample::MAX_BODY_LEN, ControllerTelemetry::MAX_BODY_LEN),
+        max(
+            ReferenceSample::MAX_BODY_LEN,
+            ControllerTelemetry::MAX_BODY_LEN,
+        ),
     ),
     max(NodeStatus::MAX_BODY_LEN, Control::MAX_BODY_LEN),
 );

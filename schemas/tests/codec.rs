@@ -37,14 +37,22 @@ fn sensor() -> impl Strategy<Value = SensorSample> {
             steering_angle: a,
             motor_angle: m,
             motor_velocity: v,
-            status: [SensorStatus::Ok, SensorStatus::Degraded, SensorStatus::Fault][s as usize],
+            status: [
+                SensorStatus::Ok,
+                SensorStatus::Degraded,
+                SensorStatus::Fault,
+            ][s as usize],
         })
 }
 
 fn command() -> impl Strategy<Value = ActuatorCommand> {
     (finite(), 0..3u8, any::<u32>()).prop_map(|(t, m, a)| ActuatorCommand {
         torque: t,
-        mode: [CommandMode::Run, CommandMode::SafeStop, CommandMode::Disable][m as usize],
+        mode: [
+            CommandMode::Run,
+            CommandMode::SafeStop,
+            CommandMode::Disable,
+        ][m as usize],
         answers: a,
     })
 }
@@ -136,13 +144,19 @@ fn worst_case_sizes_fit_max_body_len() {
         status: SensorStatus::Fault,
         ..Default::default()
     };
-    assert_eq!(frame(&s, &meta(0, 0)).len(), HEADER_LEN + SensorSample::MAX_BODY_LEN);
+    assert_eq!(
+        frame(&s, &meta(0, 0)).len(),
+        HEADER_LEN + SensorSample::MAX_BODY_LEN
+    );
     let c = ActuatorCommand {
         answers: u32::MAX,
         mode: CommandMode::Disable,
         ..Default::default()
     };
-    assert_eq!(frame(&c, &meta(0, 0)).len(), HEADER_LEN + ActuatorCommand::MAX_BODY_LEN);
+    assert_eq!(
+        frame(&c, &meta(0, 0)).len(),
+        HEADER_LEN + ActuatorCommand::MAX_BODY_LEN
+    );
     let st = NodeStatus {
         heartbeat: u32::MAX,
         uptime_ms: u64::MAX,
@@ -161,12 +175,18 @@ fn worst_case_sizes_fit_max_body_len() {
         role: NodeRole::Other,
         state: NodeState::Fault,
     };
-    assert_eq!(frame(&st, &meta(0, 0)).len(), HEADER_LEN + NodeStatus::MAX_BODY_LEN);
+    assert_eq!(
+        frame(&st, &meta(0, 0)).len(),
+        HEADER_LEN + NodeStatus::MAX_BODY_LEN
+    );
     let ctl = Control {
         command: ControlCommand::EStop,
         target: Some(u32::MAX),
     };
-    assert_eq!(frame(&ctl, &meta(0, 0)).len(), HEADER_LEN + Control::MAX_BODY_LEN);
+    assert_eq!(
+        frame(&ctl, &meta(0, 0)).len(),
+        HEADER_LEN + Control::MAX_BODY_LEN
+    );
     assert!(MAX_FRAME_LEN <= 256, "MAX_FRAME_LEN = {MAX_FRAME_LEN}");
 }
 
@@ -221,7 +241,10 @@ fn non_finite_control_values_are_corrupt() {
         Err(DecodeError::Invalid(InvalidValue { field: "torque" }))
     );
     let mut c = E2eChecker::new(Signal::Command, E2eConfig::default());
-    assert_eq!(c.check::<ActuatorCommand>(&bytes, 0).status, E2eStatus::Corrupt);
+    assert_eq!(
+        c.check::<ActuatorCommand>(&bytes, 0).status,
+        E2eStatus::Corrupt
+    );
     // Telemetry is not validated: a diverging controller must still be recorded.
     let t = ControllerTelemetry {
         e: f64::INFINITY,
@@ -237,7 +260,10 @@ fn trailing_bytes_are_corrupt() {
     bytes[2] += 1;
     let crc = frame_crc(&bytes[..HEADER_LEN], &bytes[HEADER_LEN..]);
     bytes[CRC_OFFSET..HEADER_LEN].copy_from_slice(&crc.to_le_bytes());
-    assert!(matches!(decode::<Control>(&bytes), Err(DecodeError::Body(_))));
+    assert!(matches!(
+        decode::<Control>(&bytes),
+        Err(DecodeError::Body(_))
+    ));
 }
 
 #[test]
@@ -266,7 +292,10 @@ fn wrong_topic_and_version() {
     assert_eq!(got.status, E2eStatus::WrongVersion);
     assert_eq!(got.header.map(|h| h.schema_version), Some(2));
     let mut cc = E2eChecker::new(Signal::Command, E2eConfig::default());
-    assert_eq!(cc.check::<ActuatorCommand>(&bytes, 0).status, E2eStatus::Corrupt);
+    assert_eq!(
+        cc.check::<ActuatorCommand>(&bytes, 0).status,
+        E2eStatus::Corrupt
+    );
 }
 
 /// Feeds sequence numbers through a checker and returns the statuses.
@@ -290,18 +319,58 @@ fn sequence_classification() {
         max_age_ns: None,
     };
     // in order, repeat, small loss, too big a jump (followed), back to in order
-    assert_eq!(
-        run(cfg, &[5, 6, 6, 8, 20, 21]),
-        [OK, OK, REP, OK, WSEQ, OK]
-    );
+    assert_eq!(run(cfg, &[5, 6, 6, 8, 20, 21]), [OK, OK, REP, OK, WSEQ, OK]);
     // reordering: the late frame is rejected and does not let a replay through
-    assert_eq!(run(cfg, &[1, 2, 4, 3, 5, 3, 4]), [OK, OK, OK, WSEQ, OK, WSEQ, WSEQ]);
+    assert_eq!(
+        run(cfg, &[1, 2, 4, 3, 5, 3, 4]),
+        [OK, OK, OK, WSEQ, OK, WSEQ, WSEQ]
+    );
     // wrap-around is in order
     assert_eq!(run(cfg, &[u32::MAX - 1, u32::MAX, 0, 1]), [OK, OK, OK, OK]);
     // restarted publisher: adopted on the third consecutive frame
-    assert_eq!(run(cfg, &[100, 101, 0, 1, 2, 3]), [OK, OK, WSEQ, WSEQ, OK, OK]);
+    assert_eq!(
+        run(cfg, &[100, 101, 0, 1, 2, 3]),
+        [OK, OK, WSEQ, WSEQ, OK, OK]
+    );
     // a broken backward chain starts over
-    assert_eq!(run(cfg, &[100, 0, 1, 50, 51, 52]), [OK, WSEQ, WSEQ, WSEQ, WSEQ, OK]);
+    assert_eq!(
+        run(cfg, &[100, 0, 1, 50, 51, 52]),
+        [OK, WSEQ, WSEQ, WSEQ, WSEQ, OK]
+    );
+}
+
+fn timed(source: u32, sequence: u32, mono: u64) -> Vec<u8> {
+    let m = FrameMeta {
+        source,
+        sequence,
+        sim_time_ns: 0,
+        mono_time_ns: mono,
+    };
+    frame(&SensorSample::default(), &m)
+}
+
+#[test]
+fn restarted_publisher_is_recognised_by_its_newer_monotonic_time() {
+    let mut c = E2eChecker::new(Signal::Sensor, E2eConfig::default());
+    let mut st = |seq, mono| c.check::<SensorSample>(&timed(4, seq, mono), 0).status;
+    assert_eq!(st(100, 1_000), OK);
+    assert_eq!(st(101, 1_001), OK);
+    // a duplicate and a reordered frame carry the same / an older time: rejected
+    assert_eq!(st(101, 1_001), REP);
+    assert_eq!(st(100, 1_000), WSEQ);
+    // the restarted process counts from 0 again, later in time: accepted at once
+    assert_eq!(st(0, 5_000), OK);
+    assert_eq!(st(1, 5_001), OK);
+    // even when its first counter equals the old last one
+    assert_eq!(st(1, 9_000), OK);
+    // and frames of the old incarnation arriving late are rejected
+    assert_eq!(st(101, 1_001), WSEQ);
+    // a rebooted machine: the clock starts again near 0 and so does the counter; three
+    // consecutive frames re-adopt the stream
+    assert_eq!(st(0, 10), WSEQ);
+    assert_eq!(st(1, 11), REP);
+    assert_eq!(st(2, 12), OK);
+    assert_eq!(st(3, 13), OK);
 }
 
 #[test]
@@ -320,15 +389,30 @@ fn sources_are_independent_and_evicted_lru() {
     let mut c = E2eChecker::new(Signal::Status, E2eConfig::default());
     let st = NodeStatus::default();
     for src in 0..MAX_SOURCES as u32 {
-        assert_eq!(c.check::<NodeStatus>(&frame(&st, &meta(src, 10)), 0).status, OK);
+        assert_eq!(
+            c.check::<NodeStatus>(&frame(&st, &meta(src, 10)), 0).status,
+            OK
+        );
     }
     for src in 0..MAX_SOURCES as u32 {
-        assert_eq!(c.check::<NodeStatus>(&frame(&st, &meta(src, 10)), 0).status, REP);
+        assert_eq!(
+            c.check::<NodeStatus>(&frame(&st, &meta(src, 10)), 0).status,
+            REP
+        );
     }
     // A ninth source evicts source 0 (least recently seen), which then starts afresh.
-    assert_eq!(c.check::<NodeStatus>(&frame(&st, &meta(99, 0)), 0).status, OK);
-    assert_eq!(c.check::<NodeStatus>(&frame(&st, &meta(0, 10)), 0).status, OK);
-    assert_eq!(c.check::<NodeStatus>(&frame(&st, &meta(99, 0)), 0).status, REP);
+    assert_eq!(
+        c.check::<NodeStatus>(&frame(&st, &meta(99, 0)), 0).status,
+        OK
+    );
+    assert_eq!(
+        c.check::<NodeStatus>(&frame(&st, &meta(0, 10)), 0).status,
+        OK
+    );
+    assert_eq!(
+        c.check::<NodeStatus>(&frame(&st, &meta(99, 0)), 0).status,
+        REP
+    );
 }
 
 #[test]
@@ -344,12 +428,16 @@ fn stale_frames() {
     assert_eq!(c.check::<SensorSample>(&f0, 11_000).status, OK);
     m.sequence = 1;
     let f1 = frame(&SensorSample::default(), &m);
-    assert_eq!(c.check::<SensorSample>(&f1, 11_001).status, E2eStatus::Stale);
+    assert_eq!(
+        c.check::<SensorSample>(&f1, 11_001).status,
+        E2eStatus::Stale
+    );
     // The stale frame moved the counter: its repeat is REPEATED, the next one OK.
     assert_eq!(c.check::<SensorSample>(&f1, 10_000).status, REP);
     m.sequence = 2;
     assert_eq!(
-        c.check::<SensorSample>(&frame(&SensorSample::default(), &m), 10_500).status,
+        c.check::<SensorSample>(&frame(&SensorSample::default(), &m), 10_500)
+            .status,
         OK
     );
     assert_eq!(c.counters().stale, 1);
@@ -508,6 +596,23 @@ proptest! {
         }
         let k = c.counters();
         prop_assert_eq!(k.ok + k.rejected(), seqs.len() as u64);
+    }
+
+    /// One publisher (time increasing with the counter), delivered with duplicates, losses and
+    /// reordering in any pattern: accepted frames are strictly newer than every frame accepted
+    /// before them, so none is accepted twice.
+    #[test]
+    fn accepted_frames_of_one_stream_strictly_increase(order in prop::collection::vec(0u32..50, 1..200)) {
+        let mut c = E2eChecker::new(Signal::Sensor, E2eConfig { resync_after: 1_000_000, ..Default::default() });
+        let mut last: Option<u32> = None;
+        for i in &order {
+            if c.check::<SensorSample>(&timed(1, *i, 1_000 + u64::from(*i)), 0).status == OK {
+                if let Some(l) = last {
+                    prop_assert!(*i > l, "accepted {} after {}", i, l);
+                }
+                last = Some(*i);
+            }
+        }
     }
 
     /// No frame is ever accepted twice: the OK counters of one source strictly increase

@@ -24,7 +24,12 @@ fn check<M: Message + PartialEq>(msg: M, meta: FrameMeta, golden: &str) {
     assert_eq!(back, msg);
     assert_eq!(
         (h.source, h.sequence, h.sim_time_ns, h.mono_time_ns),
-        (meta.source, meta.sequence, meta.sim_time_ns, meta.mono_time_ns)
+        (
+            meta.source,
+            meta.sequence,
+            meta.sim_time_ns,
+            meta.mono_time_ns
+        )
     );
     assert_eq!(h.schema_version, SCHEMA_VERSION);
     assert_eq!(h.data_id, M::SIGNAL.data_id());
@@ -142,7 +147,9 @@ fn golden_control() {
 #[test]
 fn worked_example_of_wire_md() {
     // WIRE.md section 5 prints this frame byte by byte, CRC included.
-    let f = hex("01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000");
+    let f = hex(
+        "01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000",
+    );
     assert_eq!(&f[28..32], &[0xe5, 0xfc, 0x92, 0x22]);
     assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x2292_fce5);
 }
