@@ -330,8 +330,9 @@ fn right_switch(b: &[f64], y: f64, max_r: usize) -> usize {
 /// orders of magnitude (a sigmoid tail of 1e-22 next to 0.5, or 1e-203 next to 1e-85) can round
 /// y(k) onto a consequent b_k, and the tie then picks the wrong side: y_l = 411 instead of 0 in
 /// a case the property tests found. The walk crosses plateaus (rules with f̲ = f̄ change nothing;
-/// ties change y only by rounding) and stops at the first strictly worse neighbour, so in the
-/// common case it costs two extra O(M) sums per end point.
+/// ties change y only by rounding) and stops at the first strictly worse neighbour. In the
+/// common case y(k) lies strictly between its neighbouring consequents, which certifies k, and
+/// the check costs one O(M) sum.
 #[inline]
 fn polish(
     b: &[f64],
@@ -348,6 +349,15 @@ fn polish(
         return k;
     };
     let m = b.len();
+    // Certificate: if b_{k−1} < y(k) < b_k with a margin far above the rounding error of y
+    // (≈ M·ε·max|b|), every rule is on its optimal side and k is exact; no walk needed. The
+    // same inequality certifies y_r's switch point. Ties and near-ties fall through to the walk.
+    let margin = 1e-12 * b[0].abs().max(b[m - 1].abs());
+    let below = k == 0 || b[k - 1] < y0 - margin;
+    let above = k == m || b[k] > y0 + margin;
+    if below && above && k > 0 && k < m {
+        return k;
+    }
     let mut best = (k, y0);
     // Downwards: moving the switch point from j + 1 to j changes rule j.
     let (mut j, mut y) = (k, y0);
