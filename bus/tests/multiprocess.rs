@@ -52,14 +52,21 @@ fn closed_loop(parent: &BusConfig, child: &BusConfig, rig: &str, steps: u32) -> 
     assert!(sensor.wait_for_subscribers(soon(LONG)).unwrap());
     assert!(control.wait_for_subscribers(soon(LONG)).unwrap());
 
-    let mut last = (SensorSample::default(), 0u32);
+    let mut last = (SensorSample::default(), FrameMeta::default());
     for k in 0..steps {
         let s = SensorSample {
             steering_angle: f64::from(k) * 1e-3,
             motor_angle: Some(f64::from(k)),
             ..Default::default()
         };
-        let seq = sensor.publish(&s, u64::from(k) * 100_000).unwrap();
+        // Explicit header, so that the last frame can be duplicated byte for byte below.
+        let meta = FrameMeta {
+            source: 1,
+            sequence: sensor.next_sequence(),
+            sim_time_ns: u64::from(k) * 100_000,
+            mono_time_ns: sbw_bus::monotonic_ns(),
+        };
+        let seq = sensor.publish_with_meta(&s, &meta).unwrap();
         let c = commands
             .recv_deadline(soon(LONG))
             .unwrap()
@@ -67,17 +74,11 @@ fn closed_loop(parent: &BusConfig, child: &BusConfig, rig: &str, steps: u32) -> 
         assert_eq!(c.message.answers, seq);
         assert_eq!(c.message.torque, 2.0 * s.steering_angle);
         assert_eq!(c.header.sim_time_ns, u64::from(k) * 100_000);
-        last = (s, seq);
+        last = (s, meta);
     }
 
     // A duplicate (REPEATED), garbage and a truncated frame (CORRUPT): none may be answered.
-    let meta = FrameMeta {
-        source: 1,
-        sequence: last.1,
-        sim_time_ns: 0,
-        mono_time_ns: sbw_bus::monotonic_ns(),
-    };
-    sensor.publish_with_meta(&last.0, &meta).unwrap();
+    sensor.publish_with_meta(&last.0, &last.1).unwrap();
     garbage.publish(&[0xde, 0xad, 0xbe, 0xef]).unwrap();
     garbage.publish(&[0u8; 40]).unwrap();
     // Then the loop goes on.
@@ -86,7 +87,7 @@ fn closed_loop(parent: &BusConfig, child: &BusConfig, rig: &str, steps: u32) -> 
         ..Default::default()
     };
     let seq = sensor.publish(&s, 0).unwrap();
-    assert_eq!(seq, last.1.wrapping_add(1));
+    assert_eq!(seq, last.1.sequence.wrapping_add(1));
     let c = commands
         .recv_deadline(soon(LONG))
         .unwrap()
