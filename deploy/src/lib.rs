@@ -12,3 +12,4 @@ pub mod presets;
 pub mod progress;
 pub mod reproduce;
 pub mod sweep;
+pub mod paper;
