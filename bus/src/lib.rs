@@ -27,6 +27,7 @@
 pub mod bench;
 mod config;
 mod error;
+pub mod fault;
 mod inproc;
 mod iox2;
 mod transport;
@@ -38,6 +39,10 @@ pub use config::{
     TransportKind, WaitStrategy, ZenohConfig, ZenohMode,
 };
 pub use error::BusError;
+pub use fault::{
+    ApplySide, FaultClock, FaultCounts, FaultError, FaultHandle, FaultPlan, FaultSpec,
+    FaultTransport, ManualClock, MonotonicClock, TopicFaultCounts,
+};
 pub use inproc::InprocTransport;
 pub use iox2::{Cleanup, Iceoryx2Transport, Iox2Service, cleanup_dead_nodes, service_exists};
 pub use transport::{
