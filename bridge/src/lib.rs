@@ -1,1 +1,23 @@
-//! Placeholder: filled in by its issue.
+//! Hardware bridge between the sbw bus and a real servo bench (the paper's Section 6 rig: servo
+//! drive with reducer, linear position sensor on the steering arm), with its safety envelope.
+//!
+//! - [`envelope`]: the pure safety envelope (limits, watchdog, e-stop latch, drive fault).
+//! - [`kalman`]: the Section 6 scalar Kalman filter for the angle.
+
+pub mod envelope;
+pub mod emulator;
+pub mod error;
+pub mod kalman;
+pub mod hw;
+pub mod modbus;
+#[cfg(feature = "node")]
+pub mod node;
+pub mod regmap;
+pub mod rig;
+pub mod stats;
+
+pub use envelope::{
+    CommandRejection, EnvelopeOutput, EnvelopeState, InterventionCounters, SafetyConfig, SafetyEnvelope,
+};
+pub use error::ConfigError;
+pub use kalman::{KalmanConfig, ScalarKalman};
