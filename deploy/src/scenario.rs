@@ -90,7 +90,8 @@ impl fmt::Display for ControllerKind {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerSections {
-    /// Controller used when the command line does not choose one.
+    /// Controller used when the command line does not choose one. Default `ait2fls`.
+    #[serde(default = "default_controller")]
     pub default: ControllerKind,
     /// AIT2FLSC configuration (Section 5 defaults when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -107,6 +108,10 @@ pub struct ControllerSections {
     /// Filter on the measured angle before any controller sees it (Section 6: Kalman).
     #[serde(default)]
     pub filter: MeasurementFilterConfig,
+}
+
+fn default_controller() -> ControllerKind {
+    ControllerKind::Ait2fls
 }
 
 impl Default for ControllerSections {
@@ -567,9 +572,9 @@ mod tests {
         assert_eq!(e.field(), Some("ts"), "{e}");
         assert!(e.to_string().starts_with("s.toml:"), "{e}");
         assert!(e.to_string().contains("missing field `ts`"), "{e}");
-        let e = err(&format!("{MINIMAL}[controller]\n[controller.pid]\nkp = 1.0\n"));
-        assert_eq!(e.field(), Some("controller.default"), "{e}");
-        assert_eq!(e.line(), Some(4), "{e}");
+        let e = err(&format!("{MINIMAL}[reference]\nkind = \"sine\"\n[plant.friction]\nend = 1.0\n"));
+        assert!(e.to_string().contains("plant.friction"), "{e}");
+        assert_eq!(e.line(), Some(6), "{e}");
     }
 
     #[test]
