@@ -40,8 +40,8 @@ mod ring;
 
 pub use clock::{FaultClock, ManualClock, MonotonicClock};
 pub use config::{
-    ApplySide, FaultError, FaultPlan, FaultSpec, MAX_HOLD_CAPACITY, Origin, Partition,
-    TopicRule, pattern_matches,
+    ApplySide, FaultError, FaultPlan, FaultSpec, MAX_HOLD_CAPACITY, Origin, Partition, TopicRule,
+    pattern_matches,
 };
 pub use counters::{FaultCounts, TopicFaultCounts};
 pub use layer::{FaultHandle, FaultTransport};

@@ -120,7 +120,9 @@ fn pass_through_does_not_allocate() {
     assert_eq!(exercise("seed = 1"), 0);
     // a plan for other topics only is a pass-through on this one
     assert_eq!(
-        exercise("[[topic]]\nmatch = \"command\"\nfault = [{ kind = \"drop\", probability = 0.5 }]"),
+        exercise(
+            "[[topic]]\nmatch = \"command\"\nfault = [{ kind = \"drop\", probability = 0.5 }]"
+        ),
         0
     );
 }

@@ -75,18 +75,26 @@ fault = [{{ kind = "delay", delay_ms = 30 }}]
     assert_eq!((e2e.ok, e2e.rejected()), (got, 0));
 
     // subscriber-side delay: the blocking receive wakes up for the held frame
-    let mut rsub = bus.subscriber::<sbw_schemas::ReferenceSample>(&reference).unwrap();
-    let mut rpub = bus.publisher::<sbw_schemas::ReferenceSample>(&reference).unwrap();
+    let mut rsub = bus
+        .subscriber::<sbw_schemas::ReferenceSample>(&reference)
+        .unwrap();
+    let mut rpub = bus
+        .publisher::<sbw_schemas::ReferenceSample>(&reference)
+        .unwrap();
     assert!(
         rpub.wait_for_subscribers(Instant::now() + Duration::from_secs(5))
             .unwrap()
     );
     let t0 = sbw_bus::monotonic_ns();
-    rpub.publish(&sbw_schemas::ReferenceSample::default(), 0).unwrap();
+    rpub.publish(&sbw_schemas::ReferenceSample::default(), 0)
+        .unwrap();
     let r = rsub
         .recv_deadline(Instant::now() + Duration::from_secs(10))
         .unwrap();
     assert!(r.is_some());
     assert!(sbw_bus::monotonic_ns() >= t0 + 30_000_000, "released early");
-    assert_eq!(handle.counts_for(&reference, ApplySide::Subscriber).delayed, 1);
+    assert_eq!(
+        handle.counts_for(&reference, ApplySide::Subscriber).delayed,
+        1
+    );
 }

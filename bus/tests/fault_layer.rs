@@ -23,9 +23,12 @@ struct Rig {
 fn rig(plan: &str) -> Rig {
     let plan = FaultPlan::from_toml(plan).expect("plan");
     let clock = ManualClock::new(1_000_000_000);
-    let layer =
-        FaultTransport::with_clock(Arc::new(InprocTransport::isolated()), plan, Arc::new(clock.clone()))
-            .expect("layer");
+    let layer = FaultTransport::with_clock(
+        Arc::new(InprocTransport::isolated()),
+        plan,
+        Arc::new(clock.clone()),
+    )
+    .expect("layer");
     let handle = layer.handle();
     let config = BusConfig {
         queue_depth: 4096,
@@ -110,14 +113,19 @@ const N: u32 = 20_000;
 
 #[test]
 fn independent_drop_rate_within_four_sigma() {
-    let r = rig("seed = 11\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"drop\", probability = 0.05 }]");
+    let r = rig(
+        "seed = 11\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"drop\", probability = 0.05 }]",
+    );
     let got = run(&r, N, 1);
     let dropped = u64::from(N) - got.len() as u64;
     assert_binomial(dropped, N.into(), 0.05, "dropped");
     assert!(got.iter().all(|(_, c)| c.status == E2eStatus::Ok));
     let c = r.handle.counts_for(&sensor(), ApplySide::Publisher);
     assert_eq!(c.dropped, dropped);
-    assert_eq!((c.frames_in, c.frames_out), (u64::from(N), got.len() as u64));
+    assert_eq!(
+        (c.frames_in, c.frames_out),
+        (u64::from(N), got.len() as u64)
+    );
     // the receiver sees the gaps as lost frames
     let lost: u64 = got.iter().map(|(_, c)| u64::from(c.lost)).sum();
     let first = seq(&got[0].1);
@@ -179,7 +187,9 @@ fn gilbert_elliott_bursts_have_the_configured_statistics() {
 
 #[test]
 fn duplicates_are_repeated_for_the_e2e_check() {
-    let r = rig("seed = 5\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"duplicate\", probability = 0.1 }]");
+    let r = rig(
+        "seed = 5\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"duplicate\", probability = 0.1 }]",
+    );
     let got = run(&r, N, 1);
     let dups = got.len() as u64 - u64::from(N);
     assert_binomial(dups, N.into(), 0.1, "duplicated");
@@ -188,7 +198,12 @@ fn duplicates_are_repeated_for_the_e2e_check() {
         .filter(|(_, c)| c.status == E2eStatus::Repeated)
         .count() as u64;
     assert_eq!(repeated, dups);
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).duplicated, dups);
+    assert_eq!(
+        r.handle
+            .counts_for(&sensor(), ApplySide::Publisher)
+            .duplicated,
+        dups
+    );
 }
 
 #[test]
@@ -204,14 +219,23 @@ fn corruption_is_always_caught_as_corrupt() {
             .filter(|(_, c)| c.status == E2eStatus::Corrupt)
             .count() as u64;
         assert_binomial(corrupt, N.into(), 0.1, "corrupted");
-        assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).corrupted, corrupt);
+        assert_eq!(
+            r.handle
+                .counts_for(&sensor(), ApplySide::Publisher)
+                .corrupted,
+            corrupt
+        );
         // every frame that passed is exactly what was published
         for (k, c) in &got {
             if c.status == E2eStatus::Ok {
                 assert_eq!(c.message.as_ref().unwrap().steering_angle, angle(*k));
             } else {
                 // a corrupted frame may shadow the next one's counter step, never OK
-                assert!(matches!(c.status, E2eStatus::Corrupt | E2eStatus::WrongVersion), "{:?}", c.status);
+                assert!(
+                    matches!(c.status, E2eStatus::Corrupt | E2eStatus::WrongVersion),
+                    "{:?}",
+                    c.status
+                );
             }
         }
     }
@@ -219,14 +243,21 @@ fn corruption_is_always_caught_as_corrupt() {
 
 #[test]
 fn truncation_never_panics_a_decoder_and_is_corrupt() {
-    let r = rig("seed = 9\n[[topic]]\nmatch = \"*\"\nfault = [{ kind = \"truncate\", probability = 0.3 }]");
+    let r = rig(
+        "seed = 9\n[[topic]]\nmatch = \"*\"\nfault = [{ kind = \"truncate\", probability = 0.3 }]",
+    );
     let got = run(&r, N, 1);
     let corrupt = got
         .iter()
         .filter(|(_, c)| c.status == E2eStatus::Corrupt)
         .count() as u64;
     assert_binomial(corrupt, N.into(), 0.3, "truncated");
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).truncated, corrupt);
+    assert_eq!(
+        r.handle
+            .counts_for(&sensor(), ApplySide::Publisher)
+            .truncated,
+        corrupt
+    );
     // and on another message type, every cut of a frame through every decoder
     let mut raw = r.bus.raw_subscriber(&command()).unwrap();
     let mut p = r.bus.publisher::<ActuatorCommand>(&command()).unwrap();
@@ -243,7 +274,10 @@ fn truncation_never_panics_a_decoder_and_is_corrupt() {
     }
 }
 
-fn outcome_trace(seed: u64, other_traffic: bool) -> Vec<(u32, E2eStatus, Option<u32>, Option<f64>)> {
+fn outcome_trace(
+    seed: u64,
+    other_traffic: bool,
+) -> Vec<(u32, E2eStatus, Option<u32>, Option<f64>)> {
     let r = rig(&format!(
         r#"seed = {seed}
 [[topic]]
@@ -291,17 +325,28 @@ fault = [{{ kind = "drop", probability = 0.5 }}, {{ kind = "duplicate", probabil
 fn same_seed_same_outcomes_independent_of_other_topics() {
     let a = outcome_trace(42, false);
     assert_eq!(a, outcome_trace(42, false));
-    assert_eq!(a, outcome_trace(42, true), "another topic's traffic changed this topic's faults");
+    assert_eq!(
+        a,
+        outcome_trace(42, true),
+        "another topic's traffic changed this topic's faults"
+    );
     assert_ne!(a, outcome_trace(43, false));
     // every class showed up in the trace
-    for st in [E2eStatus::Ok, E2eStatus::Repeated, E2eStatus::Corrupt, E2eStatus::WrongSequence] {
+    for st in [
+        E2eStatus::Ok,
+        E2eStatus::Repeated,
+        E2eStatus::Corrupt,
+        E2eStatus::WrongSequence,
+    ] {
         assert!(a.iter().any(|t| t.1 == st), "{st} never seen");
     }
 }
 
 #[test]
 fn delays_with_jitter_keep_order_and_release_on_later_publishes() {
-    let r = rig("seed = 1\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 5, jitter_ms = 2 }]");
+    let r = rig(
+        "seed = 1\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 5, jitter_ms = 2 }]",
+    );
     let got = run(&r, 2000, 1);
     // publisher side: released by the first publish at or after the due time
     let mut last = None;
@@ -325,7 +370,9 @@ fn delays_with_jitter_keep_order_and_release_on_later_publishes() {
 
 #[test]
 fn jitter_without_keep_order_reorders() {
-    let r = rig("seed = 2\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 0, jitter_ms = 5, keep_order = false }]");
+    let r = rig(
+        "seed = 2\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 0, jitter_ms = 5, keep_order = false }]",
+    );
     let got = run(&r, 2000, 1);
     let wrong = got
         .iter()
@@ -336,7 +383,9 @@ fn jitter_without_keep_order_reorders() {
 
 #[test]
 fn subscriber_side_delay_is_released_by_the_receive_path_at_its_due_time() {
-    let r = rig("[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"delay\", delay_ms = 10 }]");
+    let r = rig(
+        "[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"delay\", delay_ms = 10 }]",
+    );
     let (mut p, mut s) = r.ports();
     publish(&mut p, &r.clock, 0);
     // subscriber side: the delay starts when the receive path pulls the frame
@@ -379,23 +428,36 @@ fn recv_deadline_honours_its_deadline_with_frames_held() {
 
 #[test]
 fn reorder_swaps_with_the_next_frame() {
-    let r = rig("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"reorder\", probability = 1.0 }]");
+    let r =
+        rig("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"reorder\", probability = 1.0 }]");
     let got = run(&r, 9, 1);
     let order: Vec<u32> = got.iter().map(|(_, c)| seq(c)).collect();
     // frame 8 waits for a successor or its max hold
     assert_eq!(order, [1, 0, 3, 2, 5, 4, 7, 6]);
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).reordered, 5);
+    assert_eq!(
+        r.handle
+            .counts_for(&sensor(), ApplySide::Publisher)
+            .reordered,
+        5
+    );
     // the E2E check rejects the late ones
-    assert!(got.iter().all(|(_, c)| (seq(c) % 2 == 1) == (c.status == E2eStatus::Ok)));
+    assert!(
+        got.iter()
+            .all(|(_, c)| (seq(c) % 2 == 1) == (c.status == E2eStatus::Ok))
+    );
 }
 
 #[test]
 fn reorder_window_and_max_hold() {
-    let r = rig("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"reorder\", probability = 1.0, window = 3, max_hold_ms = 50, end_ms = 4 }]");
+    let r = rig(
+        "[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"reorder\", probability = 1.0, window = 3, max_hold_ms = 50, end_ms = 4 }]",
+    );
     let got = run(&r, 6, 1);
     let order: Vec<u32> = got.iter().map(|(_, c)| seq(c)).collect();
     assert_eq!(order, [1, 2, 3, 0, 4, 5]);
-    let r = rig("[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"reorder\", probability = 1.0, max_hold_ms = 50 }]");
+    let r = rig(
+        "[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"reorder\", probability = 1.0, max_hold_ms = 50 }]",
+    );
     let (mut p, mut s) = r.ports();
     publish(&mut p, &r.clock, 0);
     // subscriber side: the hold starts when the receive path pulls the frame
@@ -408,17 +470,23 @@ fn reorder_window_and_max_hold() {
 
 #[test]
 fn stall_window_passes_nothing() {
-    let r = rig("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", start_ms = 100, end_ms = 300 }]");
+    let r = rig(
+        "[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", start_ms = 100, end_ms = 300 }]",
+    );
     let got = run(&r, 500, 1);
     let seqs: Vec<u32> = got.iter().map(|(_, c)| seq(c)).collect();
     let want: Vec<u32> = (0..100).chain(300..500).collect();
     assert_eq!(seqs, want);
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).stalled, 200);
+    assert_eq!(
+        r.handle.counts_for(&sensor(), ApplySide::Publisher).stalled,
+        200
+    );
 }
 
 #[test]
 fn partition_blocks_every_listed_topic() {
-    let r = rig("[[partition]]\ntopics = [\"sensor\", \"sbw/f/command\"]\nstart_ms = 10\nend_ms = 20");
+    let r =
+        rig("[[partition]]\ntopics = [\"sensor\", \"sbw/f/command\"]\nstart_ms = 10\nend_ms = 20");
     let (mut p, mut s) = r.ports();
     let mut cp = r.bus.publisher::<ActuatorCommand>(&command()).unwrap();
     let mut cs = r.bus.subscriber::<ActuatorCommand>(&command()).unwrap();
@@ -441,14 +509,23 @@ fn partition_blocks_every_listed_topic() {
         r.clock.advance_ms(1);
     }
     assert_eq!((sensors, commands, other), (20, 20, 30));
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).partitioned, 10);
-    assert_eq!(r.handle.counts_for(&command(), ApplySide::Publisher).partitioned, 10);
+    assert_eq!(
+        r.handle
+            .counts_for(&sensor(), ApplySide::Publisher)
+            .partitioned,
+        10
+    );
+    assert_eq!(
+        r.handle
+            .counts_for(&command(), ApplySide::Publisher)
+            .partitioned,
+        10
+    );
 }
 
 #[test]
 fn value_faults_pass_the_crc_and_change_the_angle() {
-    let r = rig(
-        r#"seed = 4
+    let r = rig(r#"seed = 4
 [[topic]]
 match = "sensor"
 fault = [
@@ -456,8 +533,7 @@ fault = [
   { kind = "stuck", start_ms = 300, end_ms = 400 },
   { kind = "stuck", value = -1.0, start_ms = 500, end_ms = 600 },
   { kind = "spike", probability = 0.1, amplitude = 2.0, start_ms = 1000 },
-]"#,
-    );
+]"#);
     let got = run(&r, 20_000, 1);
     assert_eq!(got.len(), 20_000);
     let mut spikes = 0u64;
@@ -499,7 +575,10 @@ fn value_faults_under_a_star_rule_leave_other_topics_alone() {
     cp.publish(&cmd, 0).unwrap();
     assert_eq!(cs.try_recv().unwrap().unwrap().message, cmd);
     let got = run(&r, 3, 1);
-    assert!(got.iter().all(|(k, c)| c.message.unwrap().steering_angle == angle(*k) + 1.0));
+    assert!(
+        got.iter()
+            .all(|(k, c)| c.message.unwrap().steering_angle == angle(*k) + 1.0)
+    );
 }
 
 #[test]
@@ -515,7 +594,12 @@ fn run_time_switching() {
     };
     assert_eq!(step(&mut p, &mut s), 1, "no faults");
     r.handle
-        .set_plan(FaultPlan::from_toml("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"drop\", probability = 1 }]").unwrap())
+        .set_plan(
+            FaultPlan::from_toml(
+                "[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"drop\", probability = 1 }]",
+            )
+            .unwrap(),
+        )
         .unwrap();
     assert_eq!(step(&mut p, &mut s), 0, "new plan active at the next frame");
     r.handle.set_enabled(false);
@@ -530,7 +614,12 @@ fn run_time_switching() {
     assert_eq!(step(&mut p, &mut s), 0);
     // windows count from the schedule's origin, which can be restarted
     r.handle
-        .set_plan(FaultPlan::from_toml("[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", end_ms = 10 }]").unwrap())
+        .set_plan(
+            FaultPlan::from_toml(
+                "[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", end_ms = 10 }]",
+            )
+            .unwrap(),
+        )
         .unwrap();
     r.clock.advance_ms(20);
     assert_eq!(step(&mut p, &mut s), 1, "past the window");
@@ -540,20 +629,32 @@ fn run_time_switching() {
     let c = r.handle.counts_for(&sensor(), ApplySide::Publisher);
     assert_eq!((c.frames_in, c.dropped, c.stalled), (7, 3, 1));
     r.handle.reset_counts();
-    assert_eq!(r.handle.counts_for(&sensor(), ApplySide::Publisher).frames_in, 0);
+    assert_eq!(
+        r.handle
+            .counts_for(&sensor(), ApplySide::Publisher)
+            .frames_in,
+        0
+    );
 }
 
 #[test]
 fn clock_origin_uses_absolute_clock_readings() {
     // the manual clock starts at 1 s: a window [1000, 1005) ms is hit on the first frames
-    let r = rig("origin = \"clock\"\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", start_ms = 1000, end_ms = 1005 }]");
+    let r = rig(
+        "origin = \"clock\"\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"stall\", start_ms = 1000, end_ms = 1005 }]",
+    );
     let got = run(&r, 10, 1);
-    assert_eq!(got.iter().map(|(_, c)| seq(c)).collect::<Vec<_>>(), [5, 6, 7, 8, 9]);
+    assert_eq!(
+        got.iter().map(|(_, c)| seq(c)).collect::<Vec<_>>(),
+        [5, 6, 7, 8, 9]
+    );
 }
 
 #[test]
 fn subscriber_side_faults_are_the_same_in_every_subscriber_of_a_process() {
-    let r = rig("seed = 8\n[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"drop\", probability = 0.3 }]");
+    let r = rig(
+        "seed = 8\n[[topic]]\nmatch = \"sensor\"\napply = \"subscriber\"\nfault = [{ kind = \"drop\", probability = 0.3 }]",
+    );
     let (mut p, mut a) = r.ports();
     let mut b = r.bus.subscriber::<SensorSample>(&sensor()).unwrap();
     let (mut sa, mut sb) = (Vec::new(), Vec::new());
@@ -575,7 +676,9 @@ fn subscriber_side_faults_are_the_same_in_every_subscriber_of_a_process() {
 
 #[test]
 fn full_hold_ring_drops_and_counts() {
-    let r = rig("hold_capacity = 4\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 100 }]");
+    let r = rig(
+        "hold_capacity = 4\n[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = 100 }]",
+    );
     let got = run(&r, 10, 1);
     assert!(got.is_empty());
     let c = r.handle.counts_for(&sensor(), ApplySide::Publisher);

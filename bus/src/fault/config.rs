@@ -360,7 +360,11 @@ impl FaultSpec {
             if p.is_finite() && (0.0..=1.0).contains(&p) {
                 Ok(())
             } else {
-                Err(bad(format!("{at}.{name}"), p, "must be a probability in [0, 1]"))
+                Err(bad(
+                    format!("{at}.{name}"),
+                    p,
+                    "must be a probability in [0, 1]",
+                ))
             }
         };
         let nonneg = |name: &str, v: f64| {
@@ -531,7 +535,11 @@ impl FaultPlan {
         for (i, p) in self.partition.iter().enumerate() {
             let at = format!("partition[{i}]");
             if p.topics.is_empty() {
-                return Err(bad(format!("{at}.topics"), "[]", "must name at least one topic"));
+                return Err(bad(
+                    format!("{at}.topics"),
+                    "[]",
+                    "must name at least one topic",
+                ));
             }
             for (j, t) in p.topics.iter().enumerate() {
                 validate_pattern(format!("{at}.topics[{j}]"), t)?;
@@ -597,10 +605,7 @@ end_ms = 1200
                 "[[topic]]\nmatch = \"sensor\"\nfault = [{ kind = \"delay\", delay_ms = nan }]",
                 "topic[0].fault[0].delay_ms = NaN",
             ),
-            (
-                "[[topic]]\nmatch = \"sensr\"",
-                "topic[0].match = \"sensr\"",
-            ),
+            ("[[topic]]\nmatch = \"sensr\"", "topic[0].match = \"sensr\""),
             (
                 "[[topic]]\nmatch = \"command\"\nfault = [{ kind = \"bias\", offset = 0.1 }]",
                 "topic[0].fault[0].kind = bias",
@@ -614,10 +619,7 @@ end_ms = 1200
                 "topic[0].fault[0].bits = 0",
             ),
             ("hold_capacity = 0", "hold_capacity = 0"),
-            (
-                "[[partition]]\ntopics = []",
-                "partition[0].topics = []",
-            ),
+            ("[[partition]]\ntopics = []", "partition[0].topics = []"),
         ];
         for (text, want) in cases {
             let e = FaultPlan::from_toml(text).unwrap_err().to_string();

@@ -146,7 +146,8 @@ fn splitmix(state: &mut u64) -> u64 {
 /// The random stream of fault `index` of `topic` under `seed`: depends on nothing else, so
 /// streams are reproducible and independent of other topics and of other faults.
 pub(crate) fn fault_rng(seed: u64, topic: &str, index: usize) -> ChaCha8Rng {
-    let mut st = seed ^ fnv1a(topic).rotate_left(17) ^ (index as u64).wrapping_mul(0xa076_1d64_78bd_642f);
+    let mut st =
+        seed ^ fnv1a(topic).rotate_left(17) ^ (index as u64).wrapping_mul(0xa076_1d64_78bd_642f);
     let mut key = [0u8; 32];
     for chunk in key.chunks_exact_mut(8) {
         chunk.copy_from_slice(&splitmix(&mut st).to_le_bytes());
@@ -327,7 +328,14 @@ impl Engine {
     /// Runs one frame through the faults at clock time `now`; what survives is put into the
     /// hold ring with its release time. `full_len` is the length the backend reported (it
     /// exceeds `frame.len()` only for frames truncated by a too-small buffer).
-    pub fn process(&mut self, now: u64, origin_ns: u64, enabled: bool, frame: &[u8], full_len: usize) {
+    pub fn process(
+        &mut self,
+        now: u64,
+        origin_ns: u64,
+        enabled: bool,
+        frame: &[u8],
+        full_len: usize,
+    ) {
         bump(&self.counters.frames_in);
         let t = self.schedule_time(now, origin_ns);
         let Some(c) = self.compiled.as_mut().filter(|_| enabled) else {
@@ -387,9 +395,14 @@ impl Engine {
                 Kind::Stuck { .. } | Kind::Bias { .. } | Kind::Spike { .. } => {
                     if !value_done {
                         value_done = true;
-                        if let ValueOutcome::Changed(n) =
-                            Self::value_faults(c, i, t, &mut self.last_angle, &self.work[..len], &mut self.value_buf)
-                        {
+                        if let ValueOutcome::Changed(n) = Self::value_faults(
+                            c,
+                            i,
+                            t,
+                            &mut self.last_angle,
+                            &self.work[..len],
+                            &mut self.value_buf,
+                        ) {
                             self.work[..n].copy_from_slice(&self.value_buf[..n]);
                             len = n;
                             full = n;
@@ -415,7 +428,11 @@ impl Engine {
                         copies = 2;
                     }
                 }
-                Kind::Reorder { p, window, max_hold } => {
+                Kind::Reorder {
+                    p,
+                    window,
+                    max_hold,
+                } => {
                     if !self.ring.has_waiting() && f.rng.random::<f64>() < p {
                         hold_back = Some((window, max_hold));
                     }
@@ -518,7 +535,10 @@ impl Engine {
             }
         }
         // the angle before any value fault, outside stuck windows, is the one `stuck` freezes
-        if c.faults.iter().all(|f| !matches!(f.kind, Kind::Stuck { .. }) || !f.window.contains(t)) {
+        if c.faults
+            .iter()
+            .all(|f| !matches!(f.kind, Kind::Stuck { .. }) || !f.window.contains(t))
+        {
             *last_angle = Some(seen);
         }
         if !changed || !s.steering_angle.is_finite() {
@@ -537,7 +557,14 @@ impl Engine {
     }
 }
 
-fn push_to(ring: &mut HoldRing, counters: &Counters, frame: &[u8], full: usize, release: u64, keep_order: bool) {
+fn push_to(
+    ring: &mut HoldRing,
+    counters: &Counters,
+    frame: &[u8],
+    full: usize,
+    release: u64,
+    keep_order: bool,
+) {
     let release = if keep_order {
         let r = release.max(ring.last_release);
         ring.last_release = r;
@@ -564,5 +591,98 @@ fn flip_bits(rng: &mut ChaCha8Rng, frame: &mut [u8], bits: u32) {
         chosen[k] = b;
         k += 1;
         frame[b / 8] ^= 1 << (b % 8);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn plan(p: [f64; 6], bits: u32, window: u32, delay: f64, jitter: f64, keep: bool) -> FaultPlan {
+        let text = format!(
+            r#"seed = 1
+hold_capacity = 16
+[[topic]]
+match = "*"
+fault = [
+  {{ kind = "drop", probability = {} }},
+  {{ kind = "burst_drop", p_good_to_bad = {}, p_bad_to_good = 0.5 }},
+  {{ kind = "spike", probability = {}, amplitude = 1e300 }},
+  {{ kind = "bias", offset = 1e-3, start_ms = 5 }},
+  {{ kind = "stuck", start_ms = 10, end_ms = 20 }},
+  {{ kind = "truncate", probability = {} }},
+  {{ kind = "corrupt", probability = {}, bits = {bits} }},
+  {{ kind = "duplicate", probability = {} }},
+  {{ kind = "reorder", probability = 0.2, window = {window}, max_hold_ms = 3 }},
+  {{ kind = "delay", delay_ms = {delay}, jitter_ms = {jitter}, keep_order = {keep} }},
+  {{ kind = "stall", start_ms = 30, end_ms = 32 }},
+]
+[[partition]]
+topics = ["*"]
+start_ms = 40
+end_ms = 41
+"#,
+            p[0], p[1], p[2], p[3], p[4], p[5]
+        );
+        FaultPlan::from_toml(&text).unwrap()
+    }
+
+    proptest! {
+        /// Whatever the probabilities and bytes: no panic, frames never grow beyond the slot
+        /// size, and every frame is accounted for:
+        /// in + duplicated = out + dropped + stalled + partitioned + overflow + held.
+        #[test]
+        fn every_frame_is_accounted_for(
+            p in proptest::array::uniform6(0.0f64..=1.0),
+            bits in 1u32..=64,
+            window in 1u32..4,
+            delay in 0.0f64..3.0,
+            jitter in 0.0f64..3.0,
+            keep in any::<bool>(),
+            frames in proptest::collection::vec((proptest::collection::vec(any::<u8>(), 0..64), 0u64..2_000_000), 1..200),
+            sensor_frames in any::<bool>(),
+        ) {
+            let topic = Topic::new("p", Signal::Sensor).unwrap();
+            let counters = Arc::new(Counters::default());
+            let plan = plan(p, bits, window, delay, jitter, keep);
+            let mut e = Engine::new(&topic, ApplySide::Publisher, &plan, 0, 64, counters.clone());
+            let mut now = 0u64;
+            let mut out = 0u64;
+            let mut buf = [0u8; MAX_FRAME_LEN];
+            for (k, (bytes, dt)) in frames.iter().enumerate() {
+                let frame: &[u8] = if sensor_frames {
+                    let s = SensorSample { steering_angle: k as f64, ..Default::default() };
+                    let n = encode(&s, &FrameMeta { sequence: k as u32, ..Default::default() }, &mut buf).unwrap();
+                    &buf[..n]
+                } else {
+                    bytes
+                };
+                let frame = frame.to_vec();
+                e.process(now, 0, true, &frame, frame.len());
+                while let Some(i) = e.ring.next_due(now) {
+                    let (b, full) = e.ring.get(i);
+                    prop_assert!(b.len() <= 64 && full <= 64);
+                    e.ring.remove(i);
+                    out += 1;
+                }
+                now += dt;
+            }
+            let c = counters.snapshot();
+            prop_assert_eq!(
+                c.frames_in + c.duplicated,
+                out + c.dropped + c.stalled + c.partitioned + c.hold_overflow + e.ring.len() as u64
+            );
+        }
+    }
+
+    #[test]
+    fn streams_differ_between_topics_seeds_and_faults() {
+        let draw = |seed, topic: &str, i| fault_rng(seed, topic, i).random::<u64>();
+        let a = draw(1, "sbw/a/sensor", 0);
+        assert_eq!(a, draw(1, "sbw/a/sensor", 0));
+        assert_ne!(a, draw(2, "sbw/a/sensor", 0));
+        assert_ne!(a, draw(1, "sbw/b/sensor", 0));
+        assert_ne!(a, draw(1, "sbw/a/sensor", 1));
     }
 }

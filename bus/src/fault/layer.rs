@@ -275,7 +275,8 @@ impl RawPublisher for FaultPublisher {
             bump(&self.engine.counters.frames_out);
             return Ok(());
         }
-        self.engine.process(now, origin, enabled, frame, frame.len());
+        self.engine
+            .process(now, origin, enabled, frame, frame.len());
         // Release everything due; the first backend error is returned after the ring is
         // drained of due frames (a frame the backend refused is lost, as on a real link).
         let mut result = Ok(());

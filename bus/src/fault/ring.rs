@@ -49,6 +49,12 @@ impl HoldRing {
         self.used == 0
     }
 
+    /// Frames held.
+    #[cfg(test)]
+    pub fn len(&self) -> usize {
+        self.used
+    }
+
     /// Whether a `reorder` frame is being held back.
     pub fn has_waiting(&self) -> bool {
         self.waiting > 0
@@ -56,13 +62,23 @@ impl HoldRing {
 
     /// Stores a frame; `false` if the ring is full. Copies within preallocated capacity only
     /// (frames are at most `max_len`, checked by the caller).
-    pub fn insert(&mut self, bytes: &[u8], full_len: usize, release_at: u64, wait_frames: u32) -> bool {
+    pub fn insert(
+        &mut self,
+        bytes: &[u8],
+        full_len: usize,
+        release_at: u64,
+        wait_frames: u32,
+    ) -> bool {
         if wait_frames == 0 && self.waiting > 0 {
             // An in-order frame overtakes the held-back ones; the last overtaker takes them out
             // right behind it.
             let order_after = self.next_order + 1;
             let mut released = 0;
-            for s in self.slots.iter_mut().filter(|s| s.used && s.wait_frames > 0) {
+            for s in self
+                .slots
+                .iter_mut()
+                .filter(|s| s.used && s.wait_frames > 0)
+            {
                 s.wait_frames -= 1;
                 if s.wait_frames == 0 {
                     s.release_at = release_at;
@@ -83,7 +99,14 @@ impl HoldRing {
         self.store(bytes, full_len, release_at, order, wait_frames)
     }
 
-    fn store(&mut self, bytes: &[u8], full_len: usize, release_at: u64, order: u64, wait: u32) -> bool {
+    fn store(
+        &mut self,
+        bytes: &[u8],
+        full_len: usize,
+        release_at: u64,
+        order: u64,
+        wait: u32,
+    ) -> bool {
         let Some(s) = self.slots.iter_mut().find(|s| !s.used) else {
             return false;
         };
