@@ -39,12 +39,12 @@ fn typed(c: &mut Criterion, kind: TransportKind) {
     });
 }
 
-fn raw_iceoryx2(c: &mut Criterion) {
+fn raw_iceoryx2<S: iceoryx2::service::Service>(c: &mut Criterion, label: &str) {
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
-        .create::<ipc::Service>()
+        .create::<S>()
         .expect("node");
-    let name = ServiceName::new(&format!("sbwcb/{}/raw", std::process::id())).expect("name");
+    let name = ServiceName::new(&format!("sbwcb/{}/{label}", std::process::id())).expect("name");
     let service = node
         .service_builder(&name)
         .publish_subscribe::<[u8]>()
@@ -56,9 +56,15 @@ fn raw_iceoryx2(c: &mut Criterion) {
         .create()
         .expect("publisher");
     let subscriber = service.subscriber_builder().create().expect("subscriber");
+    let events = node
+        .service_builder(&name)
+        .event()
+        .open_or_create()
+        .expect("event service");
+    let notifier = events.notifier_builder().create().expect("notifier");
     let data = [0x5au8; 59];
     let mut buf = [0u8; 256];
-    c.bench_function("raw/iceoryx2/send+receive", |b| {
+    c.bench_function(&format!("raw/{label}/send+receive"), |b| {
         b.iter(|| {
             let s = publisher.loan_slice_uninit(data.len()).expect("loan");
             s.write_from_slice(black_box(&data)).send().expect("send");
@@ -67,12 +73,16 @@ fn raw_iceoryx2(c: &mut Criterion) {
             black_box(buf[0])
         })
     });
+    c.bench_function(&format!("raw/{label}/notify_without_listener"), |b| {
+        b.iter(|| black_box(notifier.notify().expect("notify")))
+    });
 }
 
 fn benches(c: &mut Criterion) {
     typed(c, TransportKind::Inproc);
     typed(c, TransportKind::Iceoryx2);
-    raw_iceoryx2(c);
+    raw_iceoryx2::<ipc::Service>(c, "iceoryx2");
+    raw_iceoryx2::<ipc_threadsafe::Service>(c, "iceoryx2_threadsafe");
 }
 
 criterion_group!(group, benches);

@@ -248,8 +248,11 @@ fn timeout_err(what: &'static str) -> BusError {
     BusError::backend("bench", "-", what, "round trip timed out")
 }
 
+/// A running pong thread and its stop flag.
+type Pong = (JoinHandle<Result<(), BusError>>, Arc<AtomicBool>);
+
 /// Runs a pong on a thread; it signals readiness (or its setup error) through the channel.
-fn spawn_pong<F>(f: F) -> Result<(JoinHandle<Result<(), BusError>>, Arc<AtomicBool>), BusError>
+fn spawn_pong<F>(f: F) -> Result<Pong, BusError>
 where
     F: FnOnce(Arc<AtomicBool>, mpsc::Sender<Result<(), BusError>>) -> Result<(), BusError>
         + Send

@@ -246,7 +246,7 @@ impl Transport for Iceoryx2Transport {
             publisher,
             notifier,
             service,
-            _events: events,
+            events,
             _node: self.node.clone(),
             topic: topic.as_str().to_owned(),
             max_len: options.max_message_len,
@@ -290,7 +290,7 @@ struct IoxPublisher {
     publisher: Publisher<Iox2Service, [u8], ()>,
     notifier: Notifier<Iox2Service>,
     service: publish_subscribe::PortFactory<Iox2Service, [u8], ()>,
-    _events: event::PortFactory<Iox2Service>,
+    events: event::PortFactory<Iox2Service>,
     _node: Arc<Mutex<Node<Iox2Service>>>,
     topic: String,
     max_len: usize,
@@ -321,9 +321,13 @@ impl RawPublisher for IoxPublisher {
         sample
             .send()
             .map_err(|e| BusError::backend(NAME, &self.topic, "send", format!("{e:?}")))?;
-        self.notifier
-            .notify()
-            .map_err(|e| BusError::backend(NAME, &self.topic, "notify", format!("{e:?}")))?;
+        // Only blocking subscribers own listeners; with none, skip the notifier altogether.
+        // A listener created concurrently misses nothing: its owner polls before it first waits.
+        if self.events.dynamic_config().number_of_listeners() > 0 {
+            self.notifier
+                .notify()
+                .map_err(|e| BusError::backend(NAME, &self.topic, "notify", format!("{e:?}")))?;
+        }
         Ok(())
     }
 

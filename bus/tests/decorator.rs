@@ -143,14 +143,7 @@ fn exercise(kind: TransportKind, corrupt_every: u64) -> (Arc<Counts>, sbw_schema
             ok += 1;
         }
     }
-    assert_eq!(
-        ok,
-        30 - if corrupt_every > 0 {
-            30 / corrupt_every
-        } else {
-            0
-        }
-    );
+    assert_eq!(ok, 30 - 30u64.checked_div(corrupt_every).unwrap_or(0));
     (counts, *sub.counters())
 }
 

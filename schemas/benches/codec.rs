@@ -34,6 +34,14 @@ fn bench(c: &mut Criterion) {
     });
     let n = encode(&s, &meta, &mut buf).unwrap();
     let frame = buf[..n].to_vec();
+    // The parts: the CRC over the frame and the postcard body alone.
+    c.bench_function("sensor_sample/crc", |b| {
+        b.iter(|| sbw_schemas::frame_crc(black_box(&frame[..32]), black_box(&frame[32..])))
+    });
+    let mut body = [0u8; 64];
+    c.bench_function("sensor_sample/postcard_body", |b| {
+        b.iter(|| postcard::to_slice(black_box(&s), &mut body).unwrap().len())
+    });
     c.bench_function("sensor_sample/decode", |b| {
         b.iter(|| decode::<SensorSample>(black_box(&frame)).unwrap())
     });

@@ -17,7 +17,7 @@
 //! receiver can check length and CRC before touching the body. Its layout and the CRC are the
 //! same in every schema version; `schema_version` governs the body only.
 
-use crc::{CRC_32_AUTOSAR, Crc};
+use crc::{CRC_32_AUTOSAR, Crc, Table};
 
 use crate::messages::{InvalidValue, Message};
 use crate::{SCHEMA_VERSION, Signal};
@@ -30,8 +30,9 @@ pub const CRC_OFFSET: usize = 28;
 pub const MAX_FRAME_LEN: usize = HEADER_LEN + crate::MAX_BODY_LEN;
 
 /// CRC-32/AUTOSAR, the CRC of AUTOSAR E2E profile 4: polynomial 0xF4ACFB13, reflected in and
-/// out, init 0xFFFFFFFF, xorout 0xFFFFFFFF, check("123456789") = 0x1697D06A.
-pub const E2E_CRC: Crc<u32> = Crc::<u32>::new(&CRC_32_AUTOSAR);
+/// out, init 0xFFFFFFFF, xorout 0xFFFFFFFF, check("123456789") = 0x1697D06A. Slice-by-16
+/// tables (16 KiB, built at compile time): several times faster than byte-wise on 60-byte frames.
+pub const E2E_CRC: Crc<u32, Table<16>> = Crc::<u32, Table<16>>::new(&CRC_32_AUTOSAR);
 
 /// The decoded header of a frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]

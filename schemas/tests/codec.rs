@@ -187,7 +187,7 @@ fn worst_case_sizes_fit_max_body_len() {
         frame(&ctl, &meta(0, 0)).len(),
         HEADER_LEN + Control::MAX_BODY_LEN
     );
-    assert!(MAX_FRAME_LEN <= 256, "MAX_FRAME_LEN = {MAX_FRAME_LEN}");
+    const { assert!(MAX_FRAME_LEN <= 256) };
 }
 
 #[test]
