@@ -524,12 +524,11 @@ impl Engine {
                     s.steering_angle += offset;
                     changed = true;
                 }
-                Kind::Spike { p, amplitude } => {
-                    if f.rng.random::<f64>() < p {
-                        let sign = if f.rng.random::<bool>() { 1.0 } else { -1.0 };
-                        s.steering_angle += sign * amplitude;
-                        changed = true;
-                    }
+                // the guard draws the spike decision; the sign is drawn only for a spike
+                Kind::Spike { p, amplitude } if f.rng.random::<f64>() < p => {
+                    let sign = if f.rng.random::<bool>() { 1.0 } else { -1.0 };
+                    s.steering_angle += sign * amplitude;
+                    changed = true;
                 }
                 _ => {}
             }
