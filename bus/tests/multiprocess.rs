@@ -252,3 +252,14 @@ fn iceoryx2_killed_peer_is_cleaned_up_and_a_restart_works() {
     let _ = sbw_bus::cleanup_dead_nodes().unwrap();
     assert_iceoryx2_services_gone(&rig);
 }
+
+#[test]
+fn zenoh_client_mode_closed_loop() {
+    // The child runs in client mode against the parent's listening peer (no router binary is
+    // needed for the test; against a router the configuration is the same).
+    let rig = unique_rig();
+    let (parent, mut child) = zenoh_pair();
+    child.zenoh.mode = sbw_bus::ZenohMode::Client;
+    let fin = closed_loop(&parent, &child, &rig, 50);
+    assert_eq!((fin.e2e.ok, fin.e2e.repeated, fin.e2e.corrupt), (51, 1, 2));
+}

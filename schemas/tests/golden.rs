@@ -153,3 +153,26 @@ fn worked_example_of_wire_md() {
     assert_eq!(&f[28..32], &[0xe5, 0xfc, 0x92, 0x22]);
     assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x2292_fce5);
 }
+
+/// The Python reference module still prints exactly these vectors (skipped without python3).
+#[test]
+fn python_reference_module_agrees() {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/python/sbw_wire.py");
+    let out = match std::process::Command::new("python3").arg(script).output() {
+        Ok(o) => o,
+        Err(e) => {
+            eprintln!("skipped: python3 not runnable ({e})");
+            return;
+        }
+    };
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let this = include_str!("golden.rs");
+    let mut n = 0;
+    for line in text.lines() {
+        let (_, hex) = line.split_once(": ").unwrap();
+        assert!(this.contains(&format!("\"{hex}\"")), "python vector {line} not in golden.rs");
+        n += 1;
+    }
+    assert_eq!(n, 6);
+}
