@@ -5,7 +5,7 @@
 //! ```
 //! use std::sync::Arc;
 //! use std::time::{Duration, Instant};
-//! use sbw_bus::{Bus, BusConfig, FaultPlan, FaultTransport, InprocTransport};
+//! use sbw_bus::{ApplySide, Bus, BusConfig, FaultPlan, FaultTransport, InprocTransport};
 //! use sbw_schemas::{SensorSample, Signal, Topic};
 //!
 //! let plan = FaultPlan::from_toml(r#"
@@ -25,7 +25,7 @@
 //! handle.set_enabled(false);
 //! publ.publish(&SensorSample::default(), 0)?;
 //! assert!(sub.recv_deadline(Instant::now() + Duration::from_secs(1))?.is_some());
-//! assert_eq!(handle.counts()[0].counts.dropped, 1);
+//! assert_eq!(handle.counts_for(&topic, ApplySide::Publisher).dropped, 1);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
