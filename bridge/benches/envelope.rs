@@ -25,7 +25,9 @@ fn bench(c: &mut Criterion) {
         })
     });
     let mut f = ScalarKalman::new(KalmanConfig::default()).expect("defaults are valid");
-    c.bench_function("kalman_step", |b| b.iter(|| black_box(f.step(black_box(0.1)))));
+    c.bench_function("kalman_step", |b| {
+        b.iter(|| black_box(f.step(black_box(0.1))))
+    });
 }
 
 criterion_group!(benches, bench);

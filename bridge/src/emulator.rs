@@ -153,11 +153,16 @@ impl EmulatorSettings {
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
         ConfigError::positive(&format!("{field}.period_s"), self.period_s)?;
         if let Some(a) = &self.tcp {
-            a.parse::<SocketAddr>()
-                .map_err(|e| ConfigError::invalid(&format!("{field}.tcp"), format!("{a:?}"), e.to_string()))?;
+            a.parse::<SocketAddr>().map_err(|e| {
+                ConfigError::invalid(&format!("{field}.tcp"), format!("{a:?}"), e.to_string())
+            })?;
         }
         if self.tcp.is_none() && self.rtu.is_none() {
-            return Err(ConfigError::invalid(&format!("{field}.tcp"), "none", "give tcp, rtu or both"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.tcp"),
+                "none",
+                "give tcp, rtu or both",
+            ));
         }
         ConfigError::positive(&format!("{field}.drive.max_torque"), self.drive.max_torque)?;
         ConfigError::non_negative(&format!("{field}.sensor.noise_std"), self.sensor.noise_std)?;
@@ -216,7 +221,10 @@ impl Bank {
     }
 
     fn get_number(&self, f: &NumberField, map: &RegisterMap) -> f64 {
-        let w = [self.word(f.kind, f.address), self.word(f.kind, f.address.saturating_add(1))];
+        let w = [
+            self.word(f.kind, f.address),
+            self.word(f.kind, f.address.saturating_add(1)),
+        ];
         f.decode(&w, map.orders()).unwrap_or(0.0)
     }
 
@@ -329,9 +337,15 @@ impl Service {
         }
         let r = match req {
             Request::ReadCoils(a, n) => bits(&s.bank.coils, a, n).map(Response::ReadCoils),
-            Request::ReadDiscreteInputs(a, n) => bits(&s.bank.discrete, a, n).map(Response::ReadDiscreteInputs),
-            Request::ReadHoldingRegisters(a, n) => words(&s.bank.holding, a, n).map(Response::ReadHoldingRegisters),
-            Request::ReadInputRegisters(a, n) => words(&s.bank.input, a, n).map(Response::ReadInputRegisters),
+            Request::ReadDiscreteInputs(a, n) => {
+                bits(&s.bank.discrete, a, n).map(Response::ReadDiscreteInputs)
+            }
+            Request::ReadHoldingRegisters(a, n) => {
+                words(&s.bank.holding, a, n).map(Response::ReadHoldingRegisters)
+            }
+            Request::ReadInputRegisters(a, n) => {
+                words(&s.bank.input, a, n).map(Response::ReadInputRegisters)
+            }
             Request::WriteSingleCoil(a, v) => {
                 s.bank.coils[a as usize] = v;
                 Ok(Response::WriteSingleCoil(a, v))
@@ -490,7 +504,11 @@ pub enum EmulatorError {
 
 impl EmulatorHandle {
     /// Starts the servers and the real-time model stepping.
-    pub fn start<M: BenchModel>(settings: EmulatorSettings, map: RegisterMap, model: M) -> Result<Self, EmulatorError> {
+    pub fn start<M: BenchModel>(
+        settings: EmulatorSettings,
+        map: RegisterMap,
+        model: M,
+    ) -> Result<Self, EmulatorError> {
         settings.validate("emulator")?;
         map.validate("register_map")?;
         let shared = Arc::new(Mutex::new(Shared {
@@ -543,25 +561,28 @@ impl EmulatorHandle {
                 match &cfg.path {
                     Some(p) => {
                         use tokio_serial::SerialPortBuilderExt as _;
-                        let port = tokio_serial::new(p, cfg.baud)
-                            .open_native_async()
-                            .map_err(|e| EmulatorError::Io {
-                                what: format!("opening {p}"),
-                                source: e.into(),
-                            })?;
+                        let port =
+                            tokio_serial::new(p, cfg.baud)
+                                .open_native_async()
+                                .map_err(|e| EmulatorError::Io {
+                                    what: format!("opening {p}"),
+                                    source: e.into(),
+                                })?;
                         rtu_path = Some(p.clone());
                         Some((port, None))
                     }
                     None => {
                         use tokio_serial::SerialPort as _;
-                        let (master, slave) = tokio_serial::SerialStream::pair().map_err(|e| EmulatorError::Io {
-                            what: "creating a pseudo-terminal pair".into(),
-                            source: e.into(),
-                        })?;
+                        let (master, slave) =
+                            tokio_serial::SerialStream::pair().map_err(|e| EmulatorError::Io {
+                                what: "creating a pseudo-terminal pair".into(),
+                                source: e.into(),
+                            })?;
                         let name = slave.name().unwrap_or_default();
                         if let Some(link) = &cfg.pty_link {
                             let _ = std::fs::remove_file(link);
-                            std::os::unix::fs::symlink(&name, link).map_err(io(format!("linking {link} to {name}")))?;
+                            std::os::unix::fs::symlink(&name, link)
+                                .map_err(io(format!("linking {link} to {name}")))?;
                             pty_link = Some(link.clone());
                         }
                         rtu_path = Some(name);
@@ -591,15 +612,18 @@ impl EmulatorHandle {
                         };
                         tasks.push(tokio::spawn(async move {
                             let server = tokio_modbus::server::tcp::Server::new(listener);
-                            let on_connected = move |stream: tokio::net::TcpStream, _addr: SocketAddr| {
-                                let svc = svc.clone();
-                                async move {
-                                    let _ = stream.set_nodelay(true);
-                                    Ok(Some((svc, stream)))
-                                }
-                            };
+                            let on_connected =
+                                move |stream: tokio::net::TcpStream, _addr: SocketAddr| {
+                                    let svc = svc.clone();
+                                    async move {
+                                        let _ = stream.set_nodelay(true);
+                                        Ok(Some((svc, stream)))
+                                    }
+                                };
                             let _ = server
-                                .serve(&on_connected, |e| tracing::debug!("emulator TCP connection: {e}"))
+                                .serve(&on_connected, |e| {
+                                    tracing::debug!("emulator TCP connection: {e}")
+                                })
                                 .await;
                         }));
                     }

@@ -31,8 +31,8 @@
 //!
 //! Every intervention is counted in [`InterventionCounters`].
 
-use serde::{Deserialize, Serialize};
 use sbw_schemas::{ActuatorCommand, CommandMode, ControlCommand};
+use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
 
@@ -101,7 +101,11 @@ impl SafetyConfig {
             ));
         }
         if self.watchdog_zero_ms == 0 {
-            return Err(ConfigError::invalid(&format!("{field}.watchdog_zero_ms"), 0, "must be at least 1"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.watchdog_zero_ms"),
+                0,
+                "must be at least 1",
+            ));
         }
         if self.watchdog_disable_ms <= self.watchdog_zero_ms {
             return Err(ConfigError::invalid(
@@ -466,29 +470,50 @@ mod tests {
             ..SafetyConfig::default()
         };
         let msg = bad.validate("safety").unwrap_err().to_string();
-        assert!(msg.contains("safety.max_torque") && msg.contains("NaN"), "{msg}");
+        assert!(
+            msg.contains("safety.max_torque") && msg.contains("NaN"),
+            "{msg}"
+        );
         let bad = SafetyConfig {
             max_slew: 0.0,
             ..SafetyConfig::default()
         };
-        assert!(bad.validate("s").unwrap_err().to_string().contains("s.max_slew"));
+        assert!(
+            bad.validate("s")
+                .unwrap_err()
+                .to_string()
+                .contains("s.max_slew")
+        );
         let bad = SafetyConfig {
             watchdog_disable_ms: 20,
             ..SafetyConfig::default()
         };
         let msg = bad.validate("s").unwrap_err().to_string();
-        assert!(msg.contains("s.watchdog_disable_ms") && msg.contains("20"), "{msg}");
+        assert!(
+            msg.contains("s.watchdog_disable_ms") && msg.contains("20"),
+            "{msg}"
+        );
         let bad = SafetyConfig {
             angle_min: 0.5,
             angle_max: 0.5,
             ..SafetyConfig::default()
         };
-        assert!(bad.validate("s").unwrap_err().to_string().contains("s.angle_max"));
+        assert!(
+            bad.validate("s")
+                .unwrap_err()
+                .to_string()
+                .contains("s.angle_max")
+        );
         let bad = SafetyConfig {
             watchdog_zero_ms: 0,
             ..SafetyConfig::default()
         };
-        assert!(bad.validate("s").unwrap_err().to_string().contains("watchdog_zero_ms"));
+        assert!(
+            bad.validate("s")
+                .unwrap_err()
+                .to_string()
+                .contains("watchdog_zero_ms")
+        );
         assert!(SafetyEnvelope::new(bad).is_err());
     }
 
@@ -504,7 +529,10 @@ mod tests {
     fn starts_disabled_and_ignores_commands_until_enable() {
         let mut e = SafetyEnvelope::new(SafetyConfig::default()).unwrap();
         assert_eq!(e.state(), EnvelopeState::Disabled);
-        assert_eq!(e.on_command(&cmd(10.0, 0), 0, 0), Err(CommandRejection::NotArmed));
+        assert_eq!(
+            e.on_command(&cmd(10.0, 0), 0, 0),
+            Err(CommandRejection::NotArmed)
+        );
         let out = e.step(MS, Some(0.0));
         assert_eq!((out.torque, out.drive_enable), (0.0, false));
         assert_eq!(e.counters().ignored_not_armed, 1);
@@ -514,7 +542,10 @@ mod tests {
         e.on_control(ControlCommand::Enable, 2 * MS);
         e.on_command(&cmd(10.0, 1), 1, 2 * MS).unwrap();
         let out = e.step(3 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (10.0, true, EnvelopeState::Running));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (10.0, true, EnvelopeState::Running)
+        );
     }
 
     #[test]
@@ -583,9 +614,18 @@ mod tests {
     #[test]
     fn rejects_non_finite_and_stale_commands() {
         let mut e = armed();
-        assert_eq!(e.on_command(&cmd(f64::INFINITY, 10), 10, 0), Err(CommandRejection::NonFinite));
-        assert_eq!(e.on_command(&cmd(1.0, 4), 10, 0), Err(CommandRejection::Stale));
-        assert_eq!(e.on_command(&cmd(1.0, 11), 10, 0), Err(CommandRejection::Stale)); // from the future
+        assert_eq!(
+            e.on_command(&cmd(f64::INFINITY, 10), 10, 0),
+            Err(CommandRejection::NonFinite)
+        );
+        assert_eq!(
+            e.on_command(&cmd(1.0, 4), 10, 0),
+            Err(CommandRejection::Stale)
+        );
+        assert_eq!(
+            e.on_command(&cmd(1.0, 11), 10, 0),
+            Err(CommandRejection::Stale)
+        ); // from the future
         e.on_command(&cmd(1.0, 5), 10, 0).unwrap(); // lag 5 = max
         // Wrap-around: sample 2 after u32::MAX, command answering u32::MAX is 3 behind.
         e.on_command(&cmd(1.0, u32::MAX), 2, 0).unwrap();
@@ -603,16 +643,28 @@ mod tests {
             assert_eq!(out.torque, 50.0, "k = {k}");
         }
         let out = e.step(20 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, true, EnvelopeState::WatchdogZero));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, true, EnvelopeState::WatchdogZero)
+        );
         for k in 21..200u64 {
             let out = e.step(k * MS, Some(0.0));
             assert_eq!((out.torque, out.drive_enable), (0.0, true), "k = {k}");
         }
         let out = e.step(200 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, false, EnvelopeState::WatchdogDisabled));
-        assert_eq!((e.counters().watchdog_zero, e.counters().watchdog_disable), (1, 1));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, false, EnvelopeState::WatchdogDisabled)
+        );
+        assert_eq!(
+            (e.counters().watchdog_zero, e.counters().watchdog_disable),
+            (1, 1)
+        );
         // Commands do not revive it; Enable does.
-        assert_eq!(e.on_command(&cmd(5.0, 1), 1, 201 * MS), Err(CommandRejection::NotArmed));
+        assert_eq!(
+            e.on_command(&cmd(5.0, 1), 1, 201 * MS),
+            Err(CommandRejection::NotArmed)
+        );
         e.on_control(ControlCommand::Enable, 201 * MS);
         assert!(e.step(202 * MS, Some(0.0)).drive_enable);
     }
@@ -621,7 +673,10 @@ mod tests {
     fn watchdog_zero_stage_recovers_on_a_fresh_command() {
         let mut e = armed();
         e.on_command(&cmd(50.0, 0), 0, 0).unwrap();
-        assert_eq!(e.step(25 * MS, Some(0.0)).state, EnvelopeState::WatchdogZero);
+        assert_eq!(
+            e.step(25 * MS, Some(0.0)).state,
+            EnvelopeState::WatchdogZero
+        );
         e.on_command(&cmd(60.0, 1), 1, 26 * MS).unwrap();
         let out = e.step(26 * MS, Some(0.0));
         assert_eq!((out.torque, out.state), (60.0, EnvelopeState::Running));
@@ -632,8 +687,14 @@ mod tests {
         let mut e = SafetyEnvelope::new(SafetyConfig::default()).unwrap();
         e.on_control(ControlCommand::Enable, 100 * MS);
         assert_eq!(e.step(119 * MS, Some(0.0)).state, EnvelopeState::Running);
-        assert_eq!(e.step(120 * MS, Some(0.0)).state, EnvelopeState::WatchdogZero);
-        assert_eq!(e.step(300 * MS, Some(0.0)).state, EnvelopeState::WatchdogDisabled);
+        assert_eq!(
+            e.step(120 * MS, Some(0.0)).state,
+            EnvelopeState::WatchdogZero
+        );
+        assert_eq!(
+            e.step(300 * MS, Some(0.0)).state,
+            EnvelopeState::WatchdogDisabled
+        );
     }
 
     #[test]
@@ -643,7 +704,10 @@ mod tests {
         e.step(MS, Some(0.0));
         e.on_control(ControlCommand::EStop, MS);
         let out = e.step(2 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, false, EnvelopeState::EStop));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, false, EnvelopeState::EStop)
+        );
         // Commands, Start and Disable do not leave it.
         assert!(e.on_command(&cmd(50.0, 1), 1, 2 * MS).is_err());
         e.on_control(ControlCommand::Start, 2 * MS);
@@ -663,7 +727,10 @@ mod tests {
         e.step(MS, Some(0.0));
         e.on_drive_fault(true);
         let out = e.step(2 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, false, EnvelopeState::DriveFault));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, false, EnvelopeState::DriveFault)
+        );
         e.on_control(ControlCommand::Enable, 2 * MS);
         assert_eq!(e.state(), EnvelopeState::DriveFault);
         assert_eq!(e.counters().enable_refused, 1);
@@ -687,7 +754,10 @@ mod tests {
         };
         e.on_command(&ss, 1, MS).unwrap();
         let out = e.step(2 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, true, EnvelopeState::SafeStop));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, true, EnvelopeState::SafeStop)
+        );
         e.on_command(&cmd(20.0, 2), 2, 2 * MS).unwrap();
         assert_eq!(e.step(3 * MS, Some(0.0)).torque, 20.0);
         let dis = ActuatorCommand {
@@ -696,7 +766,10 @@ mod tests {
         };
         e.on_command(&dis, 3, 3 * MS).unwrap();
         let out = e.step(4 * MS, Some(0.0));
-        assert_eq!((out.torque, out.drive_enable, out.state), (0.0, false, EnvelopeState::Disabled));
+        assert_eq!(
+            (out.torque, out.drive_enable, out.state),
+            (0.0, false, EnvelopeState::Disabled)
+        );
         assert_eq!(e.counters().controller_safe_requests, 2);
     }
 

@@ -53,7 +53,11 @@ impl KalmanConfig {
         ConfigError::finite(&format!("{field}.a"), self.a)?;
         ConfigError::finite(&format!("{field}.c"), self.c)?;
         if self.c == 0.0 {
-            return Err(ConfigError::invalid(&format!("{field}.c"), self.c, "must not be 0"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.c"),
+                self.c,
+                "must not be 0",
+            ));
         }
         ConfigError::non_negative(&format!("{field}.q"), self.q)?;
         ConfigError::positive(&format!("{field}.r"), self.r)?;
@@ -89,7 +93,14 @@ impl ScalarKalman {
     /// Predict, then update with measurement `y`; returns the estimate of C x (the filtered
     /// angle). A non-finite `y` skips the update (prediction only).
     pub fn step(&mut self, y: f64) -> f64 {
-        let KalmanConfig { enabled, a, c, q, r, .. } = self.config;
+        let KalmanConfig {
+            enabled,
+            a,
+            c,
+            q,
+            r,
+            ..
+        } = self.config;
         if !enabled {
             return y;
         }
@@ -147,7 +158,11 @@ mod tests {
 
     #[test]
     fn disabled_passes_and_nan_skips_update() {
-        let mut f = ScalarKalman::new(KalmanConfig { enabled: false, ..KalmanConfig::default() }).unwrap();
+        let mut f = ScalarKalman::new(KalmanConfig {
+            enabled: false,
+            ..KalmanConfig::default()
+        })
+        .unwrap();
         assert_eq!(f.step(0.7), 0.7);
         let mut f = ScalarKalman::new(KalmanConfig::default()).unwrap();
         f.step(1.0);
@@ -157,11 +172,30 @@ mod tests {
 
     #[test]
     fn validation() {
-        let e = KalmanConfig { r: 0.0, ..KalmanConfig::default() }.validate("k").unwrap_err().to_string();
+        let e = KalmanConfig {
+            r: 0.0,
+            ..KalmanConfig::default()
+        }
+        .validate("k")
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("k.r") && e.contains("0"), "{e}");
-        let e = KalmanConfig { q: f64::NAN, ..KalmanConfig::default() }.validate("k").unwrap_err().to_string();
+        let e = KalmanConfig {
+            q: f64::NAN,
+            ..KalmanConfig::default()
+        }
+        .validate("k")
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("k.q") && e.contains("NaN"), "{e}");
-        assert!(KalmanConfig { c: 0.0, ..KalmanConfig::default() }.validate("k").is_err());
+        assert!(
+            KalmanConfig {
+                c: 0.0,
+                ..KalmanConfig::default()
+            }
+            .validate("k")
+            .is_err()
+        );
         assert!(toml::from_str::<KalmanConfig>("qq = 1").is_err());
     }
 

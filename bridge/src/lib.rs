@@ -4,11 +4,11 @@
 //! - [`envelope`]: the pure safety envelope (limits, watchdog, e-stop latch, drive fault).
 //! - [`kalman`]: the Section 6 scalar Kalman filter for the angle.
 
-pub mod envelope;
 pub mod emulator;
+pub mod envelope;
 pub mod error;
-pub mod kalman;
 pub mod hw;
+pub mod kalman;
 pub mod modbus;
 #[cfg(feature = "node")]
 pub mod node;
@@ -17,7 +17,8 @@ pub mod rig;
 pub mod stats;
 
 pub use envelope::{
-    CommandRejection, EnvelopeOutput, EnvelopeState, InterventionCounters, SafetyConfig, SafetyEnvelope,
+    CommandRejection, EnvelopeOutput, EnvelopeState, InterventionCounters, SafetyConfig,
+    SafetyEnvelope,
 };
 pub use error::ConfigError;
 pub use kalman::{KalmanConfig, ScalarKalman};

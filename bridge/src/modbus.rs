@@ -94,23 +94,48 @@ impl ModbusConfig {
         match &self.endpoint {
             Endpoint::Tcp { address } => {
                 address.parse::<SocketAddr>().map_err(|e| {
-                    ConfigError::invalid(&format!("{field}.endpoint.address"), format!("{address:?}"), e.to_string())
+                    ConfigError::invalid(
+                        &format!("{field}.endpoint.address"),
+                        format!("{address:?}"),
+                        e.to_string(),
+                    )
                 })?;
             }
-            Endpoint::Rtu { path, baud, stop_bits, .. } => {
+            Endpoint::Rtu {
+                path,
+                baud,
+                stop_bits,
+                ..
+            } => {
                 if path.is_empty() {
-                    return Err(ConfigError::invalid(&format!("{field}.endpoint.path"), "\"\"", "must not be empty"));
+                    return Err(ConfigError::invalid(
+                        &format!("{field}.endpoint.path"),
+                        "\"\"",
+                        "must not be empty",
+                    ));
                 }
                 if *baud == 0 {
-                    return Err(ConfigError::invalid(&format!("{field}.endpoint.baud"), baud, "must be positive"));
+                    return Err(ConfigError::invalid(
+                        &format!("{field}.endpoint.baud"),
+                        baud,
+                        "must be positive",
+                    ));
                 }
                 if !matches!(stop_bits, 1 | 2) {
-                    return Err(ConfigError::invalid(&format!("{field}.endpoint.stop_bits"), stop_bits, "must be 1 or 2"));
+                    return Err(ConfigError::invalid(
+                        &format!("{field}.endpoint.stop_bits"),
+                        stop_bits,
+                        "must be 1 or 2",
+                    ));
                 }
             }
         }
         if self.timeout_ms == 0 {
-            return Err(ConfigError::invalid(&format!("{field}.timeout_ms"), 0, "must be at least 1"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.timeout_ms"),
+                0,
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -202,7 +227,12 @@ impl ModbusDevice {
             map,
             rt,
             ctx: None,
-            stats: [LatencyStats::new(cap), LatencyStats::new(cap), LatencyStats::new(cap), LatencyStats::new(cap)],
+            stats: [
+                LatencyStats::new(cap),
+                LatencyStats::new(cap),
+                LatencyStats::new(cap),
+                LatencyStats::new(cap),
+            ],
             exceptions: 0,
             timeouts: 0,
             transport_errors: 0,
@@ -248,7 +278,10 @@ impl ModbusDevice {
                 }
                 Ok(Err(message)) => {
                     self.transport_errors += 1;
-                    return Err(HwError::Transport { op: "connect", message });
+                    return Err(HwError::Transport {
+                        op: "connect",
+                        message,
+                    });
                 }
                 Ok(Ok(c)) => c,
             };
@@ -261,11 +294,20 @@ impl ModbusDevice {
     /// Runs one transaction with the timeout, timing it; drops the connection on failure.
     fn transact<T, F>(&mut self, op: Op, f: F) -> Result<T, HwError>
     where
-        F: for<'a> FnOnce(&'a mut Context) -> std::pin::Pin<Box<dyn Future<Output = tokio_modbus::Result<T>> + 'a>>,
+        F: for<'a> FnOnce(
+            &'a mut Context,
+        )
+            -> std::pin::Pin<Box<dyn Future<Output = tokio_modbus::Result<T>> + 'a>>,
     {
         self.connect().map_err(|e| match e {
-            HwError::Transport { message, .. } => HwError::Transport { op: op.name(), message },
-            HwError::Timeout { timeout_ms, .. } => HwError::Timeout { op: op.name(), timeout_ms },
+            HwError::Transport { message, .. } => HwError::Transport {
+                op: op.name(),
+                message,
+            },
+            HwError::Timeout { timeout_ms, .. } => HwError::Timeout {
+                op: op.name(),
+                timeout_ms,
+            },
             other => other,
         })?;
         let timeout = Duration::from_millis(self.config.timeout_ms);
@@ -276,7 +318,9 @@ impl ModbusDevice {
             });
         };
         let t0 = Instant::now();
-        let r = self.rt.block_on(async { tokio::time::timeout(timeout, f(ctx)).await });
+        let r = self
+            .rt
+            .block_on(async { tokio::time::timeout(timeout, f(ctx)).await });
         let dt = t0.elapsed().as_nanos() as u64;
         match r {
             Err(_) => {
@@ -311,7 +355,13 @@ impl ModbusDevice {
         }
     }
 
-    fn read_words(&mut self, op: Op, kind: RegisterKind, address: u16, count: u16) -> Result<[u16; 2], HwError> {
+    fn read_words(
+        &mut self,
+        op: Op,
+        kind: RegisterKind,
+        address: u16,
+        count: u16,
+    ) -> Result<[u16; 2], HwError> {
         self.transact(op, move |ctx| {
             Box::pin(async move {
                 let r = match kind {
@@ -341,10 +391,11 @@ impl ModbusDevice {
 
     fn read_number(&mut self, op: Op, f: NumberField) -> Result<f64, HwError> {
         let words = self.read_words(op, f.kind, f.address, f.words())?;
-        f.decode(&words, self.map.orders()).ok_or(HwError::Transport {
-            op: op.name(),
-            message: "short answer".into(),
-        })
+        f.decode(&words, self.map.orders())
+            .ok_or(HwError::Transport {
+                op: op.name(),
+                message: "short answer".into(),
+            })
     }
 
     fn read_flag(&mut self, op: Op, f: FlagField) -> Result<bool, HwError> {
@@ -368,7 +419,9 @@ impl ModbusDevice {
 async fn open(endpoint: &Endpoint, slave: Slave) -> Result<Context, String> {
     match endpoint {
         Endpoint::Tcp { address } => {
-            let addr: SocketAddr = address.parse().map_err(|e| format!("address {address:?}: {e}"))?;
+            let addr: SocketAddr = address
+                .parse()
+                .map_err(|e| format!("address {address:?}: {e}"))?;
             let stream = tokio::net::TcpStream::connect(addr)
                 .await
                 .map_err(|e| format!("connecting to {addr}: {e}"))?;
@@ -409,10 +462,12 @@ impl Drive for ModbusDevice {
 
     fn write_torque(&mut self, torque: f64) -> Result<(), HwError> {
         let f = self.map.drive.torque_setpoint;
-        let words = f.encode(torque, self.map.orders()).map_err(|e| HwError::OutOfRange {
-            op: Op::WriteTorque.name(),
-            message: e.to_string(),
-        })?;
+        let words = f
+            .encode(torque, self.map.orders())
+            .map_err(|e| HwError::OutOfRange {
+                op: Op::WriteTorque.name(),
+                message: e.to_string(),
+            })?;
         let n = f.words() as usize;
         self.transact(Op::WriteTorque, move |ctx| {
             Box::pin(async move {

@@ -25,7 +25,8 @@ use std::time::{Duration, Instant};
 
 use sbw_bus::{Bus, BusConfig};
 use sbw_schemas::{
-    ActuatorCommand, Control, ControlCommand, NodeRole, NodeState, NodeStatus, SensorSample, Signal, Topic,
+    ActuatorCommand, Control, ControlCommand, NodeRole, NodeState, NodeStatus, SensorSample,
+    Signal, Topic,
 };
 use serde::{Deserialize, Serialize};
 
@@ -82,9 +83,9 @@ pub struct BridgeNodeConfig {
     /// The sensor's Modbus device; none: the drive's device also serves the angle.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sensor: Option<ModbusConfig>,
-    /// Envelope, filter, polling.
+    /// Envelope, filter, polling (`[bench.safety]`, `[bench.kalman]`, ...).
     #[serde(default)]
-    pub rig: RigConfig,
+    pub bench: RigConfig,
     /// The bus.
     #[serde(default)]
     pub bus: BusConfig,
@@ -114,35 +115,53 @@ impl BridgeNodeConfig {
     pub fn load(path: &Path) -> Result<(Self, RegisterMap), ConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ConfigError::invalid("config", path.display(), e.to_string()))?;
-        let mut cfg: Self =
-            toml::from_str(&text).map_err(|e| ConfigError::Toml(format!("{}: {e}", path.display())))?;
+        let mut cfg: Self = toml::from_str(&text)
+            .map_err(|e| ConfigError::Toml(format!("{}: {e}", path.display())))?;
         let dir = path.parent().unwrap_or(Path::new("."));
         cfg.register_map = dir.join(&cfg.register_map);
         if let Some(r) = &cfg.result {
             cfg.result = Some(dir.join(r));
         }
-        let map_text = std::fs::read_to_string(&cfg.register_map)
-            .map_err(|e| ConfigError::invalid("register_map", cfg.register_map.display(), e.to_string()))?;
+        let map_text = std::fs::read_to_string(&cfg.register_map).map_err(|e| {
+            ConfigError::invalid("register_map", cfg.register_map.display(), e.to_string())
+        })?;
         let map = RegisterMap::from_toml(&map_text)
             .map_err(|e| ConfigError::Toml(format!("{}: {e}", cfg.register_map.display())))?;
         cfg.validate()?;
+        let (lo, hi) = map.drive.torque_setpoint.range();
+        let max = cfg.bench.safety.max_torque;
+        if -max < lo || max > hi {
+            return Err(ConfigError::invalid(
+                "bench.safety.max_torque",
+                max,
+                format!("the map's drive.torque_setpoint holds only [{lo}, {hi}]"),
+            ));
+        }
         Ok((cfg, map))
     }
 
-    /// Checks every part, and that the torque field can hold ±max_torque.
+    /// Checks every part (`load` also checks that the map's torque field holds ±max_torque).
     pub fn validate(&self) -> Result<(), ConfigError> {
-        self.rig.validate("rig")?;
+        self.bench.validate("bench")?;
         self.drive.validate("drive")?;
         if let Some(s) = &self.sensor {
             s.validate("sensor")?;
         }
         ConfigError::positive("start_timeout_s", self.start_timeout_s)?;
         if self.heartbeat_ms == 0 {
-            return Err(ConfigError::invalid("heartbeat_ms", 0, "must be at least 1"));
+            return Err(ConfigError::invalid(
+                "heartbeat_ms",
+                0,
+                "must be at least 1",
+            ));
         }
-        Topic::new(&self.rig, Signal::Sensor).map_err(|e| ConfigError::invalid("rig", &self.rig, e.to_string()))?;
-        Topic::status(&self.rig, &self.name).map_err(|e| ConfigError::invalid("name", &self.name, e.to_string()))?;
-        self.bus.validate().map_err(|e| ConfigError::invalid("bus", "…", e.to_string()))?;
+        Topic::new(&self.rig, Signal::Sensor)
+            .map_err(|e| ConfigError::invalid("rig", &self.rig, e.to_string()))?;
+        Topic::status(&self.rig, &self.name)
+            .map_err(|e| ConfigError::invalid("name", &self.name, e.to_string()))?;
+        self.bus
+            .validate()
+            .map_err(|e| ConfigError::invalid("bus", "…", e.to_string()))?;
         Ok(())
     }
 }
@@ -200,33 +219,30 @@ fn node_state(s: EnvelopeState) -> NodeState {
         EnvelopeState::Running | EnvelopeState::SafeStop => NodeState::Running,
         EnvelopeState::WatchdogZero => NodeState::Degraded,
         EnvelopeState::Disabled => NodeState::Ready,
-        EnvelopeState::WatchdogDisabled | EnvelopeState::EStop | EnvelopeState::DriveFault => NodeState::SafeState,
+        EnvelopeState::WatchdogDisabled | EnvelopeState::EStop | EnvelopeState::DriveFault => {
+            NodeState::SafeState
+        }
     }
 }
 
-enum Devices {
-    Shared(Rig<SharedDevice<ModbusDevice>, SharedDevice<ModbusDevice>>),
-    Separate(Rig<ModbusDevice, ModbusDevice>),
-}
-
 /// Runs the node until Stop, `stop`, or `max_steps`.
-pub fn run(config: &BridgeNodeConfig, map: RegisterMap, stop: &AtomicBool) -> Result<BridgeReport, NodeError> {
+pub fn run(
+    config: &BridgeNodeConfig,
+    map: RegisterMap,
+    stop: &AtomicBool,
+) -> Result<BridgeReport, NodeError> {
     config.validate()?;
     let drive = ModbusDevice::new(config.drive.clone(), map)?;
-    let rig = match &config.sensor {
+    let report = match &config.sensor {
         None => {
             let (d, s) = SharedDevice::pair(drive);
-            Devices::Shared(Rig::new(config.rig, d, s)?)
-        }
-        Some(sc) => Devices::Separate(Rig::new(config.rig, drive, ModbusDevice::new(sc.clone(), map)?)?),
-    };
-    let report = match rig {
-        Devices::Shared(mut r) => {
+            let mut r = Rig::new(config.bench, d, s)?;
             let mut rep = run_loop(config, &mut r, stop)?;
             rep.drive_modbus = r.drive().with(|d| d.stats());
             rep
         }
-        Devices::Separate(mut r) => {
+        Some(sc) => {
+            let mut r = Rig::new(config.bench, drive, ModbusDevice::new(sc.clone(), map)?)?;
             let mut rep = run_loop(config, &mut r, stop)?;
             rep.drive_modbus = r.drive().stats();
             rep.sensor_modbus = Some(r.sensor().stats());
@@ -244,7 +260,8 @@ pub fn run(config: &BridgeNodeConfig, map: RegisterMap, stop: &AtomicBool) -> Re
 }
 
 fn serde_json_string(r: &BridgeReport) -> String {
-    serde_json::to_string_pretty(r).unwrap_or_else(|e| format!("{{\"error\": {:?}}}", e.to_string()))
+    serde_json::to_string_pretty(r)
+        .unwrap_or_else(|e| format!("{{\"error\": {:?}}}", e.to_string()))
 }
 
 fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
@@ -253,7 +270,10 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
     stop: &AtomicBool,
 ) -> Result<BridgeReport, NodeError> {
     let bus = Bus::new(&config.bus, config.node_id)?;
-    let topic = |s| Topic::new(&config.rig, s).map_err(|e| ConfigError::invalid("rig", &config.rig, e.to_string()));
+    let topic = |s| {
+        Topic::new(&config.rig, s)
+            .map_err(|e| ConfigError::invalid("rig", &config.rig, e.to_string()))
+    };
     let mut sensor_pub = bus.publisher::<SensorSample>(&topic(Signal::Sensor)?)?;
     let mut command_sub = bus.subscriber::<ActuatorCommand>(&topic(Signal::Command)?)?;
     let mut control_sub = bus.subscriber::<Control>(&topic(Signal::Control)?)?;
@@ -270,16 +290,17 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
     let mut report = BridgeReport::default();
     let heartbeat = Duration::from_millis(config.heartbeat_ms);
     let mut next_beat = Instant::now();
-    let mut beat = |status: &mut NodeStatus, e2e: sbw_schemas::E2eCounters, published: u64, force: bool| {
-        if force || Instant::now() >= next_beat {
-            status.heartbeat = status.heartbeat.wrapping_add(1);
-            status.uptime_ms = t_start.elapsed().as_millis() as u64;
-            status.e2e = e2e;
-            status.published = published;
-            let _ = status_pub.publish(status, 0);
-            next_beat = Instant::now() + heartbeat;
-        }
-    };
+    let mut beat =
+        |status: &mut NodeStatus, e2e: sbw_schemas::E2eCounters, published: u64, force: bool| {
+            if force || Instant::now() >= next_beat {
+                status.heartbeat = status.heartbeat.wrapping_add(1);
+                status.uptime_ms = t_start.elapsed().as_millis() as u64;
+                status.e2e = e2e;
+                status.published = published;
+                let _ = status_pub.publish(status, 0);
+                next_beat = Instant::now() + heartbeat;
+            }
+        };
     let mine = |c: &Control| c.target.is_none_or(|t| t == config.node_id);
     // Wait for Start.
     let mut stopped = false;
@@ -296,7 +317,9 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             let mut e2e = *command_sub.counters();
             e2e.add(control_sub.counters());
             beat(&mut status, e2e, sensor_pub.published(), false);
-            if let Some(c) = control_sub.recv_deadline(Instant::now() + Duration::from_millis(20))? {
+            if let Some(c) =
+                control_sub.recv_deadline(Instant::now() + Duration::from_millis(20))?
+            {
                 if !mine(&c.message) {
                     continue;
                 }
@@ -316,7 +339,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             }
         }
     }
-    let period = Duration::from_secs_f64(config.rig.safety.period_s);
+    let period = Duration::from_secs_f64(config.bench.safety.period_s);
     let t0 = Instant::now();
     let mut k: u64 = 0;
     while !stopped && !stop.load(Ordering::Relaxed) && config.max_steps.is_none_or(|m| k < m) {
@@ -347,7 +370,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             motor_velocity: None,
             status: s.status,
         };
-        let sim_ns = (k as f64 * config.rig.safety.period_s * 1e9) as u64;
+        let sim_ns = (k as f64 * config.bench.safety.period_s * 1e9) as u64;
         let seq = sensor_pub.publish(&sample, sim_ns)?;
         // 3. the answer.
         let deadline = tick + period.mul_f64(0.8);

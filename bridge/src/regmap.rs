@@ -184,7 +184,11 @@ pub struct FlagField {
 impl FlagField {
     /// The flag from a bit or a register value.
     pub fn decode(&self, raw: u16) -> bool {
-        let set = if self.kind.is_bit() { raw != 0 } else { raw & self.mask != 0 };
+        let set = if self.kind.is_bit() {
+            raw != 0
+        } else {
+            raw & self.mask != 0
+        };
         set != self.active_low
     }
 
@@ -207,7 +211,11 @@ impl FlagField {
             ));
         }
         if !self.kind.is_bit() && self.mask == 0 {
-            return Err(ConfigError::invalid(&format!("{field}.mask"), 0, "must have at least one bit set"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.mask"),
+                0,
+                "must have at least one bit set",
+            ));
         }
         Ok(())
     }
@@ -229,7 +237,10 @@ pub struct OutOfRange {
 
 impl NumberField {
     fn orders(&self, map: (ByteOrder, WordOrder)) -> (ByteOrder, WordOrder) {
-        (self.byte_order.unwrap_or(map.0), self.word_order.unwrap_or(map.1))
+        (
+            self.byte_order.unwrap_or(map.0),
+            self.word_order.unwrap_or(map.1),
+        )
     }
 
     /// Registers it occupies.
@@ -239,13 +250,26 @@ impl NumberField {
 
     /// Engineering value → registers (only the first `words()` are meaningful). Integer types
     /// round to the nearest count.
-    pub fn encode(&self, value: f64, orders: (ByteOrder, WordOrder)) -> Result<[u16; 2], OutOfRange> {
+    pub fn encode(
+        &self,
+        value: f64,
+        orders: (ByteOrder, WordOrder),
+    ) -> Result<[u16; 2], OutOfRange> {
         let (bo, wo) = self.orders(orders);
         let raw = (value - self.offset) / self.scale;
-        let raw_i = if self.data_type == DataType::F32 { raw } else { raw.round() };
+        let raw_i = if self.data_type == DataType::F32 {
+            raw
+        } else {
+            raw.round()
+        };
         let (min, max) = self.data_type.raw_range();
         if !(raw_i >= min && raw_i <= max) {
-            return Err(OutOfRange { value, raw, min, max });
+            return Err(OutOfRange {
+                value,
+                raw,
+                min,
+                max,
+            });
         }
         let bits: u32 = match self.data_type {
             DataType::U16 => raw_i as u16 as u32,
@@ -254,7 +278,13 @@ impl NumberField {
             DataType::I32 => raw_i as i32 as u32,
             DataType::F32 => (raw_i as f32).to_bits(),
         };
-        let swap = |w: u16| if bo == ByteOrder::Little { w.swap_bytes() } else { w };
+        let swap = |w: u16| {
+            if bo == ByteOrder::Little {
+                w.swap_bytes()
+            } else {
+                w
+            }
+        };
         Ok(if self.words() == 1 {
             [swap(bits as u16), 0]
         } else {
@@ -269,7 +299,13 @@ impl NumberField {
     /// Registers (at least `words()`) → engineering value. None when too few words are given.
     pub fn decode(&self, words: &[u16], orders: (ByteOrder, WordOrder)) -> Option<f64> {
         let (bo, wo) = self.orders(orders);
-        let swap = |w: u16| if bo == ByteOrder::Little { w.swap_bytes() } else { w };
+        let swap = |w: u16| {
+            if bo == ByteOrder::Little {
+                w.swap_bytes()
+            } else {
+                w
+            }
+        };
         let bits: u32 = if self.words() == 1 {
             swap(*words.first()?) as u32
         } else {
@@ -306,18 +342,30 @@ impl NumberField {
             ));
         }
         if writable && !self.kind.is_writable() {
-            return Err(ConfigError::invalid(&format!("{field}.kind"), self.kind.name(), "must be writable: holding"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.kind"),
+                self.kind.name(),
+                "must be writable: holding",
+            ));
         }
         ConfigError::finite(&format!("{field}.scale"), self.scale)?;
         if self.scale == 0.0 {
-            return Err(ConfigError::invalid(&format!("{field}.scale"), self.scale, "must not be 0"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.scale"),
+                self.scale,
+                "must not be 0",
+            ));
         }
         ConfigError::finite(&format!("{field}.offset"), self.offset)?;
         if self.address as u32 + self.words() as u32 - 1 > u16::MAX as u32 {
             return Err(ConfigError::invalid(
                 &format!("{field}.address"),
                 self.address,
-                format!("a {:?} needs {} registers: past 65535", self.data_type, self.words()),
+                format!(
+                    "a {:?} needs {} registers: past 65535",
+                    self.data_type,
+                    self.words()
+                ),
             ));
         }
         Ok(())
@@ -388,7 +436,8 @@ struct Span {
 impl RegisterMap {
     /// Parses and validates a map.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let map: RegisterMap = toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
+        let map: RegisterMap =
+            toml::from_str(text).map_err(|e| ConfigError::Toml(e.to_string()))?;
         map.validate("register_map")?;
         Ok(map)
     }
@@ -412,7 +461,10 @@ impl RegisterMap {
             len: f.words() as u32,
         };
         let d = &self.drive;
-        let mut v = vec![flag("drive.enable", &d.enable), num("drive.torque_setpoint", &d.torque_setpoint)];
+        let mut v = vec![
+            flag("drive.enable", &d.enable),
+            num("drive.torque_setpoint", &d.torque_setpoint),
+        ];
         if let Some(f) = &d.fault {
             v.push(flag("drive.fault", f));
         }
@@ -434,7 +486,8 @@ impl RegisterMap {
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
         let d = &self.drive;
         d.enable.validate(&format!("{field}.drive.enable"), true)?;
-        d.torque_setpoint.validate(&format!("{field}.drive.torque_setpoint"), true)?;
+        d.torque_setpoint
+            .validate(&format!("{field}.drive.torque_setpoint"), true)?;
         if let Some(f) = &d.fault {
             f.validate(&format!("{field}.drive.fault"), false)?;
         }
@@ -447,7 +500,9 @@ impl RegisterMap {
         if let Some(f) = &d.fault_reset {
             f.validate(&format!("{field}.drive.fault_reset"), true)?;
         }
-        self.sensor.angle.validate(&format!("{field}.sensor.angle"), false)?;
+        self.sensor
+            .angle
+            .validate(&format!("{field}.sensor.angle"), false)?;
         let spans = self.spans();
         let masks = self.flag_masks();
         for (i, a) in spans.iter().enumerate() {
@@ -536,7 +591,10 @@ offset = -0.5
     #[test]
     fn errors_name_field_and_value() {
         let e = err(&EXAMPLE.replace("scale = 0.1", "scale = 0.0"));
-        assert!(e.contains("register_map.drive.torque_setpoint.scale") && e.contains("= 0"), "{e}");
+        assert!(
+            e.contains("register_map.drive.torque_setpoint.scale") && e.contains("= 0"),
+            "{e}"
+        );
         let e = err(&EXAMPLE.replace("data_type = \"i16\"", "data_type = \"i8\""));
         assert!(e.contains("i8") && e.contains("data_type"), "{e}");
         let e = err(&EXAMPLE.replace("kind = \"coil\"", "kind = \"register\""));
@@ -545,38 +603,69 @@ offset = -0.5
         let text = EXAMPLE.replace("data_type = \"i16\"", "data_type = \"i32\"")
             + "[drive.fault_code]\nkind = \"holding\"\naddress = 1\n";
         let e = err(&text);
-        assert!(e.contains("drive.fault_code.address") && e.contains("= 1") && e.contains("drive.torque_setpoint"), "{e}");
+        assert!(
+            e.contains("drive.fault_code.address")
+                && e.contains("= 1")
+                && e.contains("drive.torque_setpoint"),
+            "{e}"
+        );
         // Same address in another table is fine.
         let text = EXAMPLE.to_string() + "[drive.fault_code]\nkind = \"input\"\naddress = 5\n";
         RegisterMap::from_toml(&text).unwrap();
         // Read-only table for a written value.
         let e = err(&EXAMPLE.replace("kind = \"holding\"", "kind = \"input\""));
-        assert!(e.contains("drive.torque_setpoint.kind") && e.contains("input") && e.contains("writable"), "{e}");
+        assert!(
+            e.contains("drive.torque_setpoint.kind")
+                && e.contains("input")
+                && e.contains("writable"),
+            "{e}"
+        );
         let e = err(&EXAMPLE.replacen("kind = \"coil\"", "kind = \"discrete_input\"", 1));
         assert!(e.contains("drive.enable.kind"), "{e}");
         // A number in a bit table.
-        let e = err(&EXAMPLE.replace("kind = \"input\"", "kind = \"discrete_input\"\naddress_ = 0").replace("address_ = 0\n", ""));
+        let e = err(&EXAMPLE
+            .replace(
+                "kind = \"input\"",
+                "kind = \"discrete_input\"\naddress_ = 0",
+            )
+            .replace("address_ = 0\n", ""));
         assert!(e.contains("sensor.angle.kind"), "{e}");
         let e = err(&EXAMPLE.replace("offset = -0.5", "offset = nan"));
-        assert!(e.contains("sensor.angle.offset") && e.contains("NaN"), "{e}");
+        assert!(
+            e.contains("sensor.angle.offset") && e.contains("NaN"),
+            "{e}"
+        );
         let e = err(&EXAMPLE.replace("scale = 1.5e-5", "scale = inf"));
         assert!(e.contains("sensor.angle.scale") && e.contains("inf"), "{e}");
-        let e = err(&EXAMPLE.replace("address = 0\ndata_type = \"u16\"", "address = 65535\ndata_type = \"f32\""));
-        assert!(e.contains("sensor.angle.address") && e.contains("65535"), "{e}");
+        let e = err(&EXAMPLE.replace(
+            "address = 0\ndata_type = \"u16\"",
+            "address = 65535\ndata_type = \"f32\"",
+        ));
+        assert!(
+            e.contains("sensor.angle.address") && e.contains("65535"),
+            "{e}"
+        );
         let e = err(&(EXAMPLE.to_string() + "colour = 1\n"));
         assert!(e.contains("colour"), "{e}");
-        let e = err(&EXAMPLE.replace("[drive.fault]\nkind = \"discrete_input\"", "[drive.fault]\nkind = \"input\"\nmask = 0"));
+        let e = err(&EXAMPLE.replace(
+            "[drive.fault]\nkind = \"discrete_input\"",
+            "[drive.fault]\nkind = \"input\"\nmask = 0",
+        ));
         assert!(e.contains("drive.fault.mask"), "{e}");
         assert!(err("unit_id = 1").contains("drive"));
     }
 
     #[test]
     fn packed_status_bits_are_not_an_overlap_but_equal_masks_are() {
-        let base = EXAMPLE.replace("[drive.fault]\nkind = \"discrete_input\"\naddress = 0\n", "");
+        let base = EXAMPLE.replace(
+            "[drive.fault]\nkind = \"discrete_input\"\naddress = 0\n",
+            "",
+        );
         let ok = base.clone()
             + "[drive.fault]\nkind = \"input\"\naddress = 9\nmask = 4\n[drive.enabled]\nkind = \"input\"\naddress = 9\nmask = 2\n";
         RegisterMap::from_toml(&ok).unwrap();
-        let bad = base + "[drive.fault]\nkind = \"input\"\naddress = 9\nmask = 6\n[drive.enabled]\nkind = \"input\"\naddress = 9\nmask = 2\n";
+        let bad = base
+            + "[drive.fault]\nkind = \"input\"\naddress = 9\nmask = 6\n[drive.enabled]\nkind = \"input\"\naddress = 9\nmask = 2\n";
         assert!(err(&bad).contains("drive.enabled.address"));
     }
 
@@ -596,23 +685,57 @@ offset = -0.5
         assert_eq!(f.decode(&[0xFFF6], o), Some(-1.0));
         assert!(f.encode(3276.8, o).is_err());
         assert!(f.encode(f64::NAN, o).is_err());
-        let f32f = NumberField { data_type: DataType::F32, scale: 1.0, ..f };
+        let f32f = NumberField {
+            data_type: DataType::F32,
+            scale: 1.0,
+            ..f
+        };
         assert_eq!(f32f.encode(1.0, o).unwrap(), [0x3F80, 0x0000]);
-        assert_eq!(f32f.encode(1.0, (ByteOrder::Big, WordOrder::Little)).unwrap(), [0x0000, 0x3F80]);
-        assert_eq!(f32f.encode(1.0, (ByteOrder::Little, WordOrder::Big)).unwrap(), [0x803F, 0x0000]);
-        let u32f = NumberField { data_type: DataType::U32, scale: 1.0, ..f };
-        assert_eq!(u32f.encode(0x1234_5678 as f64, o).unwrap(), [0x1234, 0x5678]);
+        assert_eq!(
+            f32f.encode(1.0, (ByteOrder::Big, WordOrder::Little))
+                .unwrap(),
+            [0x0000, 0x3F80]
+        );
+        assert_eq!(
+            f32f.encode(1.0, (ByteOrder::Little, WordOrder::Big))
+                .unwrap(),
+            [0x803F, 0x0000]
+        );
+        let u32f = NumberField {
+            data_type: DataType::U32,
+            scale: 1.0,
+            ..f
+        };
+        assert_eq!(
+            u32f.encode(0x1234_5678 as f64, o).unwrap(),
+            [0x1234, 0x5678]
+        );
         assert_eq!(u32f.decode(&[0x1234], o), None);
-        let flag = FlagField { kind: RegisterKind::Holding, address: 0, mask: 0x0004, active_low: false };
+        let flag = FlagField {
+            kind: RegisterKind::Holding,
+            address: 0,
+            mask: 0x0004,
+            active_low: false,
+        };
         assert!(flag.decode(0x0005) && !flag.decode(0x0003));
         assert_eq!((flag.encode(true), flag.encode(false)), (4, 0));
-        let low = FlagField { kind: RegisterKind::Coil, active_low: true, ..flag };
+        let low = FlagField {
+            kind: RegisterKind::Coil,
+            active_low: true,
+            ..flag
+        };
         assert!(low.decode(0) && !low.decode(1));
         assert_eq!(low.encode(true), 0);
     }
 
     fn dtype() -> impl Strategy<Value = DataType> {
-        prop_oneof![Just(DataType::U16), Just(DataType::I16), Just(DataType::U32), Just(DataType::I32), Just(DataType::F32)]
+        prop_oneof![
+            Just(DataType::U16),
+            Just(DataType::I16),
+            Just(DataType::U32),
+            Just(DataType::I32),
+            Just(DataType::F32)
+        ]
     }
 
     proptest! {

@@ -13,8 +13,8 @@
 //! `Enable` after the link recovers re-arms) — a drive we cannot talk to is not under control,
 //! and real drives stop on their own communication timeout.
 
-use serde::{Deserialize, Serialize};
 use sbw_schemas::{ControlCommand, SensorStatus};
+use serde::{Deserialize, Serialize};
 
 use crate::envelope::{EnvelopeOutput, EnvelopeState, SafetyConfig, SafetyEnvelope};
 use crate::error::ConfigError;
@@ -64,10 +64,18 @@ impl RigConfig {
         self.safety.validate(&format!("{field}.safety"))?;
         self.kalman.validate(&format!("{field}.kalman"))?;
         if self.status_poll_every == 0 {
-            return Err(ConfigError::invalid(&format!("{field}.status_poll_every"), 0, "must be at least 1"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.status_poll_every"),
+                0,
+                "must be at least 1",
+            ));
         }
         if self.drive_error_limit == 0 {
-            return Err(ConfigError::invalid(&format!("{field}.drive_error_limit"), 0, "must be at least 1"));
+            return Err(ConfigError::invalid(
+                &format!("{field}.drive_error_limit"),
+                0,
+                "must be at least 1",
+            ));
         }
         Ok(())
     }
@@ -223,7 +231,7 @@ impl<D: Drive, S: AngleSensor> Rig<D, S> {
 
     /// Steps the envelope at `now_ns` with the last sample's angle and writes the drive.
     pub fn apply(&mut self, now_ns: u64) -> EnvelopeOutput {
-        if self.period.is_multiple_of(self.config.status_poll_every as u64) {
+        if self.period % self.config.status_poll_every as u64 == 0 {
             match self.drive.read_status() {
                 Ok(s) => {
                     self.consecutive_drive_errors = 0;
@@ -319,14 +327,20 @@ mod tests {
     impl Drive for FakeDrive {
         fn set_enabled(&mut self, on: bool) -> Result<(), HwError> {
             if self.fail {
-                return Err(HwError::Timeout { op: "write_enable", timeout_ms: 1 });
+                return Err(HwError::Timeout {
+                    op: "write_enable",
+                    timeout_ms: 1,
+                });
             }
             self.enabled = on;
             Ok(())
         }
         fn write_torque(&mut self, torque: f64) -> Result<(), HwError> {
             if self.fail {
-                return Err(HwError::Timeout { op: "write_torque", timeout_ms: 1 });
+                return Err(HwError::Timeout {
+                    op: "write_torque",
+                    timeout_ms: 1,
+                });
             }
             self.torque = torque;
             self.writes.push((self.enabled, torque));
@@ -334,9 +348,15 @@ mod tests {
         }
         fn read_status(&mut self) -> Result<DriveStatus, HwError> {
             if self.fail {
-                return Err(HwError::Timeout { op: "read_status", timeout_ms: 1 });
+                return Err(HwError::Timeout {
+                    op: "read_status",
+                    timeout_ms: 1,
+                });
             }
-            Ok(DriveStatus { fault: self.fault, ..DriveStatus::default() })
+            Ok(DriveStatus {
+                fault: self.fault,
+                ..DriveStatus::default()
+            })
         }
         fn reset_fault(&mut self) -> Result<(), HwError> {
             Ok(())
@@ -352,7 +372,11 @@ mod tests {
     impl AngleSensor for FakeSensor {
         fn read_angle(&mut self) -> Result<f64, HwError> {
             if self.fail {
-                Err(HwError::Exception { op: "read_angle", code: 4, name: "ServerDeviceFailure".into() })
+                Err(HwError::Exception {
+                    op: "read_angle",
+                    code: 4,
+                    name: "ServerDeviceFailure".into(),
+                })
             } else {
                 Ok(self.angle)
             }
@@ -363,7 +387,10 @@ mod tests {
 
     fn rig() -> Rig<FakeDrive, FakeSensor> {
         let cfg = RigConfig {
-            kalman: KalmanConfig { enabled: false, ..KalmanConfig::default() },
+            kalman: KalmanConfig {
+                enabled: false,
+                ..KalmanConfig::default()
+            },
             status_poll_every: 1,
             ..RigConfig::default()
         };
@@ -377,7 +404,11 @@ mod tests {
         let out = r.apply(MS);
         assert!(!out.drive_enable && !r.drive().enabled);
         r.envelope_mut().on_control(ControlCommand::Enable, MS);
-        let c = ActuatorCommand { torque: 12.0, mode: CommandMode::Run, answers: 0 };
+        let c = ActuatorCommand {
+            torque: 12.0,
+            mode: CommandMode::Run,
+            answers: 0,
+        };
         r.envelope_mut().on_command(&c, 0, MS).unwrap();
         r.sample(|| 2 * MS);
         let out = r.apply(2 * MS);
@@ -391,7 +422,11 @@ mod tests {
     fn drive_fault_disables_and_sensor_failure_zeroes_torque() {
         let mut r = rig();
         r.envelope_mut().on_control(ControlCommand::Enable, 0);
-        let c = ActuatorCommand { torque: 12.0, mode: CommandMode::Run, answers: 0 };
+        let c = ActuatorCommand {
+            torque: 12.0,
+            mode: CommandMode::Run,
+            answers: 0,
+        };
         r.envelope_mut().on_command(&c, 0, 0).unwrap();
         r.sensor.fail = true;
         let s = r.sample(|| MS);
@@ -435,12 +470,28 @@ mod tests {
 
     #[test]
     fn config_validation_names_fields() {
-        let bad = RigConfig { status_poll_every: 0, ..RigConfig::default() };
-        assert!(bad.validate("rig").unwrap_err().to_string().contains("rig.status_poll_every"));
         let bad = RigConfig {
-            kalman: KalmanConfig { r: -1.0, ..KalmanConfig::default() },
+            status_poll_every: 0,
             ..RigConfig::default()
         };
-        assert!(bad.validate("rig").unwrap_err().to_string().contains("rig.kalman.r"));
+        assert!(
+            bad.validate("rig")
+                .unwrap_err()
+                .to_string()
+                .contains("rig.status_poll_every")
+        );
+        let bad = RigConfig {
+            kalman: KalmanConfig {
+                r: -1.0,
+                ..KalmanConfig::default()
+            },
+            ..RigConfig::default()
+        };
+        assert!(
+            bad.validate("rig")
+                .unwrap_err()
+                .to_string()
+                .contains("rig.kalman.r")
+        );
     }
 }

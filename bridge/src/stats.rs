@@ -84,7 +84,10 @@ mod tests {
             s.record(i * 1000);
         }
         let m = s.summary();
-        assert_eq!((m.count, m.p50_us, m.p99_us, m.max_us), (100, 50.0, 99.0, 100.0));
+        assert_eq!(
+            (m.count, m.p50_us, m.p99_us, m.max_us),
+            (100, 50.0, 99.0, 100.0)
+        );
         assert_eq!(LatencyStats::new(4).summary(), LatencySummary::default());
     }
 

@@ -5,7 +5,9 @@
 
 use std::time::{Duration, Instant};
 
-use sbw_bridge::emulator::{BenchModel, EmulatorHandle, EmulatorSettings, FaultInjection, RtuServerConfig};
+use sbw_bridge::emulator::{
+    BenchModel, EmulatorHandle, EmulatorSettings, FaultInjection, RtuServerConfig,
+};
 use sbw_bridge::hw::{AngleSensor, Drive, HwError, SharedDevice};
 use sbw_bridge::modbus::{Endpoint, ModbusConfig, ModbusDevice};
 use sbw_bridge::regmap::RegisterMap;
@@ -84,7 +86,10 @@ fn tcp_enable_torque_status_and_angle() {
     dev.set_enabled(true).unwrap();
     wait_emulated(&emu, emu.snapshot().t + 0.05);
     let snap = emu.snapshot();
-    assert!(snap.enabled && (snap.applied_torque - 5.0).abs() < 1e-9, "{snap:?}");
+    assert!(
+        snap.enabled && (snap.applied_torque - 5.0).abs() < 1e-9,
+        "{snap:?}"
+    );
     assert_eq!(dev.read_status().unwrap().enabled, Some(true));
     // Torque pushes the angle up; the reading is quantised to one ADC count.
     wait_emulated(&emu, emu.snapshot().t + 0.2);
@@ -97,7 +102,10 @@ fn tcp_enable_torque_status_and_angle() {
     wait_emulated(&emu, emu.snapshot().t + 0.01);
     assert_eq!(emu.snapshot().applied_torque, 0.0);
     let st = dev.stats();
-    assert!(st.read_angle.count >= 2 && st.write_torque.count == 2 && st.connects == 1, "{st:?}");
+    assert!(
+        st.read_angle.count >= 2 && st.write_torque.count == 2 && st.connects == 1,
+        "{st:?}"
+    );
     assert!(st.read_angle.max_us > 0.0);
     emu.stop();
 }
@@ -139,7 +147,9 @@ fn a_silent_device_times_out_and_the_rig_goes_safe() {
     );
     let mut dev = tcp_device(&emu, 30);
     match dev.read_angle() {
-        Err(HwError::Timeout { op, timeout_ms }) => assert_eq!((op, timeout_ms), ("read_angle", 30)),
+        Err(HwError::Timeout { op, timeout_ms }) => {
+            assert_eq!((op, timeout_ms), ("read_angle", 30))
+        }
         other => panic!("expected a timeout, got {other:?}"),
     }
     assert_eq!(dev.stats().timeouts, 1);
@@ -162,7 +172,11 @@ fn a_silent_device_times_out_and_the_rig_goes_safe() {
     assert!(emu.stop().unanswered >= 4);
 }
 
-fn rig_over(dev_drive: ModbusDevice, dev_sensor: ModbusDevice, kalman: bool) -> Rig<ModbusDevice, ModbusDevice> {
+fn rig_over(
+    dev_drive: ModbusDevice,
+    dev_sensor: ModbusDevice,
+    kalman: bool,
+) -> Rig<ModbusDevice, ModbusDevice> {
     let cfg = RigConfig {
         safety: SafetyConfig {
             period_s: 2e-3,
@@ -201,7 +215,10 @@ fn closed_loop_generic<D: Drive, S: AngleSensor>(
     let cap = Instant::now() + Duration::from_secs(120);
     let mut seq = 0u32;
     while emu.snapshot().t < t_end {
-        assert!(Instant::now() < cap, "closed loop did not reach t = {t_end}");
+        assert!(
+            Instant::now() < cap,
+            "closed loop did not reach t = {t_end}"
+        );
         let s = rig.sample(clock);
         let cmd = ActuatorCommand {
             torque: 100.0 * (r - s.angle),
@@ -257,7 +274,11 @@ fn drive_fault_from_the_drive_goes_safe_and_reset_by_enable() {
     while rig.envelope().state() != EnvelopeState::DriveFault {
         assert!(Instant::now() < cap, "no drive fault seen");
         rig.sample(clock);
-        let cmd = ActuatorCommand { torque: 1.0, mode: CommandMode::Run, answers: seq };
+        let cmd = ActuatorCommand {
+            torque: 1.0,
+            mode: CommandMode::Run,
+            answers: seq,
+        };
         let _ = rig.envelope_mut().on_command(&cmd, seq, clock());
         rig.apply(clock());
         seq += 1;

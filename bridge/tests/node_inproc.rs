@@ -12,7 +12,9 @@ use sbw_bridge::regmap::RegisterMap;
 use sbw_bridge::rig::RigConfig;
 use sbw_bridge::{KalmanConfig, SafetyConfig};
 use sbw_bus::{Bus, BusConfig};
-use sbw_schemas::{ActuatorCommand, CommandMode, Control, ControlCommand, SensorSample, Signal, Topic};
+use sbw_schemas::{
+    ActuatorCommand, CommandMode, Control, ControlCommand, SensorSample, Signal, Topic,
+};
 
 const MAP: &str = include_str!("../../deploy/bridge/bench-map.toml");
 
@@ -66,7 +68,7 @@ fn setup(domain: &str) -> (EmulatorHandle, BridgeNodeConfig, RegisterMap, BusCon
             stats_capacity: 4096,
         },
         sensor: None,
-        rig: RigConfig {
+        bench: RigConfig {
             safety: SafetyConfig {
                 period_s: 2e-3,
                 max_torque: 50.0,
@@ -92,25 +94,51 @@ enum Act {
 /// Controller body: answers samples with τ = 100 (r − δ) as `plan` says, until it sends Stop.
 fn control(bus: &BusConfig, r: f64, mut plan: impl FnMut(u32) -> Act) {
     let b = Bus::new(bus, 1).unwrap();
-    let mut sensor = b.subscriber::<SensorSample>(&Topic::new("t", Signal::Sensor).unwrap()).unwrap();
-    let mut cmd = b.publisher::<ActuatorCommand>(&Topic::new("t", Signal::Command).unwrap()).unwrap();
-    let mut ctl = b.publisher::<Control>(&Topic::new("t", Signal::Control).unwrap()).unwrap();
+    let mut sensor = b
+        .subscriber::<SensorSample>(&Topic::new("t", Signal::Sensor).unwrap())
+        .unwrap();
+    let mut cmd = b
+        .publisher::<ActuatorCommand>(&Topic::new("t", Signal::Command).unwrap())
+        .unwrap();
+    let mut ctl = b
+        .publisher::<Control>(&Topic::new("t", Signal::Control).unwrap())
+        .unwrap();
     let cap = Instant::now() + Duration::from_secs(90);
     let mut n = 0u32;
     loop {
-        assert!(Instant::now() < cap, "bridge loop did not start or did not finish");
+        assert!(
+            Instant::now() < cap,
+            "bridge loop did not start or did not finish"
+        );
         // Start until the first sample shows the loop runs (the node may subscribe after us).
         if n == 0 {
-            ctl.publish(&Control { command: ControlCommand::Start, target: None }, 0).unwrap();
+            ctl.publish(
+                &Control {
+                    command: ControlCommand::Start,
+                    target: None,
+                },
+                0,
+            )
+            .unwrap();
         }
-        let Some(s) = sensor.recv_deadline(Instant::now() + Duration::from_millis(50)).unwrap() else {
+        let Some(s) = sensor
+            .recv_deadline(Instant::now() + Duration::from_millis(50))
+            .unwrap()
+        else {
             continue;
         };
         n += 1;
         match plan(n) {
             Act::Silent => continue,
             Act::Send(c) => {
-                ctl.publish(&Control { command: c, target: None }, 0).unwrap();
+                ctl.publish(
+                    &Control {
+                        command: c,
+                        target: None,
+                    },
+                    0,
+                )
+                .unwrap();
                 if c == ControlCommand::Stop {
                     return;
                 }
@@ -118,8 +146,15 @@ fn control(bus: &BusConfig, r: f64, mut plan: impl FnMut(u32) -> Act) {
             Act::Answer => {}
         }
         let torque = 100.0 * (r - s.message.steering_angle);
-        cmd.publish(&ActuatorCommand { torque, mode: CommandMode::Run, answers: s.header.sequence }, 0)
-            .unwrap();
+        cmd.publish(
+            &ActuatorCommand {
+                torque,
+                mode: CommandMode::Run,
+                answers: s.header.sequence,
+            },
+            0,
+        )
+        .unwrap();
     }
 }
 
@@ -171,12 +206,63 @@ fn node_watchdog_when_the_controller_falls_silent() {
         }
         let t = emu_ref.snapshot().t;
         let t0 = *silent_since.get_or_insert(t);
-        if t - t0 < 0.5 { Act::Silent } else { Act::Send(ControlCommand::Stop) }
+        if t - t0 < 0.5 {
+            Act::Silent
+        } else {
+            Act::Send(ControlCommand::Stop)
+        }
     });
     let report = node.join().unwrap();
     let snap = emu.stop();
     assert_eq!(report.final_state, "WatchdogDisabled", "{report:?}");
-    assert_eq!((report.interventions.watchdog_zero, report.interventions.watchdog_disable), (1, 1));
+    assert_eq!(
+        (
+            report.interventions.watchdog_zero,
+            report.interventions.watchdog_disable
+        ),
+        (1, 1)
+    );
     assert!(!snap.enabled && snap.applied_torque == 0.0, "{snap:?}");
     assert!(report.late_commands > 0);
+}
+
+#[test]
+fn shipped_bridge_config_loads_and_errors_name_fields() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../deploy/bridge/bench-emulated.toml");
+    let (cfg, map) = BridgeNodeConfig::load(&path).expect("shipped config is valid");
+    assert_eq!(
+        (cfg.rig.as_str(), cfg.node_id, map.unit_id),
+        ("bench", 10, 1)
+    );
+    assert!(!cfg.bench.kalman.enabled && cfg.enable_on_start);
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::copy(
+        path.with_file_name("bench-map.toml"),
+        dir.path().join("bench-map.toml"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    let write = |t: &str| {
+        let p = dir.path().join("b.toml");
+        std::fs::write(&p, t).unwrap();
+        BridgeNodeConfig::load(&p).unwrap_err().to_string()
+    };
+    let e = write(&text.replace("watchdog_disable_ms = 200", "watchdog_disable_ms = 10"));
+    assert!(
+        e.contains("bench.safety.watchdog_disable_ms") && e.contains("10"),
+        "{e}"
+    );
+    let e = write(&text.replace("127.0.0.1:1502", "localhost"));
+    assert!(
+        e.contains("drive.endpoint.address") && e.contains("localhost"),
+        "{e}"
+    );
+    let e = write(&text.replace("timeout_ms = 20", "timeout_ms = 20\ncolour = 1"));
+    assert!(e.contains("colour"), "{e}");
+    let e = write(&text.replace("max_torque = 400.0", "max_torque = nan"));
+    assert!(
+        e.contains("bench.safety.max_torque") && e.contains("NaN"),
+        "{e}"
+    );
 }
