@@ -62,6 +62,7 @@ pub fn validate(scenario: &Scenario) -> Result<(), FieldError> {
 /// Builds AIT2FLSC or AT1FLSC at the scenario's period.
 pub fn build(scenario: &Scenario, kind: ControllerKind) -> Result<DynController, FieldError> {
     let (config, section) = config(scenario, kind);
-    let c = Ait2fls::new(config, scenario.ts).map_err(|e| field_error_from_library(section, e.to_string()))?;
+    let c = Ait2fls::new(config, scenario.ts)
+        .map_err(|e| field_error_from_library(section, e.to_string()))?;
     Ok(Box::new(c))
 }

@@ -111,7 +111,11 @@ pub fn metrics_table(r: &RunResult) -> String {
         r.wall_s
     );
     if let Some(d) = &r.diverged {
-        let _ = writeln!(s, "DIVERGED at t = {:.4} s (step {}): {}", d.t, d.k, d.reason);
+        let _ = writeln!(
+            s,
+            "DIVERGED at t = {:.4} s (step {}): {}",
+            d.t, d.k, d.reason
+        );
     }
     let _ = writeln!(
         s,
@@ -155,7 +159,11 @@ pub fn metrics_table(r: &RunResult) -> String {
 }
 
 /// Writes `trace.csv` of a run into `dir` (created if needed); returns the path.
-pub fn write_trace_csv(r: &RunResult, dir: &Path, stem: &str) -> std::io::Result<Option<std::path::PathBuf>> {
+pub fn write_trace_csv(
+    r: &RunResult,
+    dir: &Path,
+    stem: &str,
+) -> std::io::Result<Option<std::path::PathBuf>> {
     let Some(trace) = &r.trace else {
         return Ok(None);
     };

@@ -134,7 +134,12 @@ mod tests {
     #[test]
     fn transcription_is_self_consistent() {
         // SD² = variance in Tables 2-3 to the printed precision (3 significant figures).
-        for t in [TABLE2_AT1FLSC, TABLE2_AIT2FLSC, TABLE3_AT1FLSC, TABLE3_AIT2FLSC] {
+        for t in [
+            TABLE2_AT1FLSC,
+            TABLE2_AIT2FLSC,
+            TABLE3_AT1FLSC,
+            TABLE3_AIT2FLSC,
+        ] {
             for w in 0..6 {
                 let sd_from_var = t[2][w].sqrt();
                 assert!((sd_from_var - t[3][w]).abs() / t[3][w] < 0.01, "window {w}");
@@ -143,7 +148,10 @@ mod tests {
                 // The AIT2FLSC / AT1FLSC ratio is about 0.89 everywhere.
             }
         }
-        for (a, b) in [(TABLE2_AIT2FLSC, TABLE2_AT1FLSC), (TABLE3_AIT2FLSC, TABLE3_AT1FLSC)] {
+        for (a, b) in [
+            (TABLE2_AIT2FLSC, TABLE2_AT1FLSC),
+            (TABLE3_AIT2FLSC, TABLE3_AT1FLSC),
+        ] {
             for m in [0, 1, 3] {
                 for w in 0..6 {
                     let r = a[m][w] / b[m][w];
@@ -152,6 +160,10 @@ mod tests {
             }
         }
         assert!(TABLE6.windows(2).all(|w| w[0].switch_s < w[1].switch_s));
-        assert!(TABLE6.iter().all(|r| r.ait2fls.0 < r.at1fls.0 && r.ait2fls.1 < r.at1fls.1));
+        assert!(
+            TABLE6
+                .iter()
+                .all(|r| r.ait2fls.0 < r.at1fls.0 && r.ait2fls.1 < r.at1fls.1)
+        );
     }
 }

@@ -129,11 +129,19 @@ fn bounds(panel: &Panel) -> ((f64, f64), (f64, f64)) {
         x.1 = x.0 + 1.0;
     }
     let pad = ((y.1 - y.0) * 0.05).max(1e-12 * y.0.abs().max(1.0));
-    let pad = if y.1 > y.0 { pad } else { y.0.abs().max(1e-9) * 0.1 };
+    let pad = if y.1 > y.0 {
+        pad
+    } else {
+        y.0.abs().max(1e-9) * 0.1
+    };
     ((x.0, x.1), (y.0 - pad, y.1 + pad))
 }
 
-fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, panel: &Panel, text: bool) -> Result<(), String>
+fn draw_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    text: bool,
+) -> Result<(), String>
 where
     DB::ErrorType: 'static,
 {
@@ -148,7 +156,9 @@ where
     } else {
         builder.x_label_area_size(8).y_label_area_size(8);
     }
-    let mut chart = builder.build_cartesian_2d(x0..x1, y0..y1).map_err(|e| e.to_string())?;
+    let mut chart = builder
+        .build_cartesian_2d(x0..x1, y0..y1)
+        .map_err(|e| e.to_string())?;
     let mut mesh = chart.configure_mesh();
     mesh.light_line_style(RGBColor(235, 235, 235));
     if text {
@@ -163,7 +173,11 @@ where
     for (i, s) in panel.series.iter().enumerate() {
         let color = COLORS[i % COLORS.len()];
         let style = ShapeStyle::from(color).stroke_width(if s.dashed { 1 } else { 2 });
-        let finite = s.points.iter().copied().filter(|p| p.0.is_finite() && p.1.is_finite());
+        let finite = s
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0.is_finite() && p.1.is_finite());
         let anno = if s.dashed {
             let pts: Vec<(f64, f64)> = finite.collect();
             chart
@@ -176,7 +190,10 @@ where
         };
         if text {
             anno.label(&s.label).legend(move |(x, y)| {
-                PathElement::new(vec![(x, y), (x + 20, y)], ShapeStyle::from(color).stroke_width(2))
+                PathElement::new(
+                    vec![(x, y), (x + 20, y)],
+                    ShapeStyle::from(color).stroke_width(2),
+                )
             });
         }
         if panel.markers {
@@ -230,7 +247,8 @@ pub fn write_figure(stem: &Path, panels: &[Panel], cols: usize) -> Result<Vec<Pa
         for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
             draw_panel(area, panel, text)?;
         }
-        root.present().map_err(|e| format!("{}: {e}", png.display()))?;
+        root.present()
+            .map_err(|e| format!("{}: {e}", png.display()))?;
     }
     {
         // SVG text is rendered by the viewer: it needs no font file here.
@@ -239,7 +257,8 @@ pub fn write_figure(stem: &Path, panels: &[Panel], cols: usize) -> Result<Vec<Pa
         for (area, panel) in root.split_evenly((rows, cols)).iter().zip(panels) {
             draw_panel(area, panel, true)?;
         }
-        root.present().map_err(|e| format!("{}: {e}", svg.display()))?;
+        root.present()
+            .map_err(|e| format!("{}: {e}", svg.display()))?;
     }
     Ok(vec![png, svg])
 }
@@ -339,7 +358,11 @@ mod tests {
         };
         let files = write_figure(&dir.path().join("fig"), &[panel.clone(), panel], 2).unwrap();
         for f in files {
-            assert!(std::fs::metadata(&f).unwrap().len() > 100, "{}", f.display());
+            assert!(
+                std::fs::metadata(&f).unwrap().len() > 100,
+                "{}",
+                f.display()
+            );
         }
     }
 }

@@ -43,8 +43,14 @@ pub fn gain_at_zero(cfg: &Ait2flsConfig, fuzzy_type: FuzzyType) -> Result<f64> {
     let mut fls = TskFls::new(&cfg.rule_base, cfg.type_reducer, fuzzy_type)
         .context("building the fuzzy system for the gain match")?;
     let h = 1e-5;
-    let hi = fls.eval(&[h, 0.0], &cfg.theta0).context("evaluating the fuzzy system")?.y();
-    let lo = fls.eval(&[-h, 0.0], &cfg.theta0).context("evaluating the fuzzy system")?.y();
+    let hi = fls
+        .eval(&[h, 0.0], &cfg.theta0)
+        .context("evaluating the fuzzy system")?
+        .y();
+    let lo = fls
+        .eval(&[-h, 0.0], &cfg.theta0)
+        .context("evaluating the fuzzy system")?
+        .y();
     Ok((hi - lo) / (2.0 * h))
 }
 
@@ -62,7 +68,10 @@ fn level(label: &str, assignments: Vec<(&str, toml::Value)>) -> Level {
     Level {
         label: label.to_owned(),
         x: None,
-        assignments: assignments.into_iter().map(|(p, v)| (p.to_owned(), v)).collect(),
+        assignments: assignments
+            .into_iter()
+            .map(|(p, v)| (p.to_owned(), v))
+            .collect(),
     }
 }
 
@@ -75,7 +84,9 @@ fn fairness(scenario: &Scenario) -> Result<SweepSpec> {
         projection_bound: at1.projection_bound * c.max(1.0),
         ..at1.clone()
     };
-    let as_value = |cfg: &Ait2flsConfig| toml::Value::try_from(cfg).context("serialising a controller section");
+    let as_value = |cfg: &Ait2flsConfig| {
+        toml::Value::try_from(cfg).context("serialising a controller section")
+    };
     let ait2_v = as_value(&ait2)?;
     let at1_v = as_value(&at1)?;
     let matched_v = as_value(&matched)?;
@@ -95,17 +106,43 @@ fn fairness(scenario: &Scenario) -> Result<SweepSpec> {
         for adapt in [true, false] {
             let tag = format!(
                 "{}, {}",
-                if adapt { "adaptive" } else { "Θ frozen (γ1 = 0)" },
+                if adapt {
+                    "adaptive"
+                } else {
+                    "Θ frozen (γ1 = 0)"
+                },
                 if friction { "friction" } else { "no friction" }
             );
             for (name, kind, section, value) in [
-                ("AIT2FLSC", ControllerKind::Ait2fls, "controller.ait2fls", &ait2_v),
-                ("AT1FLSC", ControllerKind::At1fls, "controller.at1fls", &at1_v),
-                ("AT1FLSC gain-matched", ControllerKind::At1fls, "controller.at1fls", &matched_v),
+                (
+                    "AIT2FLSC",
+                    ControllerKind::Ait2fls,
+                    "controller.ait2fls",
+                    &ait2_v,
+                ),
+                (
+                    "AT1FLSC",
+                    ControllerKind::At1fls,
+                    "controller.at1fls",
+                    &at1_v,
+                ),
+                (
+                    "AT1FLSC gain-matched",
+                    ControllerKind::At1fls,
+                    "controller.at1fls",
+                    &matched_v,
+                ),
             ] {
-                let v = if adapt { value.clone() } else { frozen(value.clone()) };
+                let v = if adapt {
+                    value.clone()
+                } else {
+                    frozen(value.clone())
+                };
                 let mut a = vec![
-                    ("controller.default", toml::Value::String(kind.name().into())),
+                    (
+                        "controller.default",
+                        toml::Value::String(kind.name().into()),
+                    ),
                     (section, v),
                 ];
                 if !friction {
@@ -138,9 +175,10 @@ fn sampling_period(scenario: &Scenario) -> Result<SweepSpec> {
     let ts = [1e-4, 2e-4, 2.5e-4, 4e-4, 5e-4, 1e-3];
     Ok(SweepSpec {
         title: format!("sampling-period study on {}", scenario.name),
-        description: "Control period Ts from 1e-4 to 1e-3 s (the plant is integrated with substeps \
+        description:
+            "Control period Ts from 1e-4 to 1e-3 s (the plant is integrated with substeps \
                       ≤ 1e-4 s whatever Ts); runs that diverge are reported as diverged."
-            .into(),
+                .into(),
         base: scenario_tree(scenario)?,
         axes: vec![
             Axis {

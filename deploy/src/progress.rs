@@ -61,10 +61,11 @@ impl Progress {
             return;
         };
         let bar = guard.get_or_insert_with(|| {
-            let bar = ProgressBar::with_draw_target(Some(inner.total), ProgressDrawTarget::stderr());
-            if let Ok(style) =
-                ProgressStyle::with_template("{msg} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}")
-            {
+            let bar =
+                ProgressBar::with_draw_target(Some(inner.total), ProgressDrawTarget::stderr());
+            if let Ok(style) = ProgressStyle::with_template(
+                "{msg} [{bar:40}] {percent:>3}% {elapsed_precise} eta {eta}",
+            ) {
                 bar.set_style(style.progress_chars("=> "));
             }
             bar.set_message(inner.label.clone());

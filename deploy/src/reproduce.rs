@@ -179,7 +179,10 @@ pub fn run_experiments(
     progress: &Progress,
 ) -> Result<Vec<(&'static str, RunResult)>> {
     let mut jobs = Vec::new();
-    for e in EXPERIMENTS.iter().filter(|e| ids.is_empty() || ids.contains(&e.id)) {
+    for e in EXPERIMENTS
+        .iter()
+        .filter(|e| ids.is_empty() || ids.contains(&e.id))
+    {
         let mut s = scenario_of(e, dir)?;
         if trace {
             s.output.record_period = s.output.record_period.max(1e-2);
@@ -207,8 +210,15 @@ pub fn total_steps(ids: &[&str], dir: Option<&Path>) -> u64 {
         .sum()
 }
 
-fn find<'a>(results: &'a [(&'static str, RunResult)], id: &str, c: ControllerKind) -> Option<&'a RunResult> {
-    results.iter().find(|(i, r)| *i == id && r.controller == c).map(|(_, r)| r)
+fn find<'a>(
+    results: &'a [(&'static str, RunResult)],
+    id: &str,
+    c: ControllerKind,
+) -> Option<&'a RunResult> {
+    results
+        .iter()
+        .find(|(i, r)| *i == id && r.controller == c)
+        .map(|(_, r)| r)
 }
 
 fn metric_of(w: &sbw_controller::metrics::WindowStats, m: Metric) -> f64 {
@@ -264,13 +274,31 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
     let mut comparisons = Vec::new();
     let mut claims = Vec::new();
     let tables: [(&'static str, &'static str, WindowTable, WindowTable); 2] = [
-        ("table2", "env1", paper::TABLE2_AT1FLSC, paper::TABLE2_AIT2FLSC),
-        ("table3", "env2", paper::TABLE3_AT1FLSC, paper::TABLE3_AIT2FLSC),
+        (
+            "table2",
+            "env1",
+            paper::TABLE2_AT1FLSC,
+            paper::TABLE2_AIT2FLSC,
+        ),
+        (
+            "table3",
+            "env2",
+            paper::TABLE3_AT1FLSC,
+            paper::TABLE3_AIT2FLSC,
+        ),
     ];
     for (table, id, at1, ait2) in tables {
         let runs = [
-            (ControllerKind::At1fls, at1, find(&results, id, ControllerKind::At1fls)),
-            (ControllerKind::Ait2fls, ait2, find(&results, id, ControllerKind::Ait2fls)),
+            (
+                ControllerKind::At1fls,
+                at1,
+                find(&results, id, ControllerKind::At1fls),
+            ),
+            (
+                ControllerKind::Ait2fls,
+                ait2,
+                find(&results, id, ControllerKind::Ait2fls),
+            ),
         ];
         if runs.iter().all(|r| r.2.is_none()) {
             continue;
@@ -278,8 +306,11 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
         for (kind, values, run) in runs {
             for (mi, m) in Metric::ALL.into_iter().enumerate() {
                 for w in 0..6 {
-                    let stats = run.filter(|r| r.diverged.is_none()).and_then(|r| r.metrics.windows.get(w));
-                    let label = stats.map_or_else(|| format!("window {}", w + 1), |s| window_label(w, s));
+                    let stats = run
+                        .filter(|r| r.diverged.is_none())
+                        .and_then(|r| r.metrics.windows.get(w));
+                    let label =
+                        stats.map_or_else(|| format!("window {}", w + 1), |s| window_label(w, s));
                     comparisons.push(compare(
                         table,
                         id,
@@ -306,7 +337,9 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
             let ratio = a.metrics.overall.rmse / b.metrics.overall.rmse;
             claims.push(Claim {
                 experiment: id,
-                claim: "AIT2FLSC has smaller MAE, RMSE, variance and SD than AT1FLSC in every window".into(),
+                claim:
+                    "AIT2FLSC has smaller MAE, RMSE, variance and SD than AT1FLSC in every window"
+                        .into(),
                 holds: worse.is_empty() && a.diverged.is_none() && b.diverged.is_none(),
                 detail: if worse.is_empty() {
                     format!("overall RMSE ratio AIT2FLSC / AT1FLSC = {ratio:.3} (paper ≈ 0.89)")
@@ -339,10 +372,19 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
         });
         claims.push(Claim {
             experiment: id,
-            claim: "AIT2FLSC is better than NASTSM on (100, 200] s, after the friction change".into(),
+            claim: "AIT2FLSC is better than NASTSM on (100, 200] s, after the friction change"
+                .into(),
             holds: after < 1.0
-                && a.metrics.windows.get(1).zip(n.metrics.windows.get(1)).is_some_and(|(x, y)| x.mae < y.mae),
-            detail: format!("RMSE AIT2FLSC {:.3e} vs NASTSM {:.3e} (ratio {after:.2})", w(a, 1), w(n, 1)),
+                && a.metrics
+                    .windows
+                    .get(1)
+                    .zip(n.metrics.windows.get(1))
+                    .is_some_and(|(x, y)| x.mae < y.mae),
+            detail: format!(
+                "RMSE AIT2FLSC {:.3e} vs NASTSM {:.3e} (ratio {after:.2})",
+                w(a, 1),
+                w(n, 1)
+            ),
         });
     }
     // Table 5.
@@ -352,8 +394,20 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
     ] {
         if let Some(r) = find(&results, "hil-sine", kind) {
             for (mi, m) in Metric::ALL.into_iter().enumerate() {
-                let ours = r.diverged.is_none().then(|| metric_of(&r.metrics.overall, m));
-                comparisons.push(compare("table5", "hil-sine", kind, "whole run".into(), metric_name(m), values[mi], ours, None));
+                let ours = r
+                    .diverged
+                    .is_none()
+                    .then(|| metric_of(&r.metrics.overall, m));
+                comparisons.push(compare(
+                    "table5",
+                    "hil-sine",
+                    kind,
+                    "whole run".into(),
+                    metric_name(m),
+                    values[mi],
+                    ours,
+                    None,
+                ));
             }
         }
     }
@@ -384,9 +438,22 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
                 .step_results
                 .iter()
                 .find(|s| (s.switch_s - row.switch_s).abs() < 1e-9 && r.diverged.is_none());
-            let (po, ps) = if kind == ControllerKind::Ait2fls { row.ait2fls } else { row.at1fls };
+            let (po, ps) = if kind == ControllerKind::Ait2fls {
+                row.ait2fls
+            } else {
+                row.at1fls
+            };
             let label = format!("{} s: {} → {} rad", row.switch_s, row.from, row.to);
-            comparisons.push(compare("table6", "hil-step", kind, label.clone(), "overshoot", po, ours.map(|s| s.overshoot), None));
+            comparisons.push(compare(
+                "table6",
+                "hil-step",
+                kind,
+                label.clone(),
+                "overshoot",
+                po,
+                ours.map(|s| s.overshoot),
+                None,
+            ));
             comparisons.push(compare(
                 "table6",
                 "hil-step",
@@ -405,9 +472,9 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
     ) {
         let pairs: Vec<_> = a.step_results.iter().zip(&b.step_results).collect();
         let overshoot = pairs.iter().all(|(x, y)| x.overshoot < y.overshoot);
-        let settle = pairs
-            .iter()
-            .all(|(x, y)| matches!((x.settling_time_s, y.settling_time_s), (Some(p), Some(q)) if p < q));
+        let settle = pairs.iter().all(
+            |(x, y)| matches!((x.settling_time_s, y.settling_time_s), (Some(p), Some(q)) if p < q),
+        );
         claims.push(Claim {
             experiment: "hil-step",
             claim: "AIT2FLSC has smaller overshoot and shorter settling than AT1FLSC at every switch (Table 6)".into(),
@@ -419,7 +486,10 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
         .iter()
         .filter(|c| c.table == "table2" || c.table == "table3")
         .collect();
-    let within = t23.iter().filter(|c| c.within_tolerance == Some(true)).count();
+    let within = t23
+        .iter()
+        .filter(|c| c.within_tolerance == Some(true))
+        .count();
     let runs = results
         .iter()
         .map(|(id, r)| RunSummary {
@@ -449,14 +519,29 @@ fn num(x: Option<f64>) -> String {
 /// Tables 2-3 side by side with the paper, as text (`md`: Markdown table syntax).
 pub fn window_tables(rep: &Reproduction, md: bool) -> String {
     let mut s = String::new();
-    for (table, title) in [("table2", "Table 2 (Environment 1)"), ("table3", "Table 3 (Environment 2)")] {
-        let rows: Vec<&Comparison> = rep.comparisons.iter().filter(|c| c.table == table).collect();
+    for (table, title) in [
+        ("table2", "Table 2 (Environment 1)"),
+        ("table3", "Table 3 (Environment 2)"),
+    ] {
+        let rows: Vec<&Comparison> = rep
+            .comparisons
+            .iter()
+            .filter(|c| c.table == table)
+            .collect();
         if rows.is_empty() {
             continue;
         }
-        let _ = writeln!(s, "\n{}{title}: ours against the paper (tolerance ±{} %)\n", if md { "### " } else { "" }, TOLERANCE * 100.0);
+        let _ = writeln!(
+            s,
+            "\n{}{title}: ours against the paper (tolerance ±{} %)\n",
+            if md { "### " } else { "" },
+            TOLERANCE * 100.0
+        );
         if md {
-            let _ = writeln!(s, "| metric | controller | window | paper | ours | difference | within |");
+            let _ = writeln!(
+                s,
+                "| metric | controller | window | paper | ours | difference | within |"
+            );
             let _ = writeln!(s, "|---|---|---|---:|---:|---:|:---:|");
         } else {
             let _ = writeln!(
@@ -475,7 +560,12 @@ pub fn window_tables(rep: &Reproduction, md: bool) -> String {
                 let _ = writeln!(
                     s,
                     "| {} | {} | {} | {:.3e} | {} | {} | {ok} |",
-                    c.metric, c.controller, c.window, c.paper, num(c.ours), pct(c.relative_difference)
+                    c.metric,
+                    c.controller,
+                    c.window,
+                    c.paper,
+                    num(c.ours),
+                    pct(c.relative_difference)
                 );
             } else {
                 let _ = writeln!(
@@ -497,16 +587,29 @@ pub fn window_tables(rep: &Reproduction, md: bool) -> String {
 fn other_tables(rep: &Reproduction, md: bool) -> String {
     let mut s = String::new();
     for (table, title) in [
-        ("table5", "Table 5 (HIL sine): not expected to reproduce (different hardware)"),
-        ("table6", "Table 6 (HIL steps): not expected to reproduce (different hardware)"),
+        (
+            "table5",
+            "Table 5 (HIL sine): not expected to reproduce (different hardware)",
+        ),
+        (
+            "table6",
+            "Table 6 (HIL steps): not expected to reproduce (different hardware)",
+        ),
     ] {
-        let rows: Vec<&Comparison> = rep.comparisons.iter().filter(|c| c.table == table).collect();
+        let rows: Vec<&Comparison> = rep
+            .comparisons
+            .iter()
+            .filter(|c| c.table == table)
+            .collect();
         if rows.is_empty() {
             continue;
         }
         let _ = writeln!(s, "\n{}{title}\n", if md { "### " } else { "" });
         if md {
-            let _ = writeln!(s, "| controller | case | metric | paper | ours | difference |");
+            let _ = writeln!(
+                s,
+                "| controller | case | metric | paper | ours | difference |"
+            );
             let _ = writeln!(s, "|---|---|---|---:|---:|---:|");
         }
         for c in rows {
@@ -546,7 +649,10 @@ fn table4(rep: &Reproduction, md: bool) -> String {
         if md { "### " } else { "" }
     );
     if md {
-        let _ = writeln!(s, "| case | controller | window | MAE | RMSE | variance | SD |");
+        let _ = writeln!(
+            s,
+            "| case | controller | window | MAE | RMSE | variance | SD |"
+        );
         let _ = writeln!(s, "|---|---|---|---:|---:|---:|---:|");
     }
     for (id, r) in &rep.results {
@@ -583,10 +689,21 @@ fn table4(rep: &Reproduction, md: bool) -> String {
 
 fn claims_text(rep: &Reproduction, md: bool) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "\n{}The paper's claims on our runs\n", if md { "### " } else { "" });
+    let _ = writeln!(
+        s,
+        "\n{}The paper's claims on our runs\n",
+        if md { "### " } else { "" }
+    );
     for c in &rep.claims {
         let mark = if c.holds { "holds" } else { "DOES NOT HOLD" };
-        let _ = writeln!(s, "{}{}: {} — {mark} ({})", if md { "- " } else { "  " }, c.experiment, c.claim, c.detail);
+        let _ = writeln!(
+            s,
+            "{}{}: {} — {mark} ({})",
+            if md { "- " } else { "  " },
+            c.experiment,
+            c.claim,
+            c.detail
+        );
     }
     s
 }
@@ -604,7 +721,11 @@ pub fn summary_text(rep: &Reproduction) -> String {
     );
     for (id, r) in &rep.results {
         if let Some(d) = &r.diverged {
-            let _ = writeln!(s, "  {id} {}: DIVERGED at t = {:.3} s: {}", r.controller, d.t, d.reason);
+            let _ = writeln!(
+                s,
+                "  {id} {}: DIVERGED at t = {:.3} s: {}",
+                r.controller, d.t, d.reason
+            );
         }
     }
     s.push_str(&window_tables(rep, false));
@@ -643,7 +764,10 @@ pub fn write_report(rep: &Reproduction, dir: &Path) -> Result<PathBuf> {
     crate::cli::warn_if_no_font();
     let mut md = String::new();
     let (w, n) = rep.tables_2_3_within;
-    let _ = writeln!(md, "# sbw reproduce: the paper's experiments against its tables\n");
+    let _ = writeln!(
+        md,
+        "# sbw reproduce: the paper's experiments against its tables\n"
+    );
     let _ = writeln!(
         md,
         "**{w} of {n}** entries of Tables 2-3 are within ±{} % of the paper. {} runs, {:.1} s of wall time in total.\n",
@@ -656,7 +780,10 @@ pub fn write_report(rep: &Reproduction, dir: &Path) -> Result<PathBuf> {
     md.push_str(&table4(rep, true));
     md.push_str(&other_tables(rep, true));
     md.push_str(NOTES);
-    let _ = writeln!(md, "\n## Figures (like the paper's Figs. 7-10, 12 and 14)\n");
+    let _ = writeln!(
+        md,
+        "\n## Figures (like the paper's Figs. 7-10, 12 and 14)\n"
+    );
     for e in EXPERIMENTS {
         let runs: Vec<(&str, &crate::sim::Trace)> = e
             .controllers
@@ -670,18 +797,31 @@ pub fn write_report(rep: &Reproduction, dir: &Path) -> Result<PathBuf> {
         let stem = dir.join(format!("fig-{}", e.id));
         crate::plot::write_figure(&stem, &crate::plot::paper_panels(&runs), 2)
             .map_err(|e| anyhow!("plotting: {e}"))?;
-        let _ = writeln!(md, "### {} ({})\n\n![{}](fig-{}.png)\n", e.id, e.paper, e.id, e.id);
+        let _ = writeln!(
+            md,
+            "### {} ({})\n\n![{}](fig-{}.png)\n",
+            e.id, e.paper, e.id, e.id
+        );
         for (id, r) in rep.results.iter().filter(|(id, _)| *id == e.id) {
             crate::output::write_trace_csv(r, dir, &format!("{id}-{}", r.controller))?;
         }
     }
-    let _ = writeln!(md, "\n## Runs\n\n| experiment | controller | steps | wall (s) | status |\n|---|---|---:|---:|---|");
+    let _ = writeln!(
+        md,
+        "\n## Runs\n\n| experiment | controller | steps | wall (s) | status |\n|---|---|---:|---:|---|"
+    );
     for (id, r) in &rep.results {
-        let status = r
-            .diverged
-            .as_ref()
-            .map_or_else(|| "ok".to_owned(), |d| format!("diverged at {:.3} s: {}", d.t, d.reason));
-        let _ = writeln!(md, "| {id} | {} | {} | {:.2} | {status} |", r.controller.paper_name(), r.steps, r.wall_s);
+        let status = r.diverged.as_ref().map_or_else(
+            || "ok".to_owned(),
+            |d| format!("diverged at {:.3} s: {}", d.t, d.reason),
+        );
+        let _ = writeln!(
+            md,
+            "| {id} | {} | {} | {:.2} | {status} |",
+            r.controller.paper_name(),
+            r.steps,
+            r.wall_s
+        );
     }
     let path = dir.join("report.md");
     std::fs::write(&path, md).with_context(|| format!("writing {}", path.display()))?;
@@ -710,5 +850,9 @@ pub fn command(out: Option<&Path>, json: bool, scenarios: Option<&Path>) -> Resu
         write!(stdout, "{}", summary_text(&rep))?;
     }
     let (w, n) = rep.tables_2_3_within;
-    Ok(if w == n { ExitCode::SUCCESS } else { ExitCode::from(3) })
+    Ok(if w == n {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    })
 }

@@ -337,7 +337,10 @@ fn check_finite(field: &str, v: f64) -> Result<(), FieldError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("{field} = {v}: must be a finite number")))
+        Err(FieldError::new(
+            field,
+            format!("{field} = {v}: must be a finite number"),
+        ))
     }
 }
 
@@ -346,7 +349,10 @@ fn check_positive(field: &str, v: f64) -> Result<(), FieldError> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(FieldError::new(field, format!("{field} = {v}: must be > 0")))
+        Err(FieldError::new(
+            field,
+            format!("{field} = {v}: must be > 0"),
+        ))
     }
 }
 
@@ -440,12 +446,17 @@ impl Scenario {
         if self.duration / self.ts > 1e10 {
             return Err(FieldError::new(
                 "duration",
-                format!("duration = {} at ts = {} is more than 1e10 steps", self.duration, self.ts),
+                format!(
+                    "duration = {} at ts = {} is more than 1e10 steps",
+                    self.duration, self.ts
+                ),
             ));
         }
         sbw_controller::reference::ReferenceGenerator::new(&self.reference)
             .map_err(|e| field_error_from_library("reference", e.to_string()))?;
-        self.plant.validate().map_err(|e| field_error_from_library("plant", e.to_string()))?;
+        self.plant
+            .validate()
+            .map_err(|e| field_error_from_library("plant", e.to_string()))?;
         sbw_controller::metrics::WindowedMetrics::new(&self.metrics)
             .map_err(|e| field_error_from_library("metrics", e.to_string()))?;
         self.step_analysis
@@ -459,12 +470,14 @@ impl Scenario {
         if let Some(pid) = &self.controller.pid {
             let mut pid = pid.clone();
             pid.ts = self.ts;
-            pid.validate().map_err(|e| field_error_from_library("controller.pid", e.to_string()))?;
+            pid.validate()
+                .map_err(|e| field_error_from_library("controller.pid", e.to_string()))?;
         }
         if let Some(n) = &self.controller.nastsm {
             let mut n = *n;
             n.ts = self.ts;
-            n.validate().map_err(|e| field_error_from_library("controller.nastsm", e.to_string()))?;
+            n.validate()
+                .map_err(|e| field_error_from_library("controller.nastsm", e.to_string()))?;
         }
         self.controller
             .filter
@@ -472,7 +485,10 @@ impl Scenario {
             .map_err(|e| field_error_from_library("controller.filter", e.to_string()))?;
         crate::fuzzy_bridge::validate(self)?;
         // A controller section may not contradict the scenario's control period.
-        if let Some(controller) = raw.and_then(|r| r.get("controller")).and_then(|c| c.as_table()) {
+        if let Some(controller) = raw
+            .and_then(|r| r.get("controller"))
+            .and_then(|c| c.as_table())
+        {
             for (name, section) in controller {
                 if let Some(ts) = section.get("ts").and_then(toml::Value::as_float) {
                     if ts != self.ts {
@@ -572,7 +588,9 @@ mod tests {
         assert_eq!(e.field(), Some("ts"), "{e}");
         assert!(e.to_string().starts_with("s.toml:"), "{e}");
         assert!(e.to_string().contains("missing field `ts`"), "{e}");
-        let e = err(&format!("{MINIMAL}[reference]\nkind = \"sine\"\n[plant.friction]\nend = 1.0\n"));
+        let e = err(&format!(
+            "{MINIMAL}[reference]\nkind = \"sine\"\n[plant.friction]\nend = 1.0\n"
+        ));
         assert!(e.to_string().contains("plant.friction"), "{e}");
         assert_eq!(e.line(), Some(6), "{e}");
     }
@@ -622,14 +640,19 @@ mod tests {
 
     #[test]
     fn a_controller_section_cannot_contradict_ts() {
-        let e = err(&format!("{MINIMAL}[controller]\ndefault = \"pid\"\n[controller.pid]\nts = 1e-3\n"));
+        let e = err(&format!(
+            "{MINIMAL}[controller]\ndefault = \"pid\"\n[controller.pid]\nts = 1e-3\n"
+        ));
         assert_eq!(e.field(), Some("controller.pid.ts"), "{e}");
         assert_eq!(e.line(), Some(7), "{e}");
     }
 
     #[test]
     fn field_names_are_found_in_library_messages() {
-        assert_eq!(field_in_message("params.j_f = 0: must be positive").as_deref(), Some("params.j_f"));
+        assert_eq!(
+            field_in_message("params.j_f = 0: must be positive").as_deref(),
+            Some("params.j_f")
+        );
         assert_eq!(
             field_in_message("metrics: `window_s` = 0 is invalid: must be > 0").as_deref(),
             Some("window_s")
@@ -645,6 +668,9 @@ mod tests {
             .insert("duration".into(), toml::Value::Float(-1.0));
         let e = Scenario::from_value(v, "variant 3").unwrap_err();
         assert_eq!(e.field(), Some("duration"));
-        assert!(e.to_string().starts_with("variant 3: field `duration`"), "{e}");
+        assert!(
+            e.to_string().starts_with("variant 3: field `duration`"),
+            "{e}"
+        );
     }
 }

@@ -80,7 +80,10 @@ impl Controller for Boxed {
 
 /// Builds the controller `kind` from the scenario's sections (period = the scenario's `ts`),
 /// wrapped in the scenario's measurement filter if one is configured.
-pub fn build_controller(scenario: &Scenario, kind: ControllerKind) -> Result<DynController, FieldError> {
+pub fn build_controller(
+    scenario: &Scenario,
+    kind: ControllerKind,
+) -> Result<DynController, FieldError> {
     let ts = scenario.ts;
     let sections = &scenario.controller;
     let lib = |section: &str, e: String| crate::scenario::field_error_from_library(section, e);
@@ -111,7 +114,8 @@ pub fn build_controller(scenario: &Scenario, kind: ControllerKind) -> Result<Dyn
 pub fn build_plant(scenario: &Scenario) -> Result<Plant, FieldError> {
     let mut config: PlantConfig = scenario.plant.clone();
     config.sensor.seed = config.sensor.seed.wrapping_add(scenario.seed);
-    Plant::new(config).map_err(|e| crate::scenario::field_error_from_library("plant", e.to_string()))
+    Plant::new(config)
+        .map_err(|e| crate::scenario::field_error_from_library("plant", e.to_string()))
 }
 
 /// Plant, reference generator and controller, and the per-step functions between them.
@@ -208,7 +212,12 @@ pub fn control_input(m: &Measurement, r: &Reference) -> ControlInput {
 
 /// Non-finite state, |δ_f| or |δ̇_f| beyond the configured bounds.
 #[inline]
-pub fn check_divergence(plant: &Plant, cfg: &DivergenceConfig, k: u64, t: f64) -> Result<(), Divergence> {
+pub fn check_divergence(
+    plant: &Plant,
+    cfg: &DivergenceConfig,
+    k: u64,
+    t: f64,
+) -> Result<(), Divergence> {
     let (a, v) = (plant.angle(), plant.rate());
     if a.is_finite() && v.is_finite() && a.abs() <= cfg.max_angle && v.abs() <= cfg.max_rate {
         return Ok(());
@@ -216,9 +225,17 @@ pub fn check_divergence(plant: &Plant, cfg: &DivergenceConfig, k: u64, t: f64) -
     let reason = if !a.is_finite() || !v.is_finite() {
         format!("non-finite state (δ_f = {a}, δ̇_f = {v})")
     } else if a.abs() > cfg.max_angle {
-        format!("|δ_f| = {:.4} rad exceeds divergence.max_angle = {}", a.abs(), cfg.max_angle)
+        format!(
+            "|δ_f| = {:.4} rad exceeds divergence.max_angle = {}",
+            a.abs(),
+            cfg.max_angle
+        )
     } else {
-        format!("|δ̇_f| = {:.4} rad/s exceeds divergence.max_rate = {}", v.abs(), cfg.max_rate)
+        format!(
+            "|δ̇_f| = {:.4} rad/s exceeds divergence.max_rate = {}",
+            v.abs(),
+            cfg.max_rate
+        )
     };
     Err(Divergence { k, t, reason })
 }
@@ -263,11 +280,35 @@ impl Truth {
 
 /// Names of the fixed CSV columns; `theta_1..theta_M` follow `theta_norm`, then the rest.
 const HEAD: [&str; 21] = [
-    "t", "delta", "delta_meas", "delta_d", "delta_d_dot", "e", "e_hat1", "e_hat2", "y_tilde",
-    "delta_hat", "rate", "tau_sm", "tau_applied", "tau_c", "tau_r", "tau_fric_hat", "zeta",
-    "nussbaum", "varpi_hat", "sigma", "theta_norm",
+    "t",
+    "delta",
+    "delta_meas",
+    "delta_d",
+    "delta_d_dot",
+    "e",
+    "e_hat1",
+    "e_hat2",
+    "y_tilde",
+    "delta_hat",
+    "rate",
+    "tau_sm",
+    "tau_applied",
+    "tau_c",
+    "tau_r",
+    "tau_fric_hat",
+    "zeta",
+    "nussbaum",
+    "varpi_hat",
+    "sigma",
+    "theta_norm",
 ];
-const TAIL: [&str; 5] = ["tau_fric", "tau_e", "bristle_z", "segment", "projection_active"];
+const TAIL: [&str; 5] = [
+    "tau_fric",
+    "tau_e",
+    "bristle_z",
+    "segment",
+    "projection_active",
+];
 
 /// A decimated time series of every signal, preallocated.
 #[derive(Clone, Debug, PartialEq)]
@@ -388,7 +429,8 @@ impl Recorder {
     /// For `scenario`; `trace` enables the time series (`theta_len` Θ columns).
     pub fn new(scenario: &Scenario, theta_len: usize, trace: bool) -> Result<Self, FieldError> {
         let lib = crate::scenario::field_error_from_library;
-        let metrics = WindowedMetrics::new(&scenario.metrics).map_err(|e| lib("metrics", e.to_string()))?;
+        let metrics =
+            WindowedMetrics::new(&scenario.metrics).map_err(|e| lib("metrics", e.to_string()))?;
         let steps = if scenario.step_analysis.enabled {
             let reference = ReferenceGenerator::new(&scenario.reference)
                 .map_err(|e| lib("reference", e.to_string()))?;
@@ -418,9 +460,24 @@ impl Recorder {
         })
     }
 
+    /// Whether [`Self::record`] at step `k` writes a trace row (and so needs every field of
+    /// [`Truth`]; otherwise only `angle` is read).
+    #[inline]
+    pub fn wants_row(&self, k: u64) -> bool {
+        self.trace.is_some() && k % self.record_every == 0
+    }
+
     /// Step 3: one sample at t_k from the true state, the reference and the controller output.
     #[inline]
-    pub fn record(&mut self, k: u64, t: f64, truth: &Truth, r: &Reference, out: &ControlOutput, theta: &[f64]) {
+    pub fn record(
+        &mut self,
+        k: u64,
+        t: f64,
+        truth: &Truth,
+        r: &Reference,
+        out: &ControlOutput,
+        theta: &[f64],
+    ) {
         self.metrics.push(t, truth.angle - r.delta_d);
         if let Some(s) = &mut self.steps {
             s.push(t, truth.angle);
@@ -439,7 +496,10 @@ impl Recorder {
 
     /// Step-response results (empty without step analysis).
     pub fn step_results(&self) -> Vec<StepResult> {
-        self.steps.as_ref().map(|s| s.results().collect()).unwrap_or_default()
+        self.steps
+            .as_ref()
+            .map(|s| s.results().collect())
+            .unwrap_or_default()
     }
 
     /// The recorded trace.
@@ -496,7 +556,16 @@ pub fn run(
     for k in 0..n {
         let (m, r) = core.sample(k);
         let out = core.control(&m, &r);
-        rec.record(k, m.t, &Truth::of(&core.plant), &r, &out, core.controller.theta());
+        // Only trace rows need the whole true state (friction torque, τ_e, …).
+        let truth = if rec.wants_row(k) {
+            Truth::of(&core.plant)
+        } else {
+            Truth {
+                angle: core.plant.angle(),
+                ..Truth::default()
+            }
+        };
+        rec.record(k, m.t, &truth, &r, &out, core.controller.theta());
         last = out;
         if let Err(d) = core.apply(k, out.tau_sm) {
             diverged = Some(d);
@@ -509,7 +578,14 @@ pub fn run(
     }
     if diverged.is_none() {
         let (m, r) = core.sample(n);
-        rec.record(n, m.t, &Truth::of(&core.plant), &r, &last, core.controller.theta());
+        rec.record(
+            n,
+            m.t,
+            &Truth::of(&core.plant),
+            &r,
+            &last,
+            core.controller.theta(),
+        );
     }
     progress(done);
     let wall_s = start.elapsed().as_secs_f64();
@@ -524,4 +600,183 @@ pub fn run(
         trace: rec.into_trace(),
         wall_s,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn scenario(extra: &str) -> Scenario {
+        let src = format!(
+            "name = \"t\"\nts = 1e-4\nduration = 0.5\n[metrics]\nend_s = 0.5\nwindow_s = 0.25\n{extra}"
+        );
+        Scenario::from_toml_str(&src, "t.toml").expect("valid")
+    }
+
+    #[test]
+    fn run_equals_the_four_step_sequence_called_by_hand() {
+        let s = scenario("");
+        let r = run(
+            &s,
+            ControllerKind::Ait2fls,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        // The same calls a node pair makes, by hand.
+        let mut core = LoopCore::new(&s, ControllerKind::Ait2fls).unwrap();
+        let mut rec = Recorder::new(&s, 0, false).unwrap();
+        let mut last = ControlOutput::default();
+        for k in 0..core.steps() {
+            let (m, reference) = core.sample(k);
+            let out = core.control(&m, &reference);
+            rec.record(k, m.t, &Truth::of(&core.plant), &reference, &out, &[]);
+            last = out;
+            core.apply(k, out.tau_sm).unwrap();
+        }
+        let (m, reference) = core.sample(core.steps());
+        rec.record(
+            core.steps(),
+            m.t,
+            &Truth::of(&core.plant),
+            &reference,
+            &last,
+            &[],
+        );
+        assert_eq!(rec.report(), r.metrics);
+        assert_eq!(r.steps, 5000);
+        assert!(r.diverged.is_none());
+        assert_eq!(r.metrics.windows.len(), 2);
+        assert_eq!(r.metrics.overall.samples, 501);
+    }
+
+    #[test]
+    fn divergence_stops_the_run_and_says_why() {
+        let s = scenario("[divergence]\nmax_angle = 0.05\n");
+        let r = run(&s, ControllerKind::Pid, RunOptions::default(), &mut |_| {}).unwrap();
+        let d = r
+            .diverged
+            .expect("the 0.3 rad sine leaves a 0.05 rad bound");
+        assert!(d.reason.contains("max_angle"), "{}", d.reason);
+        assert!(r.steps < 5000 && r.steps == d.k + 1);
+        assert!((d.t - (d.k + 1) as f64 * 1e-4).abs() < 1e-12);
+    }
+
+    #[test]
+    fn non_finite_torque_is_a_divergence() {
+        let s = scenario("");
+        let mut core = LoopCore::new(&s, ControllerKind::Pid).unwrap();
+        let d = core.apply(3, f64::NAN).unwrap_err();
+        assert!(d.reason.contains("non-finite torque"), "{}", d.reason);
+        assert_eq!(d.k, 3);
+    }
+
+    #[test]
+    fn trace_has_every_signal_at_the_record_period() {
+        let s = scenario("[output]\nrecord_period = 1e-2\n");
+        let r = run(
+            &s,
+            ControllerKind::Ait2fls,
+            RunOptions { trace: true },
+            &mut |_| {},
+        )
+        .unwrap();
+        let t = r.trace.as_ref().unwrap();
+        assert_eq!(t.len(), 51);
+        assert_eq!(
+            t.columns()
+                .iter()
+                .filter(|c| c.starts_with("theta_") && c.as_str() != "theta_norm")
+                .count(),
+            5
+        );
+        let time = t.column("t").unwrap();
+        assert!((time[1] - 0.01).abs() < 1e-12 && (time[50] - 0.5).abs() < 1e-12);
+        let e = t.column("e").unwrap();
+        let d = t.column("delta").unwrap();
+        let dd = t.column("delta_d").unwrap();
+        for i in 0..t.len() {
+            assert_eq!(e[i], d[i] - dd[i]);
+        }
+        assert!(t.column("theta_5").unwrap().iter().all(|v| v.is_finite()));
+        let mut csv = Vec::new();
+        t.write_csv(&mut csv).unwrap();
+        let text = String::from_utf8(csv).unwrap();
+        assert_eq!(text.lines().count(), 52);
+        assert!(text.starts_with("t,delta,delta_meas,delta_d"));
+    }
+
+    #[test]
+    fn the_seed_moves_only_the_noise() {
+        let noisy = "[plant.sensor]\nnoise_std = 1e-3\n";
+        let a = run(
+            &scenario(noisy),
+            ControllerKind::Pid,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let b = run(
+            &scenario(noisy),
+            ControllerKind::Pid,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(a.metrics, b.metrics);
+        let c = run(
+            &scenario(&format!("{noisy}[controller]\n")).clone_with_seed(5),
+            ControllerKind::Pid,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_ne!(a.metrics, c.metrics);
+        let quiet = run(
+            &scenario("").clone_with_seed(5),
+            ControllerKind::Pid,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        let quiet0 = run(
+            &scenario(""),
+            ControllerKind::Pid,
+            RunOptions::default(),
+            &mut |_| {},
+        )
+        .unwrap();
+        assert_eq!(
+            quiet.metrics, quiet0.metrics,
+            "no noise: the seed changes nothing"
+        );
+    }
+
+    impl Scenario {
+        fn clone_with_seed(&self, seed: u64) -> Self {
+            Self {
+                seed,
+                ..self.clone()
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(12))]
+        /// Whatever the (stable) PID gains and period, a run is finite or reported as diverged.
+        #[test]
+        fn runs_are_finite_or_diverged(kp in 10.0f64..5000.0, ts_ms in 0.05f64..2.0) {
+            let src = format!(
+                "name = \"p\"\nts = {}\nduration = 0.2\n[metrics]\nend_s = 0.2\nwindow_s = 0.1\n[controller]\ndefault = \"pid\"\n[controller.pid]\nkp = {kp}\n",
+                ts_ms * 1e-3
+            );
+            let s = Scenario::from_toml_str(&src, "p.toml").unwrap();
+            let r = run(&s, ControllerKind::Pid, RunOptions::default(), &mut |_| {}).unwrap();
+            if r.diverged.is_none() {
+                prop_assert!(r.metrics.overall.rmse.is_finite());
+                prop_assert!(r.metrics.overall.mae <= s.divergence.max_angle + 0.3);
+            }
+        }
+    }
 }

@@ -109,7 +109,9 @@ fn split_values(s: &str) -> Vec<&str> {
 pub fn parse_value(s: &str) -> toml::Value {
     let doc = format!("v = {s}");
     match toml::from_str::<toml::Table>(&doc) {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(s.to_owned())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(s.to_owned())),
         Err(_) => toml::Value::String(s.to_owned()),
     }
 }
@@ -144,7 +146,9 @@ pub fn parse_vary(arg: &str) -> Result<Axis, SweepError> {
         arg: arg.to_owned(),
         reason: reason.to_owned(),
     };
-    let (path, values) = arg.split_once('=').ok_or_else(|| syntax("expected PARAM=V1,V2,..."))?;
+    let (path, values) = arg
+        .split_once('=')
+        .ok_or_else(|| syntax("expected PARAM=V1,V2,..."))?;
     let path = canonical_path(path.trim());
     parse_path(&path).map_err(|e| SweepError::Path {
         path: path.clone(),
@@ -203,7 +207,10 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Resul
             Segment::Key(k) => {
                 let kind = kind_name(node);
                 let toml::Value::Table(t) = node else {
-                    return Err(err(i, format!("is {kind}, not a table: it has no field `{k}`")));
+                    return Err(err(
+                        i,
+                        format!("is {kind}, not a table: it has no field `{k}`"),
+                    ));
                 };
                 if i == last {
                     t.insert(k.clone(), value);
@@ -216,11 +223,17 @@ pub fn set_path(root: &mut toml::Value, path: &str, value: toml::Value) -> Resul
             Segment::Index(idx) => {
                 let kind = kind_name(node);
                 let toml::Value::Array(a) = node else {
-                    return Err(err(i, format!("is {kind}, not an array: it has no index [{idx}]")));
+                    return Err(err(
+                        i,
+                        format!("is {kind}, not an array: it has no index [{idx}]"),
+                    ));
                 };
                 let len = a.len();
                 let Some(slot) = a.get_mut(*idx) else {
-                    return Err(err(i, format!("has {len} entries: index [{idx}] is out of range")));
+                    return Err(err(
+                        i,
+                        format!("has {len} entries: index [{idx}] is out of range"),
+                    ));
                 };
                 if i == last {
                     *slot = value;
@@ -378,7 +391,12 @@ pub fn run_sweep(spec: &SweepSpec, progress: &Progress) -> SweepResult {
             };
             let kind = scenario.controller.default;
             row.controller = Some(kind.name().to_owned());
-            match run(&scenario, kind, RunOptions::default(), &mut progress.run_callback()) {
+            match run(
+                &scenario,
+                kind,
+                RunOptions::default(),
+                &mut progress.run_callback(),
+            ) {
                 Err(e) => row.error = Some(format!("field `{}`: {}", e.field, e.message)),
                 Ok(r) => {
                     row.steps = r.steps;
@@ -480,8 +498,19 @@ pub fn csv(result: &SweepResult) -> String {
     let mut s = String::new();
     let mut head: Vec<String> = result.axes.clone();
     head.extend(
-        ["seed", "controller", "status", "mae", "rmse", "variance", "sd", "diverged_at_s", "error", "wall_s"]
-            .map(String::from),
+        [
+            "seed",
+            "controller",
+            "status",
+            "mae",
+            "rmse",
+            "variance",
+            "sd",
+            "diverged_at_s",
+            "error",
+            "wall_s",
+        ]
+        .map(String::from),
     );
     let _ = writeln!(s, "{}", head.join(","));
     let quote = |x: &str| {
@@ -504,7 +533,12 @@ pub fn csv(result: &SweepResult) -> String {
             Some(o) => cells.extend([o.mae, o.rmse, o.variance, o.sd].map(|v| v.to_string())),
             None => cells.extend(std::iter::repeat_n(String::new(), 4)),
         }
-        cells.push(r.diverged.as_ref().map(|d| d.t.to_string()).unwrap_or_default());
+        cells.push(
+            r.diverged
+                .as_ref()
+                .map(|d| d.t.to_string())
+                .unwrap_or_default(),
+        );
         cells.push(quote(r.error.as_deref().unwrap_or("")));
         cells.push(format!("{:.3}", r.wall_s));
         let _ = writeln!(s, "{}", cells.join(","));
@@ -538,7 +572,12 @@ pub fn plot(result: &SweepResult, spec: &SweepSpec, stem: &Path) -> Result<Vec<P
         } else {
             others.join(", ")
         };
-        groups.entry(key).or_default().entry(level).or_default().push((x, o.rmse, o.mae));
+        groups
+            .entry(key)
+            .or_default()
+            .entry(level)
+            .or_default()
+            .push((x, o.rmse, o.mae));
     }
     let series = |pick: fn(&(f64, f64, f64)) -> f64| {
         groups
@@ -654,10 +693,14 @@ pub fn command(
     if let Some(dir) = out {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
         std::fs::write(dir.join("sweep.csv"), csv(&result)).context("writing sweep.csv")?;
-        std::fs::write(dir.join("sweep.json"), serde_json::to_string_pretty(&result)?)
-            .context("writing sweep.json")?;
+        std::fs::write(
+            dir.join("sweep.json"),
+            serde_json::to_string_pretty(&result)?,
+        )
+        .context("writing sweep.json")?;
         crate::cli::warn_if_no_font();
-        let files = plot(&result, &spec, &dir.join("sweep")).map_err(|e| anyhow::anyhow!("plotting: {e}"))?;
+        let files = plot(&result, &spec, &dir.join("sweep"))
+            .map_err(|e| anyhow::anyhow!("plotting: {e}"))?;
         for f in files {
             tracing::info!(file = %f.display(), "wrote");
         }
@@ -668,14 +711,25 @@ pub fn command(
         writeln!(stdout)?;
     } else {
         write!(stdout, "{}", table(&result))?;
-        let diverged = result.runs.iter().filter(|r| r.status == "diverged").count();
+        let diverged = result
+            .runs
+            .iter()
+            .filter(|r| r.status == "diverged")
+            .count();
         let invalid = result.runs.iter().filter(|r| r.status == "invalid").count();
         if diverged + invalid > 0 {
-            writeln!(stdout, "{diverged} run(s) diverged, {invalid} variant(s) invalid")?;
+            writeln!(
+                stdout,
+                "{diverged} run(s) diverged, {invalid} variant(s) invalid"
+            )?;
         }
     }
     let all_invalid = result.runs.iter().all(|r| r.status == "invalid");
-    Ok(if all_invalid { ExitCode::from(2) } else { ExitCode::SUCCESS })
+    Ok(if all_invalid {
+        ExitCode::from(2)
+    } else {
+        ExitCode::SUCCESS
+    })
 }
 
 /// The controller named by a level, for presets.
@@ -683,7 +737,10 @@ pub fn controller_level(kind: ControllerKind) -> Level {
     Level {
         label: kind.name().to_owned(),
         x: None,
-        assignments: vec![("controller.default".into(), toml::Value::String(kind.name().into()))],
+        assignments: vec![(
+            "controller.default".into(),
+            toml::Value::String(kind.name().into()),
+        )],
     }
 }
 
@@ -702,7 +759,10 @@ mod tests {
         assert_eq!(split_values("1e-4, 2e-4"), ["1e-4", "2e-4"]);
         assert_eq!(split_values("[1,2],[3,4]"), ["[1,2]", "[3,4]"]);
         assert_eq!(split_values("\"a,b\",c"), ["\"a,b\"", "c"]);
-        assert_eq!(parse_value("ait2fls"), toml::Value::String("ait2fls".into()));
+        assert_eq!(
+            parse_value("ait2fls"),
+            toml::Value::String("ait2fls".into())
+        );
         assert_eq!(parse_value("3"), toml::Value::Integer(3));
         assert_eq!(parse_value("2.5e-4"), toml::Value::Float(2.5e-4));
         assert!(matches!(parse_value("[1, 2]"), toml::Value::Array(a) if a.len() == 2));
@@ -714,9 +774,15 @@ mod tests {
         assert_eq!(a.name, "plant.params.eta");
         assert_eq!(a.levels.len(), 2);
         assert_eq!(a.levels[1].x, Some(950.0));
-        assert_eq!(parse_vary("controller=pid,nastsm").unwrap().name, "controller.default");
+        assert_eq!(
+            parse_vary("controller=pid,nastsm").unwrap().name,
+            "controller.default"
+        );
         assert!(matches!(parse_vary("eta"), Err(SweepError::Syntax { .. })));
-        assert!(matches!(parse_vary("eta=1,,2"), Err(SweepError::Syntax { .. })));
+        assert!(matches!(
+            parse_vary("eta=1,,2"),
+            Err(SweepError::Syntax { .. })
+        ));
         assert!(matches!(parse_vary("a..b=1"), Err(SweepError::Path { .. })));
     }
 
@@ -724,10 +790,20 @@ mod tests {
     fn set_path_on_the_explicit_tree() {
         let mut t = base_tree();
         set_path(&mut t, "plant.params.eta", toml::Value::Float(500.0)).unwrap();
-        set_path(&mut t, "plant.friction.segments[2].fc", toml::Value::Float(31.0)).unwrap();
+        set_path(
+            &mut t,
+            "plant.friction.segments[2].fc",
+            toml::Value::Float(31.0),
+        )
+        .unwrap();
         let s = Scenario::from_value(t.clone(), "v").unwrap();
         assert_eq!(s.plant.params.eta, 500.0);
-        let e = set_path(&mut t, "plant.friction.segments[9].fc", toml::Value::Float(1.0)).unwrap_err();
+        let e = set_path(
+            &mut t,
+            "plant.friction.segments[9].fc",
+            toml::Value::Float(1.0),
+        )
+        .unwrap_err();
         assert_eq!(
             e.to_string(),
             "parameter `plant.friction.segments[9].fc`: plant.friction.segments has 6 entries: index [9] is out of range"

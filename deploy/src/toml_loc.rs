@@ -225,7 +225,10 @@ mod tests {
         let at = |needle: &str| path_at(DOC, DOC.find(needle).unwrap());
         assert_eq!(at("1e-4").as_deref(), Some("ts"));
         assert_eq!(at("950.0").as_deref(), Some("plant.params.eta"));
-        assert_eq!(at("fc = 30.0").as_deref(), Some("plant.friction.segments[1].fc"));
+        assert_eq!(
+            at("fc = 30.0").as_deref(),
+            Some("plant.friction.segments[1].fc")
+        );
         assert_eq!(at("[30.0, 60.0]").as_deref(), Some("metrics.windows[1]"));
     }
 }

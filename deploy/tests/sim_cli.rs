@@ -47,7 +47,17 @@ fn sim_json_is_one_object_with_the_documented_keys() {
     let keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
     let mut sorted = keys.clone();
     sorted.sort_unstable();
-    assert_eq!(sorted, ["controller", "overall", "scenario", "steps", "wall_s", "windows"]);
+    assert_eq!(
+        sorted,
+        [
+            "controller",
+            "overall",
+            "scenario",
+            "steps",
+            "wall_s",
+            "windows"
+        ]
+    );
     assert_eq!(v["scenario"], "clean-road");
     assert_eq!(v["controller"], "ait2fls");
     assert_eq!(v["steps"], 600_000);
@@ -92,7 +102,10 @@ fn table_output_and_controller_override() {
     assert!(o.status.success(), "{}", stderr(&o));
     let t = stdout(&o);
     assert!(t.contains("controller pid (PID)"), "{t}");
-    assert!(t.contains("[0, 100]") && t.contains("(100, 200]") && t.contains("overall"), "{t}");
+    assert!(
+        t.contains("[0, 100]") && t.contains("(100, 200]") && t.contains("overall"),
+        "{t}"
+    );
     let o = sbw(&["sim", f.to_str().unwrap(), "--controller", "lqr"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("lqr"), "{}", stderr(&o));
@@ -102,23 +115,49 @@ fn table_output_and_controller_override() {
 fn out_writes_csv_and_figures() {
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenarios().join("paper-env1.toml")).unwrap();
-    let f = temp_scenario(&dir, "s.toml", &base.replace("duration = 180.0", "duration = 2.0"));
+    let f = temp_scenario(
+        &dir,
+        "s.toml",
+        &base.replace("duration = 180.0", "duration = 2.0"),
+    );
     let out = dir.path().join("out");
     let o = sbw(&["sim", &f, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let csv = std::fs::read_to_string(out.join("paper-env1-ait2fls.csv")).unwrap();
     let header = csv.lines().next().unwrap();
     for col in [
-        "t", "delta", "delta_d", "e", "e_hat1", "e_hat2", "tau_sm", "tau_c", "tau_r", "theta_1", "theta_5", "zeta",
-        "varpi_hat", "sigma", "tau_fric",
+        "t",
+        "delta",
+        "delta_d",
+        "e",
+        "e_hat1",
+        "e_hat2",
+        "tau_sm",
+        "tau_c",
+        "tau_r",
+        "theta_1",
+        "theta_5",
+        "zeta",
+        "varpi_hat",
+        "sigma",
+        "tau_fric",
     ] {
-        assert!(header.split(',').any(|c| c == col), "column {col} in {header}");
+        assert!(
+            header.split(',').any(|c| c == col),
+            "column {col} in {header}"
+        );
     }
     // 2 s at 1 ms, plus t = 0.
     assert_eq!(csv.lines().count(), 1 + 2001);
     for ext in ["png", "svg"] {
         let p = out.join(format!("paper-env1-ait2fls.{ext}"));
-        assert!(std::fs::metadata(&p).map(|m| m.len() > 1000).unwrap_or(false), "{}", p.display());
+        assert!(
+            std::fs::metadata(&p)
+                .map(|m| m.len() > 1000)
+                .unwrap_or(false),
+            "{}",
+            p.display()
+        );
     }
 }
 
@@ -139,25 +178,48 @@ const HEAD: &str = "name = \"t\"\nts = 1e-4\nduration = 0.1\n";
 #[test]
 fn bad_scenarios_name_file_line_and_field() {
     let e = bad("name = \"t\"\nduration = 0.1\n");
-    assert!(e.contains("field `ts`") && e.contains("missing field"), "{e}");
+    assert!(
+        e.contains("field `ts`") && e.contains("missing field"),
+        "{e}"
+    );
 
     let e = bad("name = \"t\"\nts = \"fast\"\nduration = 0.1\n");
-    assert!(e.contains("bad.toml:2:") && e.contains("field `ts`") && e.contains("invalid type"), "{e}");
+    assert!(
+        e.contains("bad.toml:2:") && e.contains("field `ts`") && e.contains("invalid type"),
+        "{e}"
+    );
 
     let e = bad(&format!("{HEAD}[controller]\ndefault = \"lqr\"\n"));
-    assert!(e.contains("bad.toml:5:") && e.contains("field `controller.default`") && e.contains("lqr"), "{e}");
+    assert!(
+        e.contains("bad.toml:5:") && e.contains("field `controller.default`") && e.contains("lqr"),
+        "{e}"
+    );
 
     let e = bad(&format!("{HEAD}[plant.params]\neta = nan\n"));
-    assert!(e.contains("bad.toml:5:") && e.contains("field `plant.params.eta`") && e.contains("finite"), "{e}");
+    assert!(
+        e.contains("bad.toml:5:") && e.contains("field `plant.params.eta`") && e.contains("finite"),
+        "{e}"
+    );
 
     let e = bad(&format!("{HEAD}[plant.params]\neta = 950.0\nkk = 18.0\n"));
-    assert!(e.contains("bad.toml:6:") && e.contains("unknown field `kk`"), "{e}");
+    assert!(
+        e.contains("bad.toml:6:") && e.contains("unknown field `kk`"),
+        "{e}"
+    );
 
     let e = bad(&format!("{HEAD}[controller.ait2fls]\ngamma1 = -1.0\n"));
-    assert!(e.contains("field `controller.ait2fls.gamma1`") && e.contains("-1"), "{e}");
+    assert!(
+        e.contains("field `controller.ait2fls.gamma1`") && e.contains("-1"),
+        "{e}"
+    );
 
-    let e = bad(&format!("{HEAD}[[plant.friction.segments]]\nstart = 0.0\nmodel = \"lugre\"\nfc = 30.0\nfs = 20.0\n"));
-    assert!(e.contains("plant.friction.segments[0].fs") && e.contains("bad.toml:"), "{e}");
+    let e = bad(&format!(
+        "{HEAD}[[plant.friction.segments]]\nstart = 0.0\nmodel = \"lugre\"\nfc = 30.0\nfs = 20.0\n"
+    ));
+    assert!(
+        e.contains("plant.friction.segments[0].fs") && e.contains("bad.toml:"),
+        "{e}"
+    );
 
     let o = sbw(&["sim", "/nonexistent/s.toml"]);
     assert!(!o.status.success());
@@ -170,7 +232,11 @@ fn sweep_reports_bad_paths_and_divergence() {
     let f = f.to_str().unwrap();
     let o = sbw(&["sweep", f, "--vary", "plant.friction.segments[4].sigma2=1"]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("index [4] is out of range"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("index [4] is out of range"),
+        "{}",
+        stderr(&o)
+    );
     let o = sbw(&["sweep", f, "--vary", "ts.x=1"]);
     assert!(!o.status.success());
     assert!(stderr(&o).contains("not a table"), "{}", stderr(&o));
@@ -188,7 +254,11 @@ fn sweep_reports_bad_paths_and_divergence() {
     // A run that leaves the divergence bound is stopped and reported as diverged, not as numbers.
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenarios().join("paper-env1.toml")).unwrap();
-    let s = temp_scenario(&dir, "s.toml", &base.replace("duration = 180.0", "duration = 5.0"));
+    let s = temp_scenario(
+        &dir,
+        "s.toml",
+        &base.replace("duration = 180.0", "duration = 5.0"),
+    );
     let o = sbw(&[
         "sweep",
         &s,
@@ -210,7 +280,13 @@ fn sweep_reports_bad_paths_and_divergence() {
         } else {
             assert_eq!(r["status"], "diverged", "{r}");
             assert!(r.get("overall").is_none());
-            assert!(r["diverged"]["reason"].as_str().unwrap().contains("max_angle"), "{r}");
+            assert!(
+                r["diverged"]["reason"]
+                    .as_str()
+                    .unwrap()
+                    .contains("max_angle"),
+                "{r}"
+            );
             assert!(r["diverged"]["t"].as_f64().unwrap() < 5.0);
         }
     }
@@ -225,7 +301,14 @@ fn help_explains_every_command() {
     }
     let o = sbw(&["sweep", "--help"]);
     let h = stdout(&o);
-    for opt in ["--vary", "--seeds", "--preset", "--out", "--json", "plant.params.eta"] {
+    for opt in [
+        "--vary",
+        "--seeds",
+        "--preset",
+        "--out",
+        "--json",
+        "plant.params.eta",
+    ] {
         assert!(h.contains(opt), "{h}");
     }
 }

@@ -8,7 +8,8 @@ use sbw::reproduce::{TOLERANCE, analyse, run_experiments};
 
 #[test]
 fn tables_2_and_3_within_tolerance_and_ait2fls_better_in_every_window() {
-    let results = run_experiments(&["env1", "env2"], None, false, &Progress::hidden()).expect("runs");
+    let results =
+        run_experiments(&["env1", "env2"], None, false, &Progress::hidden()).expect("runs");
     assert_eq!(results.len(), 4);
     assert!(results.iter().all(|(_, r)| r.diverged.is_none()));
     let rep = analyse(results, 0.0);
@@ -29,19 +30,32 @@ fn tables_2_and_3_within_tolerance_and_ait2fls_better_in_every_window() {
             )
         })
         .collect();
-    assert!(outside.is_empty(), "outside ±{} %: {outside:#?}", TOLERANCE * 100.0);
+    assert!(
+        outside.is_empty(),
+        "outside ±{} %: {outside:#?}",
+        TOLERANCE * 100.0
+    );
     assert_eq!(rep.tables_2_3_within, (96, 96));
     for id in ["env1", "env2"] {
-        let claim = rep.claims.iter().find(|c| c.experiment == id).expect("claim");
+        let claim = rep
+            .claims
+            .iter()
+            .find(|c| c.experiment == id)
+            .expect("claim");
         assert!(claim.holds, "{id}: {} ({})", claim.claim, claim.detail);
     }
 }
 
 #[test]
 fn table4_cases_tell_the_papers_story() {
-    let results = run_experiments(&["case1", "case2"], None, false, &Progress::hidden()).expect("runs");
+    let results =
+        run_experiments(&["case1", "case2"], None, false, &Progress::hidden()).expect("runs");
     let rep = analyse(results, 0.0);
-    let claims: Vec<_> = rep.claims.iter().filter(|c| c.experiment.starts_with("case")).collect();
+    let claims: Vec<_> = rep
+        .claims
+        .iter()
+        .filter(|c| c.experiment.starts_with("case"))
+        .collect();
     assert_eq!(claims.len(), 4);
     for c in claims {
         assert!(c.holds, "{}: {} ({})", c.experiment, c.claim, c.detail);
