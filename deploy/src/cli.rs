@@ -86,6 +86,18 @@ Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4
         #[arg(long)]
         json: bool,
     },
+    /// Launch the process graph of a manifest: plant, controller, recorder as OS processes.
+    #[command(after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml")]
+    Run(crate::launch::RunArgs),
+    /// Run one node (plant, controller, recorder) of a deployment.
+    #[command(after_help = "Examples:\n  sbw node plant --config deploy/nodes/plant.toml\n  sbw node controller --config deploy/nodes/controller.toml")]
+    Node(crate::node::NodeArgs),
+    /// Metrics and plots from an MCAP recording.
+    #[command(after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json")]
+    Report(crate::node::ReportArgs),
+    /// Benchmarks of the closed loop over the bus and of the bus itself.
+    #[command(subcommand)]
+    Bench(crate::bench_loop::BenchCommand),
 }
 
 /// Runs the parsed command line.
@@ -97,6 +109,10 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
             out,
             json,
         } => cmd_sim(&scenario, controller, out.as_deref(), json),
+        Command::Run(a) => crate::launch::cli(a),
+        Command::Node(a) => crate::node::command(a.role, &a.config),
+        Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
+        Command::Bench(b) => crate::bench_loop::cli(b),
         Command::Reproduce { out, json, scenarios } => {
             crate::reproduce::command(out.as_deref(), json, scenarios.as_deref())
         }

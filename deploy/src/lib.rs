@@ -12,4 +12,7 @@ pub mod presets;
 pub mod progress;
 pub mod reproduce;
 pub mod sweep;
+pub mod node;
+pub mod launch;
+pub mod bench_loop;
 pub mod paper;

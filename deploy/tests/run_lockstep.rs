@@ -1,0 +1,65 @@
+//! `sbw run` in lockstep over iceoryx2 and over Zenoh gives the same metrics as `sbw sim`
+//! (same scenario and seed), and `sbw report` on the recording gives them again.
+
+#[path = "run_support.rs"]
+mod support;
+
+use std::time::Duration;
+
+use support::*;
+
+const LONG: Duration = Duration::from_secs(600);
+
+fn sbw_run(scenario: &std::path::Path, out: &std::path::Path, transport: &str) -> serde_json::Value {
+    let rig = unique("t");
+    let mut c = sbw();
+    c.arg("run")
+        .arg("deploy/launch/local.toml")
+        .arg("--scenario")
+        .arg(scenario)
+        .arg("--rig")
+        .arg(&rig)
+        .arg("--transport")
+        .arg(transport)
+        .arg("--out")
+        .arg(out)
+        .arg("--json");
+    if transport == "zenoh" {
+        c.arg("--zenoh-port").arg(free_ports(4).to_string());
+    }
+    let (st, stdout) = run_to_end(c, &format!("sbw run over {transport}"), LONG);
+    assert!(st.success(), "sbw run over {transport} failed: {st}");
+    let rec = out.join(format!("{rig}.mcap"));
+    assert!(rec.is_file(), "no recording at {}", rec.display());
+    // The recording reproduces the metrics (noise-free sensor: measured angle = true angle).
+    let mut r = sbw();
+    r.arg("report").arg(&rec).arg("--json");
+    let (st, report) = run_to_end(r, "sbw report", LONG);
+    assert!(st.success(), "sbw report failed: {st}");
+    let run = metrics_json(&stdout);
+    assert_eq!(metrics_json(&report), run, "report of the {transport} recording differs from the run");
+    let rows = |signal: &str| {
+        let csv = out.join(format!("{rig}-{signal}.csv"));
+        let text = std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
+        text.lines().count() - 1
+    };
+    // Samples 0..=N (N = 20 000): nothing that reached the bus is missing from the recording.
+    assert_eq!(rows("sensor"), 20_001);
+    // Commands 0..N-1 answered every step; the answer to the final sample N may not be sent
+    // (the controller can see the plant's Stop first).
+    assert!(rows("command") >= 20_000, "{}", rows("command"));
+    assert!(rows("telemetry") >= 20_000, "{}", rows("telemetry"));
+    run
+}
+
+#[test]
+fn lockstep_over_iceoryx2_and_zenoh_equals_sim() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = short_scenario(dir.path());
+    let sim = sim_json(&scenario);
+    assert_eq!(sim["steps"], 20_000);
+    let iox = sbw_run(&scenario, &dir.path().join("iox"), "iceoryx2");
+    assert_eq!(iox, sim, "lockstep over iceoryx2 differs from sbw sim");
+    let zenoh = sbw_run(&scenario, &dir.path().join("zenoh"), "zenoh");
+    assert_eq!(zenoh, sim, "lockstep over Zenoh differs from sbw sim");
+}
