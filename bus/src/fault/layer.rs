@@ -64,14 +64,21 @@ impl Shared {
         )
     }
 
-    /// Brings `engine` up to date with the plan; returns (now, origin, enabled).
-    fn refresh(&self, engine: &mut Engine) -> (u64, u64, bool) {
+    /// Brings `engine` up to date with the plan; returns whether faults are enabled.
+    fn sync(&self, engine: &mut Engine) -> bool {
         let generation = self.generation.load(Ordering::Acquire);
         engine.refresh(generation, || self.plan());
+        self.enabled.load(Ordering::Relaxed)
+    }
+
+    /// Brings `engine` up to date; returns (now, origin, enabled). The clock is read only
+    /// here, so a pass-through port never reads it.
+    fn refresh(&self, engine: &mut Engine) -> (u64, u64, bool) {
+        let enabled = self.sync(engine);
         (
             self.clock.now_ns(),
             self.origin_ns.load(Ordering::Relaxed),
-            self.enabled.load(Ordering::Relaxed),
+            enabled,
         )
     }
 }
@@ -267,14 +274,15 @@ impl RawPublisher for FaultPublisher {
                 max: self.max_len,
             });
         }
-        let (now, origin, enabled) = self.shared.refresh(&mut self.engine);
+        let enabled = self.shared.sync(&mut self.engine);
         if !self.engine.busy(enabled) {
-            // pass-through: no copy, no allocation
+            // pass-through: no copy, no clock read, no allocation
             bump(&self.engine.counters.frames_in);
             self.inner.publish(frame)?;
             bump(&self.engine.counters.frames_out);
             return Ok(());
         }
+        let (now, origin, enabled) = self.shared.refresh(&mut self.engine);
         self.engine
             .process(now, origin, enabled, frame, frame.len());
         // Release everything due; the first backend error is returned after the ring is
@@ -342,7 +350,7 @@ impl FaultSubscriber {
     }
 
     fn passing_through(&mut self) -> bool {
-        let (_, _, enabled) = self.shared.refresh(&mut self.engine);
+        let enabled = self.shared.sync(&mut self.engine);
         !self.engine.busy(enabled)
     }
 
