@@ -140,12 +140,10 @@ mod tests {
             TABLE3_AT1FLSC,
             TABLE3_AIT2FLSC,
         ] {
-            for w in 0..6 {
-                let sd_from_var = t[2][w].sqrt();
-                assert!((sd_from_var - t[3][w]).abs() / t[3][w] < 0.01, "window {w}");
+            for (w, ((&var, &sd), &rmse)) in t[2].iter().zip(&t[3]).zip(&t[1]).enumerate() {
+                assert!((var.sqrt() - sd).abs() / sd < 0.01, "window {w}");
                 // SD ≤ RMSE up to rounding.
-                assert!(t[3][w] <= t[1][w] * 1.004, "window {w}");
-                // The AIT2FLSC / AT1FLSC ratio is about 0.89 everywhere.
+                assert!(sd <= rmse * 1.004, "window {w}");
             }
         }
         for (a, b) in [
@@ -153,8 +151,8 @@ mod tests {
             (TABLE3_AIT2FLSC, TABLE3_AT1FLSC),
         ] {
             for m in [0, 1, 3] {
-                for w in 0..6 {
-                    let r = a[m][w] / b[m][w];
+                for (w, (x, y)) in a[m].iter().zip(&b[m]).enumerate() {
+                    let r = x / y;
                     assert!((0.88..0.91).contains(&r), "metric {m} window {w}: {r}");
                 }
             }

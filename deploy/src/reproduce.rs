@@ -239,6 +239,7 @@ fn metric_name(m: Metric) -> &'static str {
     }
 }
 
+#[allow(clippy::too_many_arguments)] // one flat record of a comparison
 fn compare(
     table: &'static str,
     experiment: &'static str,
@@ -305,7 +306,7 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
         }
         for (kind, values, run) in runs {
             for (mi, m) in Metric::ALL.into_iter().enumerate() {
-                for w in 0..6 {
+                for (w, &paper_value) in values[mi].iter().enumerate() {
                     let stats = run
                         .filter(|r| r.diverged.is_none())
                         .and_then(|r| r.metrics.windows.get(w));
@@ -317,7 +318,7 @@ pub fn analyse(results: Vec<(&'static str, RunResult)>, wall_s: f64) -> Reproduc
                         kind,
                         label,
                         metric_name(m),
-                        values[mi][w],
+                        paper_value,
                         stats.map(|s| metric_of(s, m)),
                         Some(TOLERANCE),
                     ));

@@ -165,22 +165,13 @@ impl Default for DivergenceConfig {
 }
 
 /// Step-response analysis (Table 6) for step references.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StepAnalysisConfig {
     /// Whether to measure overshoot and settling time at every switch of a `steps` reference.
     pub enabled: bool,
     /// Settling band.
     pub band: sbw_controller::metrics::Band,
-}
-
-impl Default for StepAnalysisConfig {
-    fn default() -> Self {
-        Self {
-            enabled: false,
-            band: sbw_controller::metrics::Band::default(),
-        }
-    }
 }
 
 /// One scenario file.
@@ -468,7 +459,7 @@ impl Scenario {
         check_positive("divergence.max_rate", self.divergence.max_rate)?;
         // Each controller section is checked with the scenario's period (the one it will run at).
         if let Some(pid) = &self.controller.pid {
-            let mut pid = pid.clone();
+            let mut pid = *pid;
             pid.ts = self.ts;
             pid.validate()
                 .map_err(|e| field_error_from_library("controller.pid", e.to_string()))?;

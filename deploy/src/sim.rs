@@ -89,7 +89,7 @@ pub fn build_controller(
     let lib = |section: &str, e: String| crate::scenario::field_error_from_library(section, e);
     let inner: DynController = match kind {
         ControllerKind::Pid => {
-            let mut c = sections.pid.clone().unwrap_or_default();
+            let mut c = sections.pid.unwrap_or_default();
             c.ts = ts;
             Box::new(Pid::new(c).map_err(|e| lib("controller.pid", e.to_string()))?)
         }

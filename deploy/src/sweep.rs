@@ -552,7 +552,9 @@ pub fn plot(result: &SweepResult, spec: &SweepSpec, stem: &Path) -> Result<Vec<P
     let Some(first) = spec.axes.first() else {
         return Ok(Vec::new());
     };
-    let mut groups: BTreeMap<String, BTreeMap<usize, Vec<(f64, f64, f64)>>> = BTreeMap::new();
+    // Line label → level index → (x, RMSE, MAE) of each seed.
+    type Points = Vec<(f64, f64, f64)>;
+    let mut groups: BTreeMap<String, BTreeMap<usize, Points>> = BTreeMap::new();
     for r in &result.runs {
         let Some(o) = &r.overall else {
             continue;

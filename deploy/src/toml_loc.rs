@@ -93,7 +93,7 @@ pub fn span_of_path(src: &str, path: &str) -> Option<Range<usize>> {
                 table = t;
                 table.get(k.as_str())?
             }
-            (Segment::Index(i), Some(DeValue::Array(a))) => a.iter().nth(*i)?,
+            (Segment::Index(i), Some(DeValue::Array(a))) => a.get(*i)?,
             _ => return None,
         };
         current = Some(next);
