@@ -34,7 +34,9 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run one scenario in-process and print its per-window metrics.
-    #[command(after_help = "Examples:\n  sbw sim deploy/scenarios/paper-env1.toml\n  sbw sim deploy/scenarios/nastsm-case2.toml --controller nastsm --json\n  sbw sim deploy/scenarios/hil-step.toml --out out/hil-step")]
+    #[command(
+        after_help = "Examples:\n  sbw sim deploy/scenarios/paper-env1.toml\n  sbw sim deploy/scenarios/nastsm-case2.toml --controller nastsm --json\n  sbw sim deploy/scenarios/hil-step.toml --out out/hil-step"
+    )]
     Sim {
         /// Scenario file (TOML; see deploy/scenarios/).
         scenario: PathBuf,
@@ -49,7 +51,9 @@ pub enum Command {
         json: bool,
     },
     /// Run the paper's experiments and compare with its Tables 2-6.
-    #[command(after_help = "Examples:\n  sbw reproduce\n  sbw reproduce --out out/report   # report.md with the plots\n  sbw reproduce --json")]
+    #[command(
+        after_help = "Examples:\n  sbw reproduce\n  sbw reproduce --out out/report   # report.md with the plots\n  sbw reproduce --json"
+    )]
     Reproduce {
         /// Write report.md, CSV time series and plots into DIR.
         #[arg(long, value_name = "DIR")]
@@ -62,11 +66,13 @@ pub enum Command {
         scenarios: Option<PathBuf>,
     },
     /// Run many variants of a scenario in parallel: grids, Monte Carlo seeds, presets.
-    #[command(after_help = "PARAM is a dotted path into the scenario TOML (e.g. ts, plant.params.eta,\n\
+    #[command(
+        after_help = "PARAM is a dotted path into the scenario TOML (e.g. ts, plant.params.eta,\n\
 controller.ait2fls.gamma1, plant.friction.segments[0].fc); values are TOML values separated\n\
 by commas (strings may be bare: controller.default=ait2fls,at1fls; `controller` is short for\n\
 controller.default). Several --vary make a grid (cartesian product).\n\n\
-Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4,1e-3\n  sbw sweep deploy/scenarios/clean-road.toml --vary plant.params.eta=500,950,1500 --vary controller=ait2fls,at1fls\n  sbw sweep deploy/scenarios/worst-case.toml --seeds 8 --json\n  sbw sweep --preset fairness\n  sbw sweep --preset sampling-period --out out/ts")]
+Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4,1e-3\n  sbw sweep deploy/scenarios/clean-road.toml --vary plant.params.eta=500,950,1500 --vary controller=ait2fls,at1fls\n  sbw sweep deploy/scenarios/worst-case.toml --seeds 8 --json\n  sbw sweep --preset fairness\n  sbw sweep --preset sampling-period --out out/ts"
+    )]
     Sweep {
         /// Scenario file (not needed with --preset).
         scenario: Option<PathBuf>,
@@ -87,13 +93,19 @@ Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4
         json: bool,
     },
     /// Launch the process graph of a manifest: plant, controller, recorder as OS processes.
-    #[command(after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml")]
+    #[command(
+        after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml"
+    )]
     Run(crate::launch::RunArgs),
     /// Run one node (plant, controller, recorder) of a deployment.
-    #[command(after_help = "Examples:\n  sbw node plant --config deploy/nodes/plant.toml\n  sbw node controller --config deploy/nodes/controller.toml")]
+    #[command(
+        after_help = "Examples:\n  sbw node plant --config deploy/nodes/plant.toml\n  sbw node controller --config deploy/nodes/controller.toml"
+    )]
     Node(crate::node::NodeArgs),
     /// Metrics and plots from an MCAP recording.
-    #[command(after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json")]
+    #[command(
+        after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json"
+    )]
     Report(crate::node::ReportArgs),
     /// Benchmarks of the closed loop over the bus and of the bus itself.
     #[command(subcommand)]
@@ -113,9 +125,11 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         Command::Node(a) => crate::node::command(a.role, &a.config),
         Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
         Command::Bench(b) => crate::bench_loop::cli(b),
-        Command::Reproduce { out, json, scenarios } => {
-            crate::reproduce::command(out.as_deref(), json, scenarios.as_deref())
-        }
+        Command::Reproduce {
+            out,
+            json,
+            scenarios,
+        } => crate::reproduce::command(out.as_deref(), json, scenarios.as_deref()),
         Command::Sweep {
             scenario,
             vary,
@@ -123,7 +137,14 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
             preset,
             out,
             json,
-        } => crate::sweep::command(scenario.as_deref(), &vary, seeds, preset.as_deref(), out.as_deref(), json),
+        } => crate::sweep::command(
+            scenario.as_deref(),
+            &vary,
+            seeds,
+            preset.as_deref(),
+            out.as_deref(),
+            json,
+        ),
     }
 }
 
@@ -132,15 +153,26 @@ pub fn load_scenario(path: &Path) -> Result<Scenario> {
     Scenario::load(path).map_err(anyhow::Error::new)
 }
 
-fn cmd_sim(path: &Path, controller: Option<ControllerKind>, out: Option<&Path>, json: bool) -> Result<ExitCode> {
+fn cmd_sim(
+    path: &Path,
+    controller: Option<ControllerKind>,
+    out: Option<&Path>,
+    json: bool,
+) -> Result<ExitCode> {
     let scenario = load_scenario(path)?;
     let kind = scenario.controller_kind(controller);
     tracing::info!(scenario = %scenario.name, controller = %kind, steps = scenario.steps(), "sim");
-    let progress = Progress::new(scenario.steps(), &format!("{} {}", scenario.name, kind), !json);
+    let progress = Progress::new(
+        scenario.steps(),
+        &format!("{} {}", scenario.name, kind),
+        !json,
+    );
     let result = run(
         &scenario,
         kind,
-        RunOptions { trace: out.is_some() },
+        RunOptions {
+            trace: out.is_some(),
+        },
         &mut progress.run_callback(),
     )
     .map_err(|e| anyhow::anyhow!("{}: field `{}`: {}", path.display(), e.field, e.message))?;
@@ -166,7 +198,9 @@ fn cmd_sim(path: &Path, controller: Option<ControllerKind>, out: Option<&Path>, 
 pub fn write_run_outputs(result: &RunResult, dir: &Path, stem: &str) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     let mut files = Vec::new();
-    if let Some(csv) = write_trace_csv(result, dir, stem).with_context(|| format!("writing the CSV into {}", dir.display()))? {
+    if let Some(csv) = write_trace_csv(result, dir, stem)
+        .with_context(|| format!("writing the CSV into {}", dir.display()))?
+    {
         files.push(csv);
     }
     if let Some(trace) = &result.trace {
