@@ -25,7 +25,29 @@ fn round_trip<M: Message + PartialEq>(data: &[u8]) {
     }
 }
 
+/// `data` as a body under a valid header (data id from the first byte, CRC fixed up), so that
+/// the postcard decoders are reached (random frames almost never pass the CRC).
+fn with_valid_crc(data: &[u8]) -> Vec<u8> {
+    let (id, body) = data.split_first().map_or((1, &[][..]), |(a, b)| (*a % 8, b));
+    let body = &body[..body.len().min(u16::MAX as usize)];
+    let mut f = vec![0u8; HEADER_LEN];
+    f[0] = SCHEMA_VERSION;
+    f[1] = id;
+    f[2..4].copy_from_slice(&(body.len() as u16).to_le_bytes());
+    f.extend_from_slice(body);
+    let crc = frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]);
+    f[CRC_OFFSET..HEADER_LEN].copy_from_slice(&crc.to_le_bytes());
+    f
+}
+
 fuzz_target!(|data: &[u8]| {
+    let fixed = with_valid_crc(data);
+    for d in [data, &fixed[..]] {
+        all(d);
+    }
+});
+
+fn all(data: &[u8]) {
     round_trip::<SensorSample>(data);
     round_trip::<ActuatorCommand>(data);
     round_trip::<ReferenceSample>(data);
@@ -37,4 +59,4 @@ fuzz_target!(|data: &[u8]| {
         let _ = c.check_raw(data, 0);
     }
     let _ = Topic::parse(&String::from_utf8_lossy(data));
-});
+}
