@@ -365,12 +365,13 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         n += telemetry.drain(&mut writer, &mut s)?;
         n += reference.drain(&mut writer, &mut s)?;
         n += control.drain(&mut writer, &mut s)?;
-        for st in &mut statuses {
-            n += st.drain(&mut writer, &mut s)?;
-        }
         let now = Instant::now();
         if n > 0 {
             last_frame = now;
+        }
+        // Heartbeats (our own included) never stop: they do not count as traffic for the linger.
+        for st in &mut statuses {
+            n += st.drain(&mut writer, &mut s)?;
         }
         if stopping.is_none() && control.recorded > before_control && saw_stop(&control) {
             stopping = Some(now);
@@ -378,8 +379,11 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         if stop.is_set() && stopping.is_none() {
             stopping = Some(now);
         }
-        if stopping.is_some() && now.saturating_duration_since(last_frame) >= linger {
-            break;
+        if let Some(since) = stopping {
+            // Bounded: a publisher that never stops cannot keep the recorder open for ever.
+            if now.saturating_duration_since(last_frame) >= linger || now.saturating_duration_since(since) >= 20 * linger {
+                break;
+            }
         }
         if n == 0 {
             // Sleep on the busiest topic; the others are drained on the next pass.
