@@ -172,6 +172,8 @@ struct Ports {
     peers: Vec<(String, Subscriber<NodeStatus>)>,
     status: StatusReporter,
     node_id: u32,
+    /// Kept open: dropping the last handle closes a Zenoh session under the ports.
+    _bus: Bus,
 }
 
 impl Ports {
@@ -196,6 +198,7 @@ impl Ports {
             peers,
             status,
             node_id: cfg.node_id,
+            _bus: bus,
         })
     }
 
