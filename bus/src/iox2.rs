@@ -15,7 +15,7 @@
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-use iceoryx2::port::listener::Listener;
+use iceoryx2::port::listener::{Listener, ListenerWaitError};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -389,11 +389,19 @@ impl RawSubscriber for IoxSubscriber {
             let left = deadline - now;
             match &self.listener {
                 // Events are counted, so a sample sent between receive() and here still wakes us.
-                Some(l) => {
-                    l.timed_wait(|_| {}, left).map_err(|e| {
-                        BusError::backend(NAME, &self.topic, "wait", format!("{e:?}"))
-                    })?;
-                }
+                Some(l) => match l.timed_wait(|_| {}, left) {
+                    // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a
+                    // bus failure: poll again and let the caller see its deadline or its flag.
+                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => {
+                        return Err(BusError::backend(
+                            NAME,
+                            &self.topic,
+                            "wait",
+                            format!("{e:?}"),
+                        ));
+                    }
+                },
                 // Created for spinning only: poll gently.
                 None => std::thread::sleep(left.min(Duration::from_micros(50))),
             }
