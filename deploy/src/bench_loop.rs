@@ -33,7 +33,9 @@ use crate::scenario::Scenario;
 pub enum BenchCommand {
     /// Lockstep steps/s and closed-loop round trip per transport, raw transport round trip,
     /// realtime deadline misses and jitter at 1 kHz and 10 kHz.
-    #[command(after_help = "Examples:\n  sbw bench loop\n  sbw bench loop --transport iceoryx2 --json")]
+    #[command(
+        after_help = "Examples:\n  sbw bench loop\n  sbw bench loop --transport iceoryx2 --json"
+    )]
     Loop(LoopArgs),
     /// Ping-pong round trips (p50, p90, p99, max) of SensorSample-sized frames between two
     /// processes.
@@ -162,7 +164,10 @@ pub fn cli(c: BenchCommand) -> Result<ExitCode> {
 }
 
 fn transports(t: Option<TransportKind>) -> Vec<TransportKind> {
-    t.map_or_else(|| vec![TransportKind::Iceoryx2, TransportKind::Zenoh], |t| vec![t])
+    t.map_or_else(
+        || vec![TransportKind::Iceoryx2, TransportKind::Zenoh],
+        |t| vec![t],
+    )
 }
 
 /// A file of the repository: relative to the working directory, else to the source tree.
@@ -221,7 +226,11 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
         let out = crate::launch::run_graph(&manifest, &o, &stop)?;
         let _ = std::fs::remove_dir_all(&out.run_dir);
         let p = &out.plant;
-        let target = if raw.p50_us > 0.0 { 0.8e6 / raw.p50_us } else { 0.0 };
+        let target = if raw.p50_us > 0.0 {
+            0.8e6 / raw.p50_us
+        } else {
+            0.0
+        };
         report.lockstep.push(LockstepFigures {
             transport: t.to_string(),
             steps_per_s: p.steps_per_s(),
@@ -234,8 +243,14 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
             steps: p.steps,
         });
         if !a.no_realtime {
-            for (j, (ts, steps)) in [(1e-3, 2_000u64), (1e-4, 10_000u64)].into_iter().enumerate() {
-                eprintln!("bench loop: {t}: realtime {:.0} Hz, {steps} steps", 1.0 / ts);
+            for (j, (ts, steps)) in [(1e-3, 2_000u64), (1e-4, 10_000u64)]
+                .into_iter()
+                .enumerate()
+            {
+                eprintln!(
+                    "bench loop: {t}: realtime {:.0} Hz, {steps} steps",
+                    1.0 / ts
+                );
                 let scn = short_scenario(&dir, ts, steps)?;
                 let o = LaunchOptions {
                     transport: Some(t),
@@ -279,20 +294,38 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
             writeln!(
                 stdout,
                 "{:>9}  {:>11.0}  {:>10.1}  {:>10.1}  {:>12.1}  {:>12.0}  {:>6}",
-                l.transport, l.steps_per_s, l.rtt_p50_us, l.rtt_p99_us, l.raw_rtt_p50_us, l.target_steps_per_s, l.meets_target
+                l.transport,
+                l.steps_per_s,
+                l.rtt_p50_us,
+                l.rtt_p99_us,
+                l.raw_rtt_p50_us,
+                l.target_steps_per_s,
+                l.meets_target
             )?;
         }
         if !report.realtime.is_empty() {
             writeln!(
                 stdout,
                 "\n{:>9}  {:>8}  {:>7}  {:>15}  {:>8}  {:>14}  {:>14}",
-                "transport", "rate Hz", "steps", "deadline misses", "overruns", "jitter p99 µs", "jitter max µs"
+                "transport",
+                "rate Hz",
+                "steps",
+                "deadline misses",
+                "overruns",
+                "jitter p99 µs",
+                "jitter max µs"
             )?;
             for r in &report.realtime {
                 writeln!(
                     stdout,
                     "{:>9}  {:>8.0}  {:>7}  {:>15}  {:>8}  {:>14.1}  {:>14.1}",
-                    r.transport, r.rate_hz, r.steps, r.deadline_misses, r.overruns, r.jitter_p99_us, r.jitter_max_us
+                    r.transport,
+                    r.rate_hz,
+                    r.steps,
+                    r.deadline_misses,
+                    r.overruns,
+                    r.jitter_p99_us,
+                    r.jitter_max_us
                 )?;
             }
         }
@@ -324,7 +357,11 @@ fn bench_bus(a: &BusArgs) -> Result<ExitCode> {
         serde_json::to_writer(&mut stdout, &serde_json::json!({ "transports": all }))?;
         writeln!(stdout)?;
     } else {
-        writeln!(stdout, "{:>9}  {:>8}  {:>9}  {:>9}  {:>9}  {:>9}", "transport", "samples", "p50 µs", "p90 µs", "p99 µs", "max µs")?;
+        writeln!(
+            stdout,
+            "{:>9}  {:>8}  {:>9}  {:>9}  {:>9}  {:>9}",
+            "transport", "samples", "p50 µs", "p90 µs", "p99 µs", "max µs"
+        )?;
         for f in &all {
             writeln!(
                 stdout,
@@ -343,7 +380,13 @@ fn tempdir() -> Result<PathBuf> {
 }
 
 /// Raw ping-pong against an echo node in another process.
-pub fn raw_rtt(t: TransportKind, samples: u64, port: u16, dir: &Path, stop: &StopFlag) -> Result<Timing> {
+pub fn raw_rtt(
+    t: TransportKind,
+    samples: u64,
+    port: u16,
+    dir: &Path,
+    stop: &StopFlag,
+) -> Result<Timing> {
     let rig = unique("bb");
     let ep = format!("tcp/127.0.0.1:{port}");
     let mut echo_bus = BusConfig {
@@ -438,19 +481,34 @@ pub fn echo(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let bus = Bus::new(&cfg.bus, cfg.node_id).context("opening the bus")?;
     let mut input = bus.raw_subscriber(&Topic::new(&cfg.rig, Signal::Sensor)?)?;
     let mut output = bus.raw_publisher(&Topic::new(&cfg.rig, Signal::Command)?)?;
-    let mut control = bus.subscriber::<sbw_schemas::Control>(&Topic::new(&cfg.rig, Signal::Control)?)?;
-    let mut status = crate::node::StatusReporter::new(&bus, &cfg.rig, &cfg.name, sbw_schemas::NodeRole::Other, cfg.heartbeat_ms)?;
+    let mut control =
+        bus.subscriber::<sbw_schemas::Control>(&Topic::new(&cfg.rig, Signal::Control)?)?;
+    let mut status = crate::node::StatusReporter::new(
+        &bus,
+        &cfg.rig,
+        &cfg.name,
+        sbw_schemas::NodeRole::Other,
+        cfg.heartbeat_ms,
+    )?;
     status.set_state(NodeState::Ready, 0)?;
     let mut buf = vec![0u8; cfg.bus.max_message_len];
     let wait = cfg.bus.wait;
     loop {
-        match recv_with(input.as_mut(), &mut buf, wait, Instant::now() + Duration::from_millis(20))? {
+        match recv_with(
+            input.as_mut(),
+            &mut buf,
+            wait,
+            Instant::now() + Duration::from_millis(20),
+        )? {
             Some(n) => output.publish(&buf[..n.min(buf.len())])?,
             None => {
                 if stop.is_set() {
                     break;
                 }
-                if control.try_recv()?.is_some_and(|c| c.message.command == sbw_schemas::ControlCommand::Stop) {
+                if control
+                    .try_recv()?
+                    .is_some_and(|c| c.message.command == sbw_schemas::ControlCommand::Stop)
+                {
                     break;
                 }
                 status.tick(Instant::now(), 0)?;

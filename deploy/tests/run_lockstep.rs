@@ -10,7 +10,11 @@ use support::*;
 
 const LONG: Duration = Duration::from_secs(600);
 
-fn sbw_run(scenario: &std::path::Path, out: &std::path::Path, transport: &str) -> serde_json::Value {
+fn sbw_run(
+    scenario: &std::path::Path,
+    out: &std::path::Path,
+    transport: &str,
+) -> serde_json::Value {
     let rig = unique("t");
     let mut c = sbw();
     c.arg("run")
@@ -37,10 +41,15 @@ fn sbw_run(scenario: &std::path::Path, out: &std::path::Path, transport: &str) -
     let (st, report) = run_to_end(r, "sbw report", LONG);
     assert!(st.success(), "sbw report failed: {st}");
     let run = metrics_json(&stdout);
-    assert_eq!(metrics_json(&report), run, "report of the {transport} recording differs from the run");
+    assert_eq!(
+        metrics_json(&report),
+        run,
+        "report of the {transport} recording differs from the run"
+    );
     let rows = |signal: &str| {
         let csv = out.join(format!("{rig}-{signal}.csv"));
-        let text = std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
+        let text =
+            std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
         text.lines().count() - 1
     };
     // Samples 0..=N (N = 20 000): nothing that reached the bus is missing from the recording.

@@ -66,7 +66,14 @@ impl Drop for Netns {
     }
 }
 
-fn node_config(name: &str, id: u32, rig: &str, scenario: &std::path::Path, zenoh: &str, extra: &str) -> String {
+fn node_config(
+    name: &str,
+    id: u32,
+    rig: &str,
+    scenario: &std::path::Path,
+    zenoh: &str,
+    extra: &str,
+) -> String {
     format!(
         "name = \"{name}\"\nrig = \"{rig}\"\nnode_id = {id}\nscenario = \"{}\"\n[bus]\ntransport = \"zenoh\"\n[bus.zenoh]\nmulticast_scouting = false\n{zenoh}\n{extra}",
         scenario.display()
@@ -80,7 +87,9 @@ fn plant_and_controller_in_two_namespaces_over_zenoh_tcp() {
     let ns = match Netns::create(&tag, subnet) {
         Ok(ns) => ns,
         Err(e) => {
-            eprintln!("SKIPPED: network namespaces unavailable here ({e}; needs root and iproute2)");
+            eprintln!(
+                "SKIPPED: network namespaces unavailable here ({e}; needs root and iproute2)"
+            );
             return;
         }
     };
@@ -107,15 +116,36 @@ fn plant_and_controller_in_two_namespaces_over_zenoh_tcp() {
     )
     .unwrap();
     let ctrl_cfg = dir.path().join("controller.toml");
-    std::fs::write(&ctrl_cfg, node_config("controller", 2, &rig, &scenario, &format!("connect = [\"{plant_ep}\"]"), "")).unwrap();
+    std::fs::write(
+        &ctrl_cfg,
+        node_config(
+            "controller",
+            2,
+            &rig,
+            &scenario,
+            &format!("connect = [\"{plant_ep}\"]"),
+            "",
+        ),
+    )
+    .unwrap();
 
     let exe = env!("CARGO_BIN_EXE_sbw");
     let mut p = Command::new("ip");
-    p.args(["netns", "exec", &ns.a, exe, "node", "plant", "--config"]).arg(&plant_cfg);
+    p.args(["netns", "exec", &ns.a, exe, "node", "plant", "--config"])
+        .arg(&plant_cfg);
     p.stdin(Stdio::null()).stdout(Stdio::null());
     let plant = Guard::spawn(p, "plant in netns A");
     let mut c = Command::new("ip");
-    c.args(["netns", "exec", &ns.b, exe, "node", "controller", "--config"]).arg(&ctrl_cfg);
+    c.args([
+        "netns",
+        "exec",
+        &ns.b,
+        exe,
+        "node",
+        "controller",
+        "--config",
+    ])
+    .arg(&ctrl_cfg);
     c.stdin(Stdio::null()).stdout(Stdio::null());
     let controller = Guard::spawn(c, "controller in netns B");
 

@@ -42,13 +42,19 @@ fn sigint_stops_every_node_and_closes_the_recording() {
     assert!(v["steps"].as_u64().unwrap() > 0);
     assert!(v["steps"].as_u64().unwrap() < 1_800_000);
     for p in &nodes {
-        assert!(!std::path::Path::new(&format!("/proc/{p}")).exists() || is_zombie(*p), "node {p} still runs");
+        assert!(
+            !std::path::Path::new(&format!("/proc/{p}")).exists() || is_zombie(*p),
+            "node {p} still runs"
+        );
     }
     let rec = dir.path().join(format!("{rig}.mcap"));
     let mut r = sbw();
     r.arg("report").arg(&rec).arg("--json");
     let (st, report) = run_to_end(r, "sbw report", Duration::from_secs(300));
-    assert!(st.success(), "the interrupted recording is not readable: {st}");
+    assert!(
+        st.success(),
+        "the interrupted recording is not readable: {st}"
+    );
     let rv = metrics_json(&report);
     assert!(rv["steps"].as_u64().unwrap() > 0);
 }
@@ -93,7 +99,10 @@ fn killing_the_launcher_takes_the_nodes_with_it() {
         if alive.is_empty() {
             break;
         }
-        assert!(Instant::now() < deadline, "orphaned nodes still running: {alive:?}");
+        assert!(
+            Instant::now() < deadline,
+            "orphaned nodes still running: {alive:?}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }

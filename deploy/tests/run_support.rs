@@ -26,14 +26,20 @@ pub fn unique(prefix: &str) -> String {
     let t = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());
-    format!("{prefix}{}x{}x{:x}", std::process::id(), N.fetch_add(1, Ordering::Relaxed), t % 0xFFFF)
+    format!(
+        "{prefix}{}x{}x{:x}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed),
+        t % 0xFFFF
+    )
 }
 
 /// A base port such that `base..base + n` are free on 127.0.0.1 right now.
 pub fn free_ports(n: u16) -> u16 {
-    let seed = std::process::id() as u16 ^ (std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map_or(0, |d| d.subsec_nanos()) as u16);
+    let seed = std::process::id() as u16
+        ^ (std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos()) as u16);
     for attempt in 0..2000u16 {
         let base = 20_000 + (seed.wrapping_add(attempt.wrapping_mul(37)) % 40_000);
         let all_free = (0..n).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
@@ -53,7 +59,9 @@ pub struct Guard {
 
 impl Guard {
     pub fn spawn(mut cmd: Command, what: &str) -> Guard {
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("spawning {what}: {e}"));
+        let child = cmd
+            .spawn()
+            .unwrap_or_else(|e| panic!("spawning {what}: {e}"));
         Guard {
             child: Some(child),
             what: what.to_owned(),
@@ -82,7 +90,10 @@ impl Guard {
 
     /// Sends a signal.
     pub fn signal(&self, sig: &str) {
-        let _ = Command::new("kill").arg(format!("-{sig}")).arg(self.pid().to_string()).status();
+        let _ = Command::new("kill")
+            .arg(format!("-{sig}"))
+            .arg(self.pid().to_string())
+            .status();
     }
 }
 
@@ -97,9 +108,14 @@ impl Drop for Guard {
 
 /// Runs a command to the end (timeout), returns (status, stdout).
 pub fn run_to_end(mut cmd: Command, what: &str, timeout: Duration) -> (ExitStatus, String) {
-    cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).stdin(Stdio::null());
+    cmd.stdout(Stdio::piped())
+        .stderr(Stdio::inherit())
+        .stdin(Stdio::null());
     let out = Guard::spawn(cmd, what).wait(timeout);
-    (out.status, String::from_utf8_lossy(&out.stdout).into_owned())
+    (
+        out.status,
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
 }
 
 /// A 2 s (20 000 steps) cut of paper-env1 in `dir`.
@@ -109,8 +125,8 @@ pub fn short_scenario(dir: &Path) -> PathBuf {
 
 /// The `--json` object without `wall_s`.
 pub fn metrics_json(stdout: &str) -> serde_json::Value {
-    let mut v: serde_json::Value =
-        serde_json::from_str(stdout.trim()).unwrap_or_else(|e| panic!("not one JSON object ({e}): {stdout:?}"));
+    let mut v: serde_json::Value = serde_json::from_str(stdout.trim())
+        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {stdout:?}"));
     v.as_object_mut().expect("object").remove("wall_s");
     v
 }

@@ -122,8 +122,10 @@ pub struct Manifest {
 impl Manifest {
     /// Reads, resolves paths against the manifest's directory, validates.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut m: Self = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut m: Self =
+            toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
         let base = path.parent().unwrap_or(Path::new("."));
         if m.scenario.is_relative() {
             m.scenario = base.join(&m.scenario);
@@ -133,14 +135,19 @@ impl Manifest {
                 n.config = base.join(&n.config);
             }
         }
-        m.validate().with_context(|| format!("in {}", path.display()))?;
+        m.validate()
+            .with_context(|| format!("in {}", path.display()))?;
         Ok(m)
     }
 
     /// Rejects graphs that cannot run, naming the field and the value.
     pub fn validate(&self) -> Result<()> {
-        sbw_schemas::validate_name("rig", &self.rig).map_err(|e| anyhow::anyhow!("rig = {:?}: {e}", self.rig))?;
-        for (field, v) in [("start_timeout_s", self.start_timeout_s), ("stop_timeout_s", self.stop_timeout_s)] {
+        sbw_schemas::validate_name("rig", &self.rig)
+            .map_err(|e| anyhow::anyhow!("rig = {:?}: {e}", self.rig))?;
+        for (field, v) in [
+            ("start_timeout_s", self.start_timeout_s),
+            ("stop_timeout_s", self.stop_timeout_s),
+        ] {
             if !(v.is_finite() && v > 0.0) {
                 bail!("{field} = {v}: must be a finite number > 0");
             }
@@ -155,10 +162,15 @@ impl Manifest {
             bail!("node: name {:?} used twice", w[0]);
         }
         for n in &self.nodes {
-            sbw_schemas::validate_name("node.name", n.name()).map_err(|e| anyhow::anyhow!("node.name = {:?}: {e}", n.name()))?;
+            sbw_schemas::validate_name("node.name", n.name())
+                .map_err(|e| anyhow::anyhow!("node.name = {:?}: {e}", n.name()))?;
         }
         if usize::from(self.zenoh_port) + self.nodes.len() > usize::from(u16::MAX) {
-            bail!("zenoh_port = {}: no room for {} ports above it", self.zenoh_port, self.nodes.len());
+            bail!(
+                "zenoh_port = {}: no room for {} ports above it",
+                self.zenoh_port,
+                self.nodes.len()
+            );
         }
         Ok(())
     }
@@ -192,15 +204,27 @@ mod tests {
             "{base}[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\n[[node]]\nrole = \"plant\"\nname = \"p2\"\nconfig = \"p.toml\"\n"
         );
         let m: Manifest = toml::from_str(&two).unwrap();
-        assert!(m.validate().unwrap_err().to_string().contains("2 nodes with role"));
+        assert!(
+            m.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("2 nodes with role")
+        );
         let dup = format!(
             "{base}[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\n[[node]]\nrole = \"controller\"\nname = \"plant\"\nconfig = \"c.toml\"\n"
         );
         let m: Manifest = toml::from_str(&dup).unwrap();
         assert!(m.validate().unwrap_err().to_string().contains("used twice"));
-        let bad = format!("{base}stop_timeout_s = -1.0\n[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\n");
+        let bad = format!(
+            "{base}stop_timeout_s = -1.0\n[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\n"
+        );
         let m: Manifest = toml::from_str(&bad).unwrap();
-        assert!(m.validate().unwrap_err().to_string().contains("stop_timeout_s = -1"));
+        assert!(
+            m.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("stop_timeout_s = -1")
+        );
         assert!(toml::from_str::<Manifest>(&format!("{base}colour = 2\nnode = []\n")).is_err());
     }
 }

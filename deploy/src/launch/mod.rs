@@ -112,7 +112,10 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
         .collect();
     let names: Vec<String> = nodes.iter().map(|n| n.name().to_owned()).collect();
     let endpoint = |i: usize| format!("tcp/127.0.0.1:{}", usize::from(port) + i);
-    let out_dir = o.out.clone().unwrap_or_else(|| PathBuf::from("out").join(&m.name));
+    let out_dir = o
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&m.name));
     let result = run_dir.join("plant-result.json");
     let mut recording = None;
     let mut planned = Vec::new();
@@ -144,7 +147,8 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
                 }
             }
             Role::Recorder => {
-                std::fs::create_dir_all(&out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
+                std::fs::create_dir_all(&out_dir)
+                    .with_context(|| format!("creating {}", out_dir.display()))?;
                 let file = absolute(&out_dir)?.join(format!("{rig}.mcap"));
                 cfg.recorder.output = file.clone();
                 cfg.recorder.nodes = names.clone();
@@ -152,10 +156,14 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
             }
             Role::Controller | Role::Echo => {}
         }
-        cfg.validate().with_context(|| format!("node {} ({})", cfg.name, n.config.display()))?;
+        cfg.validate()
+            .with_context(|| format!("node {} ({})", cfg.name, n.config.display()))?;
         let path = run_dir.join(format!("{}.toml", cfg.name));
-        std::fs::write(&path, toml::to_string(&cfg).context("serialising a node config")?)
-            .with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(
+            &path,
+            toml::to_string(&cfg).context("serialising a node config")?,
+        )
+        .with_context(|| format!("writing {}", path.display()))?;
         planned.push(((*n).clone(), cfg, path));
     }
     let mut launcher_bus = m.bus.clone();
@@ -197,7 +205,8 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     if transport == TransportKind::Iceoryx2 {
         clean_iceoryx2();
     }
-    let bus = Bus::new(&plan.launcher_bus, LAUNCHER_NODE_ID).context("opening the launcher's bus")?;
+    let bus =
+        Bus::new(&plan.launcher_bus, LAUNCHER_NODE_ID).context("opening the launcher's bus")?;
     let mut statuses = Vec::new();
     for (n, _, _) in &plan.nodes {
         statuses.push(bus.subscriber::<NodeStatus>(&Topic::status(&plan.rig, n.name())?)?);
@@ -232,12 +241,24 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
         }
         if let Some(&i) = children.poll().first() {
             let p = &children.procs[i];
-            bail!("node {} exited before it was ready ({:?}); its log is above", p.name, p.status);
+            bail!(
+                "node {} exited before it was ready ({:?}); its log is above",
+                p.name,
+                p.status
+            );
         }
         if Instant::now() >= deadline {
-            let missing: Vec<&str> =
-                plan.nodes.iter().zip(&ready).filter(|(_, r)| !**r).map(|((n, _, _), _)| n.name()).collect();
-            bail!("nodes {missing:?} not ready within start_timeout_s = {} s", m.start_timeout_s);
+            let missing: Vec<&str> = plan
+                .nodes
+                .iter()
+                .zip(&ready)
+                .filter(|(_, r)| !**r)
+                .map(|((n, _, _), _)| n.name())
+                .collect();
+            bail!(
+                "nodes {missing:?} not ready within start_timeout_s = {} s",
+                m.start_timeout_s
+            );
         }
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -254,13 +275,18 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     };
     let mut plant_running = false;
     let mut last_start = Instant::now() - Duration::from_secs(1);
-    let progress = crate::progress::Progress::new(plan.steps, &format!("run {}", m.name), o.progress);
+    let progress =
+        crate::progress::Progress::new(plan.steps, &format!("run {}", m.name), o.progress);
     let plain_progress = o.progress && !std::io::stderr().is_terminal();
     let mut shown = 0u64;
     let mut last_line = Instant::now();
     let mut plant_exit = None;
     let mut interrupted = false;
-    let ts = if plan.steps > 0 { plan.duration / plan.steps as f64 } else { 1.0 };
+    let ts = if plan.steps > 0 {
+        plan.duration / plan.steps as f64
+    } else {
+        1.0
+    };
     loop {
         let now = Instant::now();
         if !plant_running && now.duration_since(last_start) >= Duration::from_millis(100) {
@@ -282,7 +308,11 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
             }
         }
         if plain_progress && now.duration_since(last_line) >= Duration::from_secs(10) {
-            eprintln!("sbw run: t = {:.1} s of {:.1} s", shown as f64 * ts, plan.duration);
+            eprintln!(
+                "sbw run: t = {:.1} s of {:.1} s",
+                shown as f64 * ts,
+                plan.duration
+            );
             last_line = now;
         }
         for i in children.poll() {
@@ -319,19 +349,27 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     // The plant sent Stop; send it again for nodes that joined late, then reap.
     control.publish(&stopc, 0)?;
     children.shut_down(Duration::from_secs_f64(m.stop_timeout_s));
-    let exits: Vec<(String, Option<std::process::ExitStatus>)> =
-        children.procs.iter().map(|p| (p.name.clone(), p.status)).collect();
+    let exits: Vec<(String, Option<std::process::ExitStatus>)> = children
+        .procs
+        .iter()
+        .map(|p| (p.name.clone(), p.status))
+        .collect();
     drop(children);
     if transport == TransportKind::Iceoryx2 {
         clean_iceoryx2();
     }
     let status = plant_exit.context("plant exit status unknown")?;
     let text = std::fs::read_to_string(&plan.result).with_context(|| {
-        format!("the plant ({status}) wrote no result to {}; its log is above", plan.result.display())
+        format!(
+            "the plant ({status}) wrote no result to {}; its log is above",
+            plan.result.display()
+        )
     })?;
     let plant: PlantResult = serde_json::from_str(&text).context("reading the plant's result")?;
     for (name, st) in &exits {
-        if !st.is_some_and(|s| s.success() || s.code() == Some(i32::from(crate::node::EXIT_DIVERGED))) {
+        if !st
+            .is_some_and(|s| s.success() || s.code() == Some(i32::from(crate::node::EXIT_DIVERGED)))
+        {
             tracing::warn!(node = %name, status = ?st, "node did not exit cleanly");
         }
     }
@@ -346,7 +384,11 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
 fn clean_iceoryx2() {
     match sbw_bus::cleanup_dead_nodes() {
         Ok(c) if c.cleaned > 0 || c.failed > 0 => {
-            tracing::info!(cleaned = c.cleaned, failed = c.failed, "iceoryx2: stale resources of dead nodes");
+            tracing::info!(
+                cleaned = c.cleaned,
+                failed = c.failed,
+                "iceoryx2: stale resources of dead nodes"
+            );
         }
         Ok(_) => {}
         Err(e) => tracing::warn!("iceoryx2 cleanup: {e}"),
@@ -422,7 +464,10 @@ pub struct RunArgs {
 
 /// Runs `sbw run` from its arguments.
 pub fn cli(a: RunArgs) -> Result<ExitCode> {
-    let manifest = a.manifest.clone().unwrap_or_else(|| PathBuf::from(DEFAULT_MANIFEST));
+    let manifest = a
+        .manifest
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(DEFAULT_MANIFEST));
     let o = LaunchOptions {
         transport: a.transport,
         rig: a.rig,

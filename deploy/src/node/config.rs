@@ -196,11 +196,14 @@ pub struct NodeConfig {
 impl NodeConfig {
     /// Reads, resolves relative paths against the file's directory, validates.
     pub fn load(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut cfg: Self = toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut cfg: Self =
+            toml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
         let base = path.parent().unwrap_or(Path::new("."));
         cfg.resolve_paths(base);
-        cfg.validate().with_context(|| format!("in {}", path.display()))?;
+        cfg.validate()
+            .with_context(|| format!("in {}", path.display()))?;
         Ok(cfg)
     }
 
@@ -220,12 +223,16 @@ impl NodeConfig {
 
     /// Rejects values that cannot work, naming the field and the value.
     pub fn validate(&self) -> Result<()> {
-        sbw_schemas::validate_name("rig", &self.rig).map_err(|e| anyhow::anyhow!("rig = {:?}: {e}", self.rig))?;
-        sbw_schemas::validate_name("name", &self.name).map_err(|e| anyhow::anyhow!("name = {:?}: {e}", self.name))?;
+        sbw_schemas::validate_name("rig", &self.rig)
+            .map_err(|e| anyhow::anyhow!("rig = {:?}: {e}", self.rig))?;
+        sbw_schemas::validate_name("name", &self.name)
+            .map_err(|e| anyhow::anyhow!("name = {:?}: {e}", self.name))?;
         if self.heartbeat_ms == 0 {
             bail!("heartbeat_ms = 0: must be at least 1");
         }
-        self.bus.validate().map_err(|e| anyhow::anyhow!("bus: {e}"))?;
+        self.bus
+            .validate()
+            .map_err(|e| anyhow::anyhow!("bus: {e}"))?;
         let p = &self.plant;
         for (field, v) in [
             ("plant.start_timeout_s", p.start_timeout_s),
@@ -239,7 +246,8 @@ impl NodeConfig {
             bail!("plant.max_steps = 0: must be at least 1");
         }
         for n in p.wait_for.iter().chain(&self.recorder.nodes) {
-            sbw_schemas::validate_name("node", n).map_err(|e| anyhow::anyhow!("node name {n:?}: {e}"))?;
+            sbw_schemas::validate_name("node", n)
+                .map_err(|e| anyhow::anyhow!("node name {n:?}: {e}"))?;
         }
         Ok(())
     }
@@ -275,12 +283,16 @@ mod tests {
         let mut c: NodeConfig = toml::from_str(MIN).unwrap();
         c.resolve_paths(Path::new("/etc/sbw"));
         assert_eq!(c.scenario, PathBuf::from("/etc/sbw/s.toml"));
-        assert_eq!(c.recorder.output, PathBuf::from("/etc/sbw/out/recording.mcap"));
+        assert_eq!(
+            c.recorder.output,
+            PathBuf::from("/etc/sbw/out/recording.mcap")
+        );
     }
 
     #[test]
     fn bad_values_are_named() {
-        let c: NodeConfig = toml::from_str(&format!("{MIN}[plant]\ncommand_timeout_s = nan\n")).unwrap();
+        let c: NodeConfig =
+            toml::from_str(&format!("{MIN}[plant]\ncommand_timeout_s = nan\n")).unwrap();
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("plant.command_timeout_s = NaN"), "{e}");
         let c: NodeConfig = toml::from_str(&MIN.replace("r1", "a/b")).unwrap();

@@ -49,7 +49,13 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     };
     let mut command = bus.publisher::<ActuatorCommand>(&t(Signal::Command)?)?;
     let mut telemetry = bus.publisher::<ControllerTelemetry>(&t(Signal::Telemetry)?)?;
-    let mut status = StatusReporter::new(&bus, &cfg.rig, &cfg.name, sbw_schemas::NodeRole::Controller, cfg.heartbeat_ms)?;
+    let mut status = StatusReporter::new(
+        &bus,
+        &cfg.rig,
+        &cfg.name,
+        sbw_schemas::NodeRole::Controller,
+        cfg.heartbeat_ms,
+    )?;
     status.set_state(NodeState::Ready, 0)?;
     tracing::info!(controller = %kind, "controller ready");
 
@@ -167,7 +173,10 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
             if c.message.target.is_some_and(|t| t != cfg.node_id) {
                 continue;
             }
-            if matches!(c.message.command, ControlCommand::Stop | ControlCommand::EStop) {
+            if matches!(
+                c.message.command,
+                ControlCommand::Stop | ControlCommand::EStop
+            ) {
                 quit = true;
             }
         }
@@ -177,7 +186,12 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         let mut e2e = *sensor.counters();
         e2e.add(control.counters());
         e2e.lost = e2e.lost.max(gaps);
-        status.update(command.published() + telemetry.published(), e2e, late_cmds, stale);
+        status.update(
+            command.published() + telemetry.published(),
+            e2e,
+            late_cmds,
+            stale,
+        );
         status.tick(now, 0)?;
     }
     status.set_state(NodeState::Stopped, 0)?;

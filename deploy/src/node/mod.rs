@@ -30,8 +30,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use anyhow::{Context, Result};
 
 pub use config::{
-    ControllerNodeConfig, NodeConfig, PlantMode, PlantNodeConfig, RecorderNodeConfig, ReferenceSource,
-    StartPolicy,
+    ControllerNodeConfig, NodeConfig, PlantMode, PlantNodeConfig, RecorderNodeConfig,
+    ReferenceSource, StartPolicy,
 };
 pub use status::StatusReporter;
 
@@ -39,7 +39,9 @@ pub use status::StatusReporter;
 use crate::sim::{LoopCore, Recorder};
 
 /// The roles `sbw node` runs.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Role {
     /// The simulated plant (rig side): publishes SensorSample, applies ActuatorCommand.
@@ -100,7 +102,8 @@ impl StopFlag {
     pub fn install() -> Result<Self> {
         let flag = Arc::new(AtomicBool::new(false));
         for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
-            signal_hook::flag::register(sig, Arc::clone(&flag)).context("installing a signal handler")?;
+            signal_hook::flag::register(sig, Arc::clone(&flag))
+                .context("installing a signal handler")?;
         }
         Ok(Self(flag))
     }
@@ -231,4 +234,3 @@ mod tests {
         assert_eq!(sim_ns(180.0), 180_000_000_000);
     }
 }
-

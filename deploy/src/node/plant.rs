@@ -33,7 +33,10 @@ use sbw_schemas::{
 };
 use serde::{Deserialize, Serialize};
 
-use super::{EXIT_DIVERGED, EXIT_TIMEOUT, NodeConfig, PlantMode, StatusReporter, StartPolicy, StopFlag, sim_ns};
+use super::{
+    EXIT_DIVERGED, EXIT_TIMEOUT, NodeConfig, PlantMode, StartPolicy, StatusReporter, StopFlag,
+    sim_ns,
+};
 use crate::scenario::{ControllerKind, Scenario};
 use crate::sim::{Divergence, LoopCore, Recorder, RunResult, Truth};
 
@@ -154,7 +157,11 @@ impl PlantResult {
 
     /// Lockstep steps per second of wall time.
     pub fn steps_per_s(&self) -> f64 {
-        if self.wall_s > 0.0 { self.steps as f64 / self.wall_s } else { 0.0 }
+        if self.wall_s > 0.0 {
+            self.steps as f64 / self.wall_s
+        } else {
+            0.0
+        }
     }
 }
 
@@ -185,11 +192,20 @@ impl Ports {
         let control = bus.subscriber::<Control>(&t(Signal::Control)?)?;
         let mut peers = Vec::new();
         for n in &cfg.plant.wait_for {
-            peers.push((n.clone(), bus.subscriber::<NodeStatus>(&Topic::status(&cfg.rig, n)?)?));
+            peers.push((
+                n.clone(),
+                bus.subscriber::<NodeStatus>(&Topic::status(&cfg.rig, n)?)?,
+            ));
         }
         let sensor = bus.publisher::<SensorSample>(&t(Signal::Sensor)?)?;
         let control_pub = bus.publisher::<Control>(&t(Signal::Control)?)?;
-        let status = StatusReporter::new(&bus, &cfg.rig, &cfg.name, sbw_schemas::NodeRole::Plant, cfg.heartbeat_ms)?;
+        let status = StatusReporter::new(
+            &bus,
+            &cfg.rig,
+            &cfg.name,
+            sbw_schemas::NodeRole::Plant,
+            cfg.heartbeat_ms,
+        )?;
         Ok(Self {
             sensor,
             command,
@@ -247,8 +263,12 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     tracing::info!(steps = core.steps(), mode = ?cfg.plant.mode, "plant running");
 
     let result = match cfg.plant.mode {
-        PlantMode::Lockstep => lockstep(cfg, &scenario, kind, &mut ports, &mut core, &mut rec, stop),
-        PlantMode::Realtime => realtime(cfg, &scenario, kind, &mut ports, &mut core, &mut rec, stop),
+        PlantMode::Lockstep => {
+            lockstep(cfg, &scenario, kind, &mut ports, &mut core, &mut rec, stop)
+        }
+        PlantMode::Realtime => {
+            realtime(cfg, &scenario, kind, &mut ports, &mut core, &mut rec, stop)
+        }
     };
     let code = match &result {
         Ok(r) if r.diverged.is_some() => ExitCode::from(EXIT_DIVERGED),
@@ -264,7 +284,14 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
             0,
         )?;
     }
-    ports.status.set_state(if result.is_ok() { NodeState::Stopped } else { NodeState::Fault }, 0)?;
+    ports.status.set_state(
+        if result.is_ok() {
+            NodeState::Stopped
+        } else {
+            NodeState::Fault
+        },
+        0,
+    )?;
     let result = match result {
         Ok(r) => r,
         Err(e) => {
@@ -323,7 +350,10 @@ fn wait_for_start(cfg: &NodeConfig, ports: &mut Ports, stop: &StopFlag) -> Resul
     }
     // The sensor topic must have a subscriber (the controller) before sample 0.
     if !ports.sensor.wait_for_subscribers(deadline)? {
-        bail!("nobody subscribed to {} within plant.start_timeout_s", ports.sensor.topic().as_str());
+        bail!(
+            "nobody subscribed to {} within plant.start_timeout_s",
+            ports.sensor.topic().as_str()
+        );
     }
     std::thread::sleep(Duration::from_millis(cfg.plant.settle_ms));
     Ok(Outcome::Finished)
@@ -467,7 +497,10 @@ fn realtime(
     rec: &mut Recorder,
     stop: &StopFlag,
 ) -> Result<PlantResult> {
-    let n = cfg.plant.max_steps.map_or(core.steps(), |m| m.min(core.steps()));
+    let n = cfg
+        .plant
+        .max_steps
+        .map_or(core.steps(), |m| m.min(core.steps()));
     let period = Duration::from_secs_f64(core.ts());
     let spin = Duration::from_micros(cfg.plant.spin_us);
     let cap = (n as usize).min(MAX_TIMINGS);
@@ -498,7 +531,10 @@ fn realtime(
         let seq = ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
         let mut answered = false;
         loop {
-            match ports.command.recv_deadline(next.checked_sub(spin).unwrap_or(next))? {
+            match ports
+                .command
+                .recv_deadline(next.checked_sub(spin).unwrap_or(next))?
+            {
                 Some(c) => {
                     held = torque_of(&c.message);
                     if c.message.answers == seq {

@@ -99,7 +99,6 @@ fn cells(out: &mut String, values: &[f64]) {
     }
 }
 
-
 impl Recordable for SensorSample {
     const SCHEMA_NAME: &'static str = "sbw.SensorSample";
     const PROPERTIES: &'static str = r#""steering_angle":{"type":"number"},"motor_angle":{"type":["number","null"]},"motor_velocity":{"type":["number","null"]},"status":{"enum":["Ok","Degraded","Fault"]}"#;
@@ -119,8 +118,7 @@ impl Recordable for SensorSample {
 
 impl Recordable for ActuatorCommand {
     const SCHEMA_NAME: &'static str = "sbw.ActuatorCommand";
-    const PROPERTIES: &'static str =
-        r#""torque":{"type":"number"},"mode":{"enum":["Run","SafeStop","Disable"]},"answers":{"type":"integer"}"#;
+    const PROPERTIES: &'static str = r#""torque":{"type":"number"},"mode":{"enum":["Run","SafeStop","Disable"]},"answers":{"type":"integer"}"#;
     const CSV_COLUMNS: &'static str = "torque,mode,answers";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(out, ",{},{:?},{}", self.torque, self.mode, self.answers);
@@ -129,8 +127,7 @@ impl Recordable for ActuatorCommand {
 
 impl Recordable for ReferenceSample {
     const SCHEMA_NAME: &'static str = "sbw.ReferenceSample";
-    const PROPERTIES: &'static str =
-        r#""delta_d":{"type":"number"},"delta_d_dot":{"type":"number"},"delta_d_ddot":{"type":"number"}"#;
+    const PROPERTIES: &'static str = r#""delta_d":{"type":"number"},"delta_d_dot":{"type":"number"},"delta_d_ddot":{"type":"number"}"#;
     const CSV_COLUMNS: &'static str = "delta_d,delta_d_dot,delta_d_ddot";
     fn csv_cells(&self, out: &mut String) {
         cells(out, &[self.delta_d, self.delta_d_dot, self.delta_d_ddot]);
@@ -145,7 +142,18 @@ impl Recordable for ControllerTelemetry {
         let _ = write!(out, ",{}", self.answers);
         cells(
             out,
-            &[self.e, self.y_tilde, self.e_hat[0], self.e_hat[1], self.tau_c, self.tau_r, self.tau_sm, self.zeta, self.varpi_hat, self.sigma],
+            &[
+                self.e,
+                self.y_tilde,
+                self.e_hat[0],
+                self.e_hat[1],
+                self.tau_c,
+                self.tau_r,
+                self.tau_sm,
+                self.zeta,
+                self.varpi_hat,
+                self.sigma,
+            ],
         );
         let _ = write!(out, ",{}", self.compute_time_ns);
         let th = self.theta.as_slice();
@@ -165,7 +173,12 @@ impl Recordable for Control {
     const PROPERTIES: &'static str = r#""command":{"enum":["Start","Stop","Enable","Disable","EStop"]},"target":{"type":["integer","null"]}"#;
     const CSV_COLUMNS: &'static str = "command,target";
     fn csv_cells(&self, out: &mut String) {
-        let _ = write!(out, ",{:?},{}", self.command, self.target.map_or(String::new(), |t| t.to_string()));
+        let _ = write!(
+            out,
+            ",{:?},{}",
+            self.command,
+            self.target.map_or(String::new(), |t| t.to_string())
+        );
     }
 }
 
@@ -190,7 +203,6 @@ impl Recordable for NodeStatus {
         );
     }
 }
-
 
 /// One subscribed topic and where it goes.
 #[derive(Debug)]
@@ -217,12 +229,19 @@ impl<T: Recordable> Channel<T> {
         csv_path: Option<PathBuf>,
     ) -> Result<Self> {
         let sub = bus.subscriber::<T>(topic)?;
-        let schema = writer.add_schema(T::SCHEMA_NAME, "jsonschema", T::json_schema().as_bytes())?;
+        let schema =
+            writer.add_schema(T::SCHEMA_NAME, "jsonschema", T::json_schema().as_bytes())?;
         let channel_id = writer.add_channel(schema, topic.as_str(), "json", &BTreeMap::new())?;
         let csv = match csv_path {
             Some(p) => {
-                let mut w = BufWriter::new(File::create(&p).with_context(|| format!("creating {}", p.display()))?);
-                writeln!(w, "sequence,source,sim_time_s,mono_time_ns,{}", T::CSV_COLUMNS)?;
+                let mut w = BufWriter::new(
+                    File::create(&p).with_context(|| format!("creating {}", p.display()))?,
+                );
+                writeln!(
+                    w,
+                    "sequence,source,sim_time_s,mono_time_ns,{}",
+                    T::CSV_COLUMNS
+                )?;
                 Some(w)
             }
             None => None,
@@ -237,7 +256,11 @@ impl<T: Recordable> Channel<T> {
     }
 
     /// Writes every frame available now; returns how many frames were read.
-    fn drain(&mut self, writer: &mut mcap::Writer<BufWriter<File>>, s: &mut Scratch) -> Result<u64> {
+    fn drain(
+        &mut self,
+        writer: &mut mcap::Writer<BufWriter<File>>,
+        s: &mut Scratch,
+    ) -> Result<u64> {
         let mut n = 0;
         while let Some(c) = self.sub.try_recv_checked()? {
             n += 1;
@@ -299,7 +322,9 @@ impl<T: Recordable> Channel<T> {
 
 /// The CSV file of `signal` next to `mcap`: `<stem>-<signal>.csv`.
 pub fn csv_path(mcap: &Path, signal: &str) -> PathBuf {
-    let stem = mcap.file_stem().map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    let stem = mcap
+        .file_stem()
+        .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
     mcap.with_file_name(format!("{stem}-{signal}.csv"))
 }
 
@@ -316,7 +341,8 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     if let Some(dir) = rc.output.parent() {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
-    let file = File::create(&rc.output).with_context(|| format!("creating {}", rc.output.display()))?;
+    let file =
+        File::create(&rc.output).with_context(|| format!("creating {}", rc.output.display()))?;
     let options = mcap::WriteOptions::new()
         .profile("")
         .compression(rc.compress.then_some(mcap::Compression::Zstd));
@@ -335,12 +361,24 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let bus = Bus::new(&cfg.bus, cfg.node_id).context("opening the bus")?;
     let t = |s| Topic::new(&cfg.rig, s);
     let csv = |s: &str| rc.csv.then(|| csv_path(&rc.output, s));
-    let mut sensor = Channel::<SensorSample>::open(&bus, &mut writer, &t(Signal::Sensor)?, csv("sensor"))?;
-    let mut command = Channel::<ActuatorCommand>::open(&bus, &mut writer, &t(Signal::Command)?, csv("command"))?;
-    let mut reference = Channel::<ReferenceSample>::open(&bus, &mut writer, &t(Signal::Reference)?, csv("reference"))?;
-    let mut telemetry =
-        Channel::<ControllerTelemetry>::open(&bus, &mut writer, &t(Signal::Telemetry)?, csv("telemetry"))?;
-    let mut control = Channel::<Control>::open(&bus, &mut writer, &t(Signal::Control)?, csv("control"))?;
+    let mut sensor =
+        Channel::<SensorSample>::open(&bus, &mut writer, &t(Signal::Sensor)?, csv("sensor"))?;
+    let mut command =
+        Channel::<ActuatorCommand>::open(&bus, &mut writer, &t(Signal::Command)?, csv("command"))?;
+    let mut reference = Channel::<ReferenceSample>::open(
+        &bus,
+        &mut writer,
+        &t(Signal::Reference)?,
+        csv("reference"),
+    )?;
+    let mut telemetry = Channel::<ControllerTelemetry>::open(
+        &bus,
+        &mut writer,
+        &t(Signal::Telemetry)?,
+        csv("telemetry"),
+    )?;
+    let mut control =
+        Channel::<Control>::open(&bus, &mut writer, &t(Signal::Control)?, csv("control"))?;
     let mut statuses = Vec::new();
     for n in &rc.nodes {
         statuses.push(Channel::<NodeStatus>::open(
@@ -350,7 +388,13 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
             csv(&format!("status-{n}")),
         )?);
     }
-    let mut status = StatusReporter::new(&bus, &cfg.rig, &cfg.name, sbw_schemas::NodeRole::Recorder, cfg.heartbeat_ms)?;
+    let mut status = StatusReporter::new(
+        &bus,
+        &cfg.rig,
+        &cfg.name,
+        sbw_schemas::NodeRole::Recorder,
+        cfg.heartbeat_ms,
+    )?;
     status.set_state(NodeState::Ready, 0)?;
     tracing::info!(file = %rc.output.display(), "recorder ready");
 
@@ -381,13 +425,18 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         }
         if let Some(since) = stopping {
             // Bounded: a publisher that never stops cannot keep the recorder open for ever.
-            if now.saturating_duration_since(last_frame) >= linger || now.saturating_duration_since(since) >= 20 * linger {
+            if now.saturating_duration_since(last_frame) >= linger
+                || now.saturating_duration_since(since) >= 20 * linger
+            {
                 break;
             }
         }
         if n == 0 {
             // Sleep on the busiest topic; the others are drained on the next pass.
-            if let Some(c) = sensor.sub.recv_checked_deadline(now + Duration::from_millis(2))? {
+            if let Some(c) = sensor
+                .sub
+                .recv_checked_deadline(now + Duration::from_millis(2))?
+            {
                 last_frame = Instant::now();
                 if let Some((h, m)) = c.ok() {
                     sensor.write(&mut writer, &mut s, &h, m)?;
@@ -400,11 +449,21 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         e2e.add(telemetry.sub.counters());
         e2e.add(reference.sub.counters());
         e2e.add(control.sub.counters());
-        let recorded = sensor.recorded + command.recorded + telemetry.recorded + reference.recorded + control.recorded;
+        let recorded = sensor.recorded
+            + command.recorded
+            + telemetry.recorded
+            + reference.recorded
+            + control.recorded;
         status.update(recorded, e2e, 0, 0);
         status.tick(now, 0)?;
     }
-    for c in [&mut sensor.csv, &mut command.csv, &mut telemetry.csv, &mut reference.csv, &mut control.csv] {
+    for c in [
+        &mut sensor.csv,
+        &mut command.csv,
+        &mut telemetry.csv,
+        &mut reference.csv,
+        &mut control.csv,
+    ] {
         if let Some(w) = c {
             w.flush()?;
         }
@@ -414,7 +473,11 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     }
     writer.finish()?;
     let mut e2e = E2eCounters::default();
-    for c in [sensor.sub.counters(), command.sub.counters(), telemetry.sub.counters()] {
+    for c in [
+        sensor.sub.counters(),
+        command.sub.counters(),
+        telemetry.sub.counters(),
+    ] {
         e2e.add(c);
     }
     tracing::info!(
@@ -443,7 +506,8 @@ mod tests {
     use sbw_schemas::Theta;
 
     fn check<T: Recordable + for<'de> Deserialize<'de> + PartialEq>(msg: T) {
-        let schema: serde_json::Value = serde_json::from_str(&T::json_schema()).expect("schema is JSON");
+        let schema: serde_json::Value =
+            serde_json::from_str(&T::json_schema()).expect("schema is JSON");
         let props = schema["properties"].as_object().expect("properties");
         let env = Envelope {
             header: HeaderJson {
@@ -458,14 +522,23 @@ mod tests {
         let v: serde_json::Value = serde_json::from_str(&text).unwrap();
         // Every field written is described by the schema, and the message reads back exactly.
         for k in v.as_object().unwrap().keys() {
-            assert!(props.contains_key(k), "{}: field {k} not in the schema", T::SCHEMA_NAME);
+            assert!(
+                props.contains_key(k),
+                "{}: field {k} not in the schema",
+                T::SCHEMA_NAME
+            );
         }
         let back: Envelope<T> = serde_json::from_str(&text).unwrap();
         assert_eq!(back.message, msg);
         assert_eq!(back.header.sequence, 7);
         let mut line = String::new();
         msg.csv_cells(&mut line);
-        assert_eq!(line.matches(',').count(), T::CSV_COLUMNS.split(',').count(), "{}", T::SCHEMA_NAME);
+        assert_eq!(
+            line.matches(',').count(),
+            T::CSV_COLUMNS.split(',').count(),
+            "{}",
+            T::SCHEMA_NAME
+        );
     }
 
     #[test]
@@ -496,6 +569,9 @@ mod tests {
 
     #[test]
     fn csv_names_follow_the_recording() {
-        assert_eq!(csv_path(Path::new("/x/run.mcap"), "sensor"), PathBuf::from("/x/run-sensor.csv"));
+        assert_eq!(
+            csv_path(Path::new("/x/run.mcap"), "sensor"),
+            PathBuf::from("/x/run-sensor.csv")
+        );
     }
 }

@@ -47,7 +47,12 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let summary = mcap::Summary::read(&bytes)
         .with_context(|| format!("{}: not an MCAP file", path.display()))?
-        .with_context(|| format!("{}: no summary section (was the recording finished?)", path.display()))?;
+        .with_context(|| {
+            format!(
+                "{}: no summary section (was the recording finished?)",
+                path.display()
+            )
+        })?;
     let mut meta = None;
     for idx in &summary.metadata_indexes {
         let m = mcap::read::metadata(&bytes, idx)?;
@@ -56,9 +61,14 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         }
     }
     let Some(meta) = meta else {
-        bail!("{}: no `{METADATA_NAME}` metadata record: not written by `sbw node recorder`", path.display());
+        bail!(
+            "{}: no `{METADATA_NAME}` metadata record: not written by `sbw node recorder`",
+            path.display()
+        );
     };
-    let text = meta.get("scenario_toml").context("metadata has no scenario_toml")?;
+    let text = meta
+        .get("scenario_toml")
+        .context("metadata has no scenario_toml")?;
     let scenario = Scenario::from_toml_str(text, &format!("{} (scenario_toml)", path.display()))?;
     let kind: ControllerKind = match meta.get("controller") {
         Some(c) => ControllerKind::ALL
@@ -108,13 +118,23 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         }
     }
     if bad > 0 {
-        tracing::warn!(bad, "messages that did not decode were skipped (non-finite values are recorded as null)");
+        tracing::warn!(
+            bad,
+            "messages that did not decode were skipped (non-finite values are recorded as null)"
+        );
     }
     if s.delta.is_empty() {
         bail!("{}: no sensor samples recorded", path.display());
     }
-    let theta_len = s.telemetry.iter().flatten().map(|t| t.theta.len()).max().unwrap_or(0);
-    let reference = ReferenceGenerator::new(&scenario.reference).map_err(|e| anyhow::anyhow!("reference: {e}"))?;
+    let theta_len = s
+        .telemetry
+        .iter()
+        .flatten()
+        .map(|t| t.theta.len())
+        .max()
+        .unwrap_or(0);
+    let reference = ReferenceGenerator::new(&scenario.reference)
+        .map_err(|e| anyhow::anyhow!("reference: {e}"))?;
     let mut rec = Recorder::new(&scenario, theta_len, true)
         .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message))?;
     let last_k = s.delta.len() - 1;
@@ -199,7 +219,9 @@ fn output_of(tau: f64, tel: Option<&ControllerTelemetry>) -> ControlOutput {
 pub fn command(path: &Path, out: Option<&Path>, json: bool) -> Result<ExitCode> {
     let result = analyse(path)?;
     if let Some(dir) = out {
-        let stem = path.file_stem().map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+        let stem = path
+            .file_stem()
+            .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
         crate::cli::write_run_outputs(&result, dir, &format!("{stem}-report"))?;
     }
     let mut stdout = std::io::stdout().lock();

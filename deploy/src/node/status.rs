@@ -19,7 +19,13 @@ pub struct StatusReporter {
 
 impl StatusReporter {
     /// Creates the publisher; publishes nothing yet.
-    pub fn new(bus: &Bus, rig: &str, name: &str, role: NodeRole, heartbeat_ms: u64) -> Result<Self> {
+    pub fn new(
+        bus: &Bus,
+        rig: &str,
+        name: &str,
+        role: NodeRole,
+        heartbeat_ms: u64,
+    ) -> Result<Self> {
         let topic = Topic::status(rig, name)?;
         let now = Instant::now();
         Ok(Self {
