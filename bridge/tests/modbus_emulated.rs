@@ -242,6 +242,7 @@ fn closed_loop_over_tcp() {
     assert!(e.abs() < 0.03, "final error {e}");
     let snap = emu.snapshot();
     assert!(snap.enabled && snap.requests > 100, "{snap:?}");
+    eprintln!("TCP transaction times: {:?}", rig.drive().stats());
     // Commands stop: the watchdog zeroes the torque, then disables the drive.
     let clock = move || EPOCH.with(|e| e.elapsed().as_nanos() as u64);
     let cap = Instant::now() + Duration::from_secs(60);
@@ -334,5 +335,6 @@ fn closed_loop_over_rtu_on_a_pseudo_terminal() {
     assert!(e.abs() < 0.03, "final error {e}");
     let st = rig.drive().with(|d| d.stats());
     assert!(st.read_angle.count > 50 && st.timeouts == 0, "{st:?}");
+    eprintln!("RTU (pty) transaction times: {st:?}");
     emu.stop();
 }
