@@ -359,6 +359,7 @@ fn measure_ours(
 }
 
 fn iox_node() -> Result<Node<ipc::Service>, BusError> {
+    crate::iox2::init_logging();
     NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()

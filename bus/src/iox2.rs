@@ -38,9 +38,12 @@ pub type Iox2Service = ipc_threadsafe::Service;
 
 const NAME: &str = "iceoryx2";
 
-fn init_logging() {
+/// iceoryx2 logs errors only unless `IOX2_LOG_LEVEL` says otherwise: its warnings (e.g. while a
+/// dead node's service is being reopened) dump whole configurations, and what matters is
+/// reported through `tracing` and `BusError` here.
+pub(crate) fn init_logging() {
     static ONCE: OnceLock<()> = OnceLock::new();
-    ONCE.get_or_init(|| set_log_level_from_env_or(LogLevel::Warn));
+    ONCE.get_or_init(|| set_log_level_from_env_or(LogLevel::Error));
 }
 
 fn service_name(topic: &Topic) -> Result<ServiceName, BusError> {

@@ -122,6 +122,7 @@ impl Transport for ZenohTransport {
             .map_err(|e| BusError::backend(NAME, topic.as_str(), "declare publisher", e))?;
         Ok(Box::new(ZPublisher {
             publisher,
+            _session: self.session.clone(),
             topic: topic.as_str().to_owned(),
             max_len: options.max_message_len,
         }))
@@ -140,6 +141,7 @@ impl Transport for ZenohTransport {
             .map_err(|e| BusError::backend(NAME, topic.as_str(), "declare subscriber", e))?;
         Ok(Box::new(ZSubscriber {
             subscriber,
+            _session: self.session.clone(),
             topic: topic.as_str().to_owned(),
         }))
     }
@@ -148,6 +150,9 @@ impl Transport for ZenohTransport {
 #[derive(Debug)]
 struct ZPublisher {
     publisher: Publisher<'static>,
+    // Ports keep the session open: Zenoh closes it with its last handle, and a node may drop
+    // its Bus while keeping ports (as the iceoryx2 and inproc ports keep their backends alive).
+    _session: Session,
     topic: String,
     max_len: usize,
 }
@@ -179,6 +184,7 @@ impl RawPublisher for ZPublisher {
 #[derive(Debug)]
 struct ZSubscriber {
     subscriber: Subscriber<RingChannelHandler<Sample>>,
+    _session: Session,
     topic: String,
 }
 
