@@ -226,7 +226,7 @@ fn format_tick(v: f64) -> String {
     if a < 1e-12 {
         "0".to_owned()
     } else if !(1e-2..1e4).contains(&a) {
-        format!("{v:.1e}")
+        format!("{v:.2e}")
     } else {
         let s = format!("{v:.3}");
         s.trim_end_matches('0').trim_end_matches('.').to_owned()
