@@ -121,10 +121,6 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
             out,
             json,
         } => cmd_sim(&scenario, controller, out.as_deref(), json),
-        Command::Run(a) => crate::launch::cli(a),
-        Command::Node(a) => crate::node::command(a.role, &a.config),
-        Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
-        Command::Bench(b) => crate::bench_loop::cli(b),
         Command::Reproduce {
             out,
             json,
@@ -145,6 +141,10 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
             out.as_deref(),
             json,
         ),
+        Command::Run(a) => crate::launch::cli(a),
+        Command::Node(a) => crate::node::command(a.role, &a.config),
+        Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
+        Command::Bench(b) => crate::bench_loop::cli(b),
     }
 }
 

@@ -1,18 +1,18 @@
 //! The `sbw` library behind the `sbw` command: scenarios, the in-process simulation loop, the
 //! paper reproduction, parameter studies, CSV/JSON/plot output.
 
-pub mod toml_loc;
-pub mod scenario;
-pub mod sim;
-pub mod fuzzy_bridge;
-pub mod output;
-pub mod plot;
+pub mod bench_loop;
 pub mod cli;
+pub mod fuzzy_bridge;
+pub mod launch;
+pub mod node;
+pub mod output;
+pub mod paper;
+pub mod plot;
 pub mod presets;
 pub mod progress;
 pub mod reproduce;
+pub mod scenario;
+pub mod sim;
 pub mod sweep;
-pub mod node;
-pub mod launch;
-pub mod bench_loop;
-pub mod paper;
+pub mod toml_loc;

@@ -165,13 +165,20 @@ fn python_reference_module_agrees() {
             return;
         }
     };
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let this = include_str!("golden.rs");
     let mut n = 0;
     for line in text.lines() {
         let (_, hex) = line.split_once(": ").unwrap();
-        assert!(this.contains(&format!("\"{hex}\"")), "python vector {line} not in golden.rs");
+        assert!(
+            this.contains(&format!("\"{hex}\"")),
+            "python vector {line} not in golden.rs"
+        );
         n += 1;
     }
     assert_eq!(n, 6);

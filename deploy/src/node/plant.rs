@@ -530,24 +530,19 @@ fn realtime(
         let (m, r) = core.sample(k);
         let seq = ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
         let mut answered = false;
-        loop {
-            match ports
-                .command
-                .recv_deadline(next.checked_sub(spin).unwrap_or(next))?
-            {
-                Some(c) => {
-                    held = torque_of(&c.message);
-                    if c.message.answers == seq {
-                        answered = true;
-                        if rtt.len() < cap {
-                            rtt.push(woke.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
-                        }
-                        break;
-                    }
-                    late += 1;
+        while let Some(c) = ports
+            .command
+            .recv_deadline(next.checked_sub(spin).unwrap_or(next))?
+        {
+            held = torque_of(&c.message);
+            if c.message.answers == seq {
+                answered = true;
+                if rtt.len() < cap {
+                    rtt.push(woke.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
                 }
-                None => break,
+                break;
             }
+            late += 1;
         }
         if !answered {
             misses += 1;

@@ -457,16 +457,17 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         status.update(recorded, e2e, 0, 0);
         status.tick(now, 0)?;
     }
-    for c in [
+    for w in [
         &mut sensor.csv,
         &mut command.csv,
         &mut telemetry.csv,
         &mut reference.csv,
         &mut control.csv,
-    ] {
-        if let Some(w) = c {
-            w.flush()?;
-        }
+    ]
+    .into_iter()
+    .flatten()
+    {
+        w.flush()?;
     }
     for st in &mut statuses {
         st.finish()?;
