@@ -62,7 +62,6 @@ fn sbw_run(
 }
 
 #[test]
-#[ignore = "issue 6 open: variance/SD differ from sbw sim in the last digit and the iceoryx2 recorder drops frames at full lockstep speed"]
 fn lockstep_over_iceoryx2_and_zenoh_equals_sim() {
     let dir = tempfile::tempdir().unwrap();
     let scenario = short_scenario(dir.path());
