@@ -5,9 +5,6 @@
 // in the crate that needs it.
 #![allow(unsafe_code)]
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-
 use sbw_controller::kalman::{Filtered, KalmanConfig, MeasurementFilterConfig};
 use sbw_controller::metrics::{Band, MetricsConfig, StepMetrics, WindowedMetrics};
 use sbw_controller::nastsm::{Nastsm, NastsmConfig, NastsmReading};
@@ -18,45 +15,9 @@ use sbw_controller::reference::{
 };
 use sbw_controller::{ControlInput, Controller};
 
-struct Counting;
-
-thread_local! {
-    // Per thread, so that the test harness and tests running in parallel are not counted.
-    // Const-initialised: reading it never allocates.
-    static ALLOCATIONS: Cell<u64> = const { Cell::new(0) };
-}
-
-fn count() {
-    // `try_with`: the slot may already be gone while the thread is being torn down.
-    let _ = ALLOCATIONS.try_with(|c| c.set(c.get() + 1));
-}
-
-// SAFETY: every call is forwarded unchanged to the system allocator.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count();
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
-
-fn allocations_in(f: impl FnOnce()) -> u64 {
-    let before = ALLOCATIONS.with(Cell::get);
-    f();
-    ALLOCATIONS.with(Cell::get) - before
-}
+#[path = "support/counting_alloc.rs"]
+mod counting_alloc;
+use counting_alloc::allocations_in;
 
 fn drive(ctrl: &mut dyn Controller, reference: &ReferenceGenerator, steps: u32) -> f64 {
     // A crude plant (double integrator with stiffness) so that the states move.
