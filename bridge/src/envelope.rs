@@ -145,60 +145,10 @@ impl EnvelopeState {
     }
 }
 
-/// Every intervention of the envelope. Limit counters count periods in which the rule changed
+/// Every intervention of the envelope: the wire type itself, so the counters go into
+/// `NodeStatus::interventions` unchanged. Limit counters count periods in which the rule changed
 /// the output; event counters count transitions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-pub struct InterventionCounters {
-    /// Periods with |τ| clamped to `max_torque`.
-    pub torque_limited: u64,
-    /// Periods with the torque step clamped to `max_slew · Δt`.
-    pub slew_limited: u64,
-    /// Periods with torque towards a soft angle limit blocked.
-    pub soft_limit_blocked: u64,
-    /// Periods with zero torque because no angle was available.
-    pub no_angle: u64,
-    /// Watchdog first-stage firings (zero torque).
-    pub watchdog_zero: u64,
-    /// Watchdog second-stage firings (drive disabled).
-    pub watchdog_disable: u64,
-    /// E-stops received.
-    pub estops: u64,
-    /// Drive faults seen (rising edges).
-    pub drive_faults: u64,
-    /// `Enable` refused because the drive still reports a fault.
-    pub enable_refused: u64,
-    /// Commands rejected for a non-finite torque.
-    pub rejected_non_finite: u64,
-    /// Commands rejected as stale (answering a sample older than `max_command_lag`).
-    pub rejected_stale: u64,
-    /// Commands received while not armed (ignored).
-    pub ignored_not_armed: u64,
-    /// Safe-stop and disable commands from the controller.
-    pub controller_safe_requests: u64,
-}
-
-impl InterventionCounters {
-    /// Sum of every counter (for a one-number status).
-    pub fn total(&self) -> u64 {
-        [
-            self.torque_limited,
-            self.slew_limited,
-            self.soft_limit_blocked,
-            self.no_angle,
-            self.watchdog_zero,
-            self.watchdog_disable,
-            self.estops,
-            self.drive_faults,
-            self.enable_refused,
-            self.rejected_non_finite,
-            self.rejected_stale,
-            self.ignored_not_armed,
-            self.controller_safe_requests,
-        ]
-        .iter()
-        .fold(0u64, |a, b| a.saturating_add(*b))
-    }
-}
+pub type InterventionCounters = sbw_schemas::Interventions;
 
 /// What the envelope tells the drive for one period.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -369,6 +369,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             motor_angle: None,
             motor_velocity: None,
             status: s.status,
+            friction_torque: None,
         };
         let sim_ns = (k as f64 * config.bench.safety.period_s * 1e9) as u64;
         let seq = sensor_pub.publish(&sample, sim_ns)?;

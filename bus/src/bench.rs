@@ -235,6 +235,7 @@ fn payload() -> SensorSample {
         motor_angle: Some(1.0),
         motor_velocity: Some(2.0),
         status: SensorStatus::Ok,
+        friction_torque: None,
     }
 }
 

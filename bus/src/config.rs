@@ -4,7 +4,7 @@
 //! transport = "iceoryx2"             # "inproc" | "iceoryx2" | "zenoh"
 //! wait = "block"                     # "block" | "spin" | { spin_then_block = { spins = 1000 } }
 //! queue_depth = 64                   # frames buffered per subscriber (oldest dropped beyond)
-//! max_message_len = 256              # bytes; iceoryx2 allocates slices of this size up front
+//! max_message_len = 512              # bytes; iceoryx2 allocates slices of this size up front
 //!
 //! [e2e]
 //! max_delta_counter = 1000
@@ -269,7 +269,7 @@ impl Default for BusConfig {
             transport: TransportKind::Inproc,
             wait: WaitStrategy::Block,
             queue_depth: 64,
-            max_message_len: 256,
+            max_message_len: 512,
             e2e: E2eConfig::default(),
             inproc: InprocConfig::default(),
             iceoryx2: Iceoryx2Config::default(),

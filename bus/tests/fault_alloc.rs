@@ -65,7 +65,7 @@ fn ports(plan: &str, clock: &ManualClock) -> (Box<dyn RawPublisher>, Box<dyn Raw
         .subscriber(
             &topic,
             &SubscriberOptions {
-                max_message_len: 256,
+                max_message_len: 512,
                 queue_depth: 64,
                 wait: WaitStrategy::Block,
             },
@@ -75,7 +75,7 @@ fn ports(plan: &str, clock: &ManualClock) -> (Box<dyn RawPublisher>, Box<dyn Raw
         .publisher(
             &topic,
             &PublisherOptions {
-                max_message_len: 256,
+                max_message_len: 512,
                 control_path: true,
             },
         )

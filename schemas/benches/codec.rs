@@ -14,6 +14,7 @@ fn sample() -> SensorSample {
         motor_angle: Some(2.5),
         motor_velocity: Some(-0.75),
         status: SensorStatus::Ok,
+        friction_torque: None,
     }
 }
 

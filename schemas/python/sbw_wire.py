@@ -15,7 +15,7 @@ Use it with the Zenoh Python binding, for example:
 
 import struct
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
 HEADER = struct.Struct("<BBHIIQQI")  # 32 bytes
 assert HEADER.size == 32
 THETA_CAPACITY = 16
@@ -66,6 +66,7 @@ MESSAGES = {
         ("motor_angle", ("opt", "f64")),
         ("motor_velocity", ("opt", "f64")),
         ("status", ("enum", 3)),
+        ("friction_torque", ("opt", "f64")),
     ]),
     "ActuatorCommand": (2, [
         ("torque", "f64"),
@@ -110,6 +111,20 @@ MESSAGES = {
         ("e2e_lost", "u64"),
         ("deadline_misses", "u64"),
         ("late", "u64"),
+        ("timeouts", "u64"),
+        ("iv_torque_limited", "u64"),
+        ("iv_slew_limited", "u64"),
+        ("iv_soft_limit_blocked", "u64"),
+        ("iv_no_angle", "u64"),
+        ("iv_watchdog_zero", "u64"),
+        ("iv_watchdog_disable", "u64"),
+        ("iv_estops", "u64"),
+        ("iv_drive_faults", "u64"),
+        ("iv_enable_refused", "u64"),
+        ("iv_rejected_non_finite", "u64"),
+        ("iv_rejected_stale", "u64"),
+        ("iv_ignored_not_armed", "u64"),
+        ("iv_controller_safe_requests", "u64"),
     ]),
 }
 BY_ID = {v[0]: k for k, v in MESSAGES.items()}
@@ -224,7 +239,8 @@ def decode(frame: bytes):
 
 GOLDEN = [
     ("sensor", "SensorSample",
-     dict(steering_angle=0.3, motor_angle=5.25, motor_velocity=None, status=0),
+     dict(steering_angle=0.3, motor_angle=5.25, motor_velocity=None, status=0,
+          friction_torque=-1.5),
      dict(source=1, sequence=42, sim_time_ns=4_200_000, mono_time_ns=123_456_789_012)),
     ("command", "ActuatorCommand",
      dict(torque=-12.5, mode=0, answers=42),
@@ -240,7 +256,11 @@ GOLDEN = [
     ("status", "NodeStatus",
      dict(role=1, state=2, heartbeat=7, uptime_ms=1234, published=5000, e2e_ok=4999,
           e2e_repeated=0, e2e_wrong_sequence=0, e2e_corrupt=3, e2e_stale=0,
-          e2e_wrong_version=0, e2e_lost=1, deadline_misses=0, late=2),
+          e2e_wrong_version=0, e2e_lost=1, deadline_misses=0, late=2, timeouts=4,
+          iv_torque_limited=0, iv_slew_limited=1, iv_soft_limit_blocked=2, iv_no_angle=0,
+          iv_watchdog_zero=4, iv_watchdog_disable=5, iv_estops=0, iv_drive_faults=7,
+          iv_enable_refused=8, iv_rejected_non_finite=0, iv_rejected_stale=10,
+          iv_ignored_not_armed=11, iv_controller_safe_requests=0),
      dict(source=2, sequence=6, sim_time_ns=0, mono_time_ns=99)),
     ("control", "Control",
      dict(command=4, target=2),

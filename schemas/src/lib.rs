@@ -32,8 +32,8 @@ pub use frame::{
 };
 pub use messages::{
     ActuatorCommand, CommandMode, Control, ControlCommand, ControllerTelemetry, E2eCounters,
-    InvalidValue, MAX_BODY_LEN, Message, NodeRole, NodeState, NodeStatus, ReferenceSample,
-    SensorSample, SensorStatus,
+    Interventions, InvalidValue, MAX_BODY_LEN, Message, NodeRole, NodeState, NodeStatus,
+    ReferenceSample, SensorSample, SensorStatus,
 };
 pub use theta::{THETA_CAPACITY, Theta, ThetaTooLong};
 #[cfg(feature = "std")]
@@ -43,4 +43,6 @@ pub use topic::{
 };
 
 /// Version of the body layouts. Bump it whenever any message's fields change.
-pub const SCHEMA_VERSION: u8 = 1;
+/// History: 1 first layout; 2 added `SensorSample::friction_torque`, `NodeStatus::timeouts` and
+/// `NodeStatus::interventions`.
+pub const SCHEMA_VERSION: u8 = 2;

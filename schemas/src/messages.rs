@@ -67,11 +67,15 @@ pub struct SensorSample {
     pub motor_velocity: Option<f64>,
     /// Health of the sensor chain.
     pub status: SensorStatus,
+    /// τ_f: the true friction torque [N·m], published by the **simulated** plant only (for
+    /// controllers that are given the friction, e.g. NASTSM's friction-from-input reading of
+    /// Eq. 46); real rigs send `None`.
+    pub friction_torque: Option<f64>,
 }
 
 impl Message for SensorSample {
     const SIGNAL: Signal = Signal::Sensor;
-    const MAX_BODY_LEN: usize = F64 + OPT_F64 + OPT_F64 + ENUM;
+    const MAX_BODY_LEN: usize = F64 + OPT_F64 + OPT_F64 + ENUM + OPT_F64;
     fn validate(&self) -> Result<(), InvalidValue> {
         finite("steering_angle", self.steering_angle)?;
         if let Some(v) = self.motor_angle {
@@ -79,6 +83,9 @@ impl Message for SensorSample {
         }
         if let Some(v) = self.motor_velocity {
             finite("motor_velocity", v)?;
+        }
+        if let Some(v) = self.friction_torque {
+            finite("friction_torque", v)?;
         }
         Ok(())
     }
@@ -254,6 +261,62 @@ impl E2eCounters {
     }
 }
 
+/// Interventions of a rig-side safety envelope (the bridge's, issue 7): limit counters count
+/// periods in which a rule changed the output, event counters count transitions. Zero for nodes
+/// without an envelope.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct Interventions {
+    /// Periods with |τ| clamped to the torque limit.
+    pub torque_limited: u64,
+    /// Periods with the torque step clamped to the slew limit.
+    pub slew_limited: u64,
+    /// Periods with torque towards a soft angle limit blocked.
+    pub soft_limit_blocked: u64,
+    /// Periods with zero torque because no angle was available.
+    pub no_angle: u64,
+    /// Watchdog first-stage firings (zero torque).
+    pub watchdog_zero: u64,
+    /// Watchdog second-stage firings (drive disabled).
+    pub watchdog_disable: u64,
+    /// E-stops received.
+    pub estops: u64,
+    /// Drive faults seen (rising edges).
+    pub drive_faults: u64,
+    /// `Enable` refused because the drive still reports a fault.
+    pub enable_refused: u64,
+    /// Commands rejected for a non-finite torque.
+    pub rejected_non_finite: u64,
+    /// Commands rejected as stale (answering a sample older than the allowed lag).
+    pub rejected_stale: u64,
+    /// Commands received while not armed (ignored).
+    pub ignored_not_armed: u64,
+    /// Safe-stop and disable commands from the controller.
+    pub controller_safe_requests: u64,
+}
+
+impl Interventions {
+    /// Sum of every counter (saturating), for a one-number status.
+    pub fn total(&self) -> u64 {
+        [
+            self.torque_limited,
+            self.slew_limited,
+            self.soft_limit_blocked,
+            self.no_angle,
+            self.watchdog_zero,
+            self.watchdog_disable,
+            self.estops,
+            self.drive_faults,
+            self.enable_refused,
+            self.rejected_non_finite,
+            self.rejected_stale,
+            self.ignored_not_armed,
+            self.controller_safe_requests,
+        ]
+        .iter()
+        .fold(0u64, |a, b| a.saturating_add(*b))
+    }
+}
+
 /// `sbw/<rig>/status/<node>`: announcement and heartbeat of one node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 pub struct NodeStatus {
@@ -273,11 +336,17 @@ pub struct NodeStatus {
     pub deadline_misses: u64,
     /// Commands that arrived after the period they were meant for.
     pub late: u64,
+    /// Periods in which an input timed out and the node's timeout policy acted (controller: safe
+    /// command after N missed samples; simulated plant: command-timeout policy).
+    pub timeouts: u64,
+    /// Safety-envelope interventions (bridge; zero elsewhere).
+    pub interventions: Interventions,
 }
 
 impl Message for NodeStatus {
     const SIGNAL: Signal = Signal::Status;
-    const MAX_BODY_LEN: usize = ENUM + ENUM + U32 + U64 + U64 + 7 * U64 + U64 + U64;
+    const MAX_BODY_LEN: usize =
+        ENUM + ENUM + U32 + U64 + U64 + 7 * U64 + U64 + U64 + U64 + 13 * U64;
 }
 
 /// Commands on `sbw/<rig>/control`.

@@ -32,8 +32,9 @@ fn sensor() -> impl Strategy<Value = SensorSample> {
         prop::option::of(finite()),
         prop::option::of(finite()),
         0..3u8,
+        prop::option::of(finite()),
     )
-        .prop_map(|(a, m, v, s)| SensorSample {
+        .prop_map(|(a, m, v, s, f)| SensorSample {
             steering_angle: a,
             motor_angle: m,
             motor_velocity: v,
@@ -42,6 +43,7 @@ fn sensor() -> impl Strategy<Value = SensorSample> {
                 SensorStatus::Degraded,
                 SensorStatus::Fault,
             ][s as usize],
+            friction_torque: f,
         })
 }
 
@@ -120,6 +122,8 @@ fn status() -> impl Strategy<Value = NodeStatus> {
             },
             deadline_misses: c[9],
             late: c[10],
+            timeouts: 0,
+            interventions: Default::default(),
         })
 }
 
@@ -140,6 +144,7 @@ fn worst_case_sizes_fit_max_body_len() {
     assert_eq!(n, HEADER_LEN + ControllerTelemetry::MAX_BODY_LEN);
     let s = SensorSample {
         motor_angle: Some(1.0),
+        friction_torque: Some(1.0),
         motor_velocity: Some(1.0),
         status: SensorStatus::Fault,
         ..Default::default()
@@ -174,6 +179,22 @@ fn worst_case_sizes_fit_max_body_len() {
         late: u64::MAX,
         role: NodeRole::Other,
         state: NodeState::Fault,
+        timeouts: u64::MAX,
+        interventions: Interventions {
+            torque_limited: u64::MAX,
+            slew_limited: u64::MAX,
+            soft_limit_blocked: u64::MAX,
+            no_angle: u64::MAX,
+            watchdog_zero: u64::MAX,
+            watchdog_disable: u64::MAX,
+            estops: u64::MAX,
+            drive_faults: u64::MAX,
+            enable_refused: u64::MAX,
+            rejected_non_finite: u64::MAX,
+            rejected_stale: u64::MAX,
+            ignored_not_armed: u64::MAX,
+            controller_safe_requests: u64::MAX,
+        },
     };
     assert_eq!(
         frame(&st, &meta(0, 0)).len(),
@@ -187,7 +208,8 @@ fn worst_case_sizes_fit_max_body_len() {
         frame(&ctl, &meta(0, 0)).len(),
         HEADER_LEN + Control::MAX_BODY_LEN
     );
-    const { assert!(MAX_FRAME_LEN <= 256) };
+    // The bus default `max_message_len` (512) must hold every frame.
+    const { assert!(MAX_FRAME_LEN <= 512) };
 }
 
 #[test]
@@ -277,20 +299,23 @@ fn wrong_topic_and_version() {
         })
     );
     let mut v2 = bytes.clone();
-    v2[0] = 2;
+    v2[0] = SCHEMA_VERSION + 1;
     let crc = frame_crc(&v2[..HEADER_LEN], &v2[HEADER_LEN..]);
     v2[CRC_OFFSET..HEADER_LEN].copy_from_slice(&crc.to_le_bytes());
     assert_eq!(
         decode::<SensorSample>(&v2),
         Err(DecodeError::WrongVersion {
-            found: 2,
+            found: SCHEMA_VERSION + 1,
             expected: SCHEMA_VERSION
         })
     );
     let mut c = E2eChecker::new(Signal::Sensor, E2eConfig::default());
     let got = c.check::<SensorSample>(&v2, 0);
     assert_eq!(got.status, E2eStatus::WrongVersion);
-    assert_eq!(got.header.map(|h| h.schema_version), Some(2));
+    assert_eq!(
+        got.header.map(|h| h.schema_version),
+        Some(SCHEMA_VERSION + 1)
+    );
     let mut cc = E2eChecker::new(Signal::Command, E2eConfig::default());
     assert_eq!(
         cc.check::<ActuatorCommand>(&bytes, 0).status,

@@ -52,9 +52,10 @@ fn golden_sensor_sample() {
             motor_angle: Some(5.25),
             motor_velocity: None,
             status: SensorStatus::Ok,
+            friction_torque: Some(-1.5),
         },
         meta(1, 42, 4_200_000, 123_456_789_012),
-        "01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000",
+        "02011c00010000002a0000004016400000000000141a99be1c00000036c83a96333333333333d33f010000000000001540000001000000000000f8bf",
     );
 }
 
@@ -67,7 +68,7 @@ fn golden_actuator_command() {
             answers: 42,
         },
         meta(2, 300, 4_200_000, 123_456_799_999),
-        "01020a00020000002c0100004016400000000000ff4499be1c000000ca8bc46500000000000029c0002a",
+        "02020a00020000002c0100004016400000000000ff4499be1c000000d93d3fa400000000000029c0002a",
     );
 }
 
@@ -80,7 +81,7 @@ fn golden_reference_sample() {
             delta_d_ddot: -0.02,
         },
         meta(3, 0, 0, 1),
-        "01031800030000000000000000000000000000000100000000000000e08b32a6000000000000c03f9a9999999999a93f7b14ae47e17a94bf",
+        "02031800030000000000000000000000000000000100000000000000e0707397000000000000c03f9a9999999999a93f7b14ae47e17a94bf",
     );
 }
 
@@ -102,7 +103,7 @@ fn golden_controller_telemetry() {
             compute_time_ns: 1500,
         },
         meta(2, 70_000, 7_000_000_000, 1 << 40),
-        "01047e00020000007011010000863ba1010000000000000000010000091f44cff0a204fca9f1d24d6250bffca9f1d24d62403f613255302aa953bfb81e85eb51b89e3f000000000000f83f000000000000d0bf000000000000f43f050000000000407ac00000000000406ac000000000000000000000000000406a400000000000407a4000000000000000000000000000000000fca9f1d24d62503fdc0b",
+        "02047e00020000007011010000863ba10100000000000000000100009eef35cef0a204fca9f1d24d6250bffca9f1d24d62403f613255302aa953bfb81e85eb51b89e3f000000000000f83f000000000000d0bf000000000000f43f050000000000407ac00000000000406ac000000000000000000000000000406a400000000000407a4000000000000000000000000000000000fca9f1d24d62503fdc0b",
     );
 }
 
@@ -126,9 +127,25 @@ fn golden_node_status() {
             },
             deadline_misses: 0,
             late: 2,
+            timeouts: 4,
+            interventions: Interventions {
+                torque_limited: 0,
+                slew_limited: 1,
+                soft_limit_blocked: 2,
+                no_angle: 0,
+                watchdog_zero: 4,
+                watchdog_disable: 5,
+                estops: 0,
+                drive_faults: 7,
+                enable_refused: 8,
+                rejected_non_finite: 0,
+                rejected_stale: 10,
+                ignored_not_armed: 11,
+                controller_safe_requests: 0,
+            },
         },
         meta(2, 6, 0, 99),
-        "0106110002000000060000000000000000000000630000000000000082ce53dd010207d209882787270000030000010002",
+        "02061f0002000000060000000000000000000000630000000000000023ac3995010207d20988278727000003000001000204000102000405000708000a0b00",
     );
 }
 
@@ -140,7 +157,7 @@ fn golden_control() {
             target: Some(2),
         },
         meta(100, u32::MAX, 0, 5),
-        "0105030064000000ffffffff000000000000000005000000000000008fed38df040102",
+        "0205030064000000ffffffff00000000000000000500000000000000f1546421040102",
     );
 }
 
@@ -148,10 +165,10 @@ fn golden_control() {
 fn worked_example_of_wire_md() {
     // WIRE.md section 5 prints this frame byte by byte, CRC included.
     let f = hex(
-        "01011300010000002a0000004016400000000000141a99be1c000000e5fc9222333333333333d33f0100000000000015400000",
+        "02011c00010000002a0000004016400000000000141a99be1c00000036c83a96333333333333d33f010000000000001540000001000000000000f8bf",
     );
-    assert_eq!(&f[28..32], &[0xe5, 0xfc, 0x92, 0x22]);
-    assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x2292_fce5);
+    assert_eq!(&f[28..32], &[0x36, 0xc8, 0x3a, 0x96]);
+    assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x963a_c836);
 }
 
 /// The Python reference module still prints exactly these vectors (skipped without python3).

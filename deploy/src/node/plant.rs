@@ -366,6 +366,7 @@ fn sample_of(delta: f64) -> SensorSample {
         motor_angle: None,
         motor_velocity: None,
         status: SensorStatus::Ok,
+        friction_torque: None,
     }
 }
 
