@@ -25,6 +25,9 @@
 //! congestion_control = "block"       # "block" | "drop"
 //! # config_file = "deploy/zenoh/secure.json5"   # TLS, ACL, ...: applied first
 //! ```
+//!
+//! Top-level `faults = "plan.toml"` (and `faults_report = "counts.json"`) wrap the backend in
+//! the fault layer (bus/FAULTS.md, "Installing a plan from config").
 
 use std::path::PathBuf;
 use std::str::FromStr;
@@ -261,6 +264,14 @@ pub struct BusConfig {
     pub iceoryx2: Iceoryx2Config,
     /// Zenoh backend.
     pub zenoh: ZenohConfig,
+    /// A fault plan (bus/FAULTS.md) to wrap the backend in: every port of this node goes
+    /// through the fault layer (`sbw faults` sets it per node). Node config files resolve a
+    /// relative path against their folder.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub faults: Option<PathBuf>,
+    /// Where the fault layer writes its counters (JSON `FaultReport`) when the bus closes.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub faults_report: Option<PathBuf>,
 }
 
 impl Default for BusConfig {
@@ -274,6 +285,8 @@ impl Default for BusConfig {
             inproc: InprocConfig::default(),
             iceoryx2: Iceoryx2Config::default(),
             zenoh: ZenohConfig::default(),
+            faults: None,
+            faults_report: None,
         }
     }
 }

@@ -35,6 +35,7 @@ mod clock;
 mod config;
 mod counters;
 mod engine;
+mod hook;
 mod layer;
 mod ring;
 
@@ -44,4 +45,5 @@ pub use config::{
     pattern_matches,
 };
 pub use counters::{FaultCounts, TopicFaultCounts};
+pub use hook::{FaultReport, apply_config, load_plan, resolve_paths};
 pub use layer::{FaultHandle, FaultTransport};

@@ -12,14 +12,17 @@ use crate::transport::{
 };
 use crate::{BusConfig, BusError, TransportKind, WaitStrategy};
 
-/// Builds the backend that `config.transport` names.
+/// Builds the backend that `config.transport` names, wrapped in the fault layer when
+/// `config.faults` names a plan.
 pub fn build_transport(config: &BusConfig) -> Result<Arc<dyn Transport>, BusError> {
     config.validate()?;
-    Ok(match config.transport {
+    let backend: Arc<dyn Transport> = match config.transport {
         TransportKind::Inproc => Arc::new(crate::InprocTransport::new(&config.inproc.domain)),
         TransportKind::Iceoryx2 => Arc::new(crate::Iceoryx2Transport::new(config)?),
         TransportKind::Zenoh => Arc::new(crate::ZenohTransport::new(config)?),
-    })
+    };
+    // `[bus] faults = "plan.toml"`: the fault layer around the backend (bus/FAULTS.md).
+    crate::fault::apply_config(backend, config)
 }
 
 /// One node's handle on the bus: a transport (possibly decorated), the config and the node's

@@ -36,6 +36,36 @@ pub struct FaultCounts {
     pub hold_overflow: u64,
 }
 
+impl FaultCounts {
+    /// Adds `o` field by field (saturating).
+    pub fn add(&mut self, o: &FaultCounts) {
+        let pairs = [
+            (&mut self.frames_in, o.frames_in),
+            (&mut self.frames_out, o.frames_out),
+            (&mut self.dropped, o.dropped),
+            (&mut self.burst_dropped, o.burst_dropped),
+            (&mut self.delayed, o.delayed),
+            (&mut self.duplicated, o.duplicated),
+            (&mut self.reordered, o.reordered),
+            (&mut self.corrupted, o.corrupted),
+            (&mut self.truncated, o.truncated),
+            (&mut self.stalled, o.stalled),
+            (&mut self.partitioned, o.partitioned),
+            (&mut self.value_faulted, o.value_faulted),
+            (&mut self.hold_overflow, o.hold_overflow),
+        ];
+        for (a, b) in pairs {
+            *a = a.saturating_add(b);
+        }
+    }
+
+    /// Frames that left the layer damaged (`corrupted` + `truncated`): every one must be
+    /// classified CORRUPT by its receivers.
+    pub fn damaged(&self) -> u64 {
+        self.corrupted.saturating_add(self.truncated)
+    }
+}
+
 /// Counts of one topic, as seen by [`crate::FaultHandle::counts`].
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct TopicFaultCounts {

@@ -95,6 +95,8 @@ impl Shared {
 pub struct FaultTransport {
     inner: Arc<dyn Transport>,
     shared: Arc<Shared>,
+    /// Where [`FaultHandle::counts`] is written (JSON) when the transport is dropped.
+    report: Option<std::path::PathBuf>,
 }
 
 /// A run-time handle on a [`FaultTransport`]: swap, enable or disable the plan, restart the
@@ -129,7 +131,16 @@ impl FaultTransport {
                 clock,
                 counters: Mutex::new(Vec::new()),
             }),
+            report: None,
         })
+    }
+
+    /// Writes the counters as a JSON [`super::FaultReport`] to `path` when the transport is
+    /// dropped (the end of a node: `sbw faults` compares them with what receivers counted).
+    /// A process killed by a signal writes nothing.
+    pub fn report_to(mut self, path: std::path::PathBuf) -> FaultTransport {
+        self.report = Some(path);
+        self
     }
 
     /// The run-time handle.
@@ -212,6 +223,21 @@ impl FaultHandle {
     pub fn reset_counts(&self) {
         for (_, _, c) in lock(&self.shared.counters).iter() {
             c.reset();
+        }
+    }
+}
+
+impl Drop for FaultTransport {
+    fn drop(&mut self) {
+        if let Some(path) = &self.report {
+            let report = super::FaultReport {
+                plan: self.handle().plan().as_ref().clone(),
+                counts: self.handle().counts(),
+            };
+            // Drop cannot fail: a report that cannot be written is logged, not fatal.
+            if let Err(e) = report.write(path) {
+                tracing::error!("fault layer: writing {}: {e}", path.display());
+            }
         }
     }
 }
