@@ -11,7 +11,8 @@ fn deploy_fault_plans_parse() {
     let mut n = 0;
     for entry in std::fs::read_dir(&dir).expect("deploy/faults") {
         let path = entry.unwrap().path();
-        if path.extension().is_some_and(|e| e == "toml") {
+        // matrix.toml is the `sbw faults` matrix, not a plan (deploy/src/faults/matrix.rs).
+        if path.extension().is_some_and(|e| e == "toml") && !path.ends_with("matrix.toml") {
             let text = std::fs::read_to_string(&path).unwrap();
             if let Err(e) = FaultPlan::from_toml(&text) {
                 panic!("{}: {e}", path.display());

@@ -110,6 +110,14 @@ Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4
     /// Benchmarks of the closed loop over the bus and of the bus itself.
     #[command(subcommand)]
     Bench(crate::bench_loop::BenchCommand),
+    /// Run the fault matrix (deploy/faults/matrix.toml) against the multi-process graph.
+    #[command(
+        after_help = "Every case runs as a short realtime `sbw run` per transport, with fault plans on the\n\
+nodes' transports, kills and garbage frames; prints expected vs observed and pass/fail, and exits\n\
+non-zero if a case failed.\n\n\
+Examples:\n  sbw faults\n  sbw faults --transport zenoh --filter sensor-loss\n  sbw faults deploy/faults/matrix.toml --json"
+    )]
+    Faults(crate::faults::FaultsArgs),
 }
 
 /// Runs the parsed command line.
@@ -145,6 +153,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         Command::Node(a) => crate::node::command(a.role, &a.config),
         Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
         Command::Bench(b) => crate::bench_loop::cli(b),
+        Command::Faults(a) => crate::faults::cli(a),
     }
 }
 

@@ -3,6 +3,7 @@
 
 pub mod bench_loop;
 pub mod cli;
+pub mod faults;
 pub mod fuzzy_bridge;
 pub mod launch;
 pub mod node;

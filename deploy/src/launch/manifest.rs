@@ -55,6 +55,10 @@ pub struct ManifestNode {
     /// Restarts allowed with `on_failure`.
     #[serde(default = "default_max_restarts")]
     pub max_restarts: u32,
+    /// A fault plan for this node's transport (bus/FAULTS.md; relative to the manifest). The
+    /// layer's counters go to `<out>/<name>-faults.json` when the node exits (`sbw faults`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<PathBuf>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -130,9 +134,13 @@ impl Manifest {
         if m.scenario.is_relative() {
             m.scenario = base.join(&m.scenario);
         }
+        sbw_bus::fault::resolve_paths(&mut m.bus, base);
         for n in &mut m.nodes {
             if n.config.is_relative() {
                 n.config = base.join(&n.config);
+            }
+            if let Some(f) = n.faults.as_mut().filter(|f| f.is_relative()) {
+                *f = base.join(&*f);
             }
         }
         m.validate()

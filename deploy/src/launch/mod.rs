@@ -133,6 +133,14 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
         bus.zenoh.multicast_scouting = false;
         bus.zenoh.listen = vec![endpoint(i)];
         bus.zenoh.connect = (0..i).map(endpoint).collect();
+        // A node's own plan, else the manifest's `[bus] faults`; one counter file per node.
+        if let Some(f) = n.faults.clone().or_else(|| bus.faults.clone()) {
+            std::fs::create_dir_all(&out_dir)
+                .with_context(|| format!("creating {}", out_dir.display()))?;
+            bus.faults = Some(absolute(&f)?);
+            bus.faults_report =
+                Some(absolute(&out_dir)?.join(format!("{}-faults.json", n.name())));
+        }
         cfg.bus = bus;
         match n.role {
             Role::Plant => {
@@ -167,6 +175,8 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
         planned.push(((*n).clone(), cfg, path));
     }
     let mut launcher_bus = m.bus.clone();
+    launcher_bus.faults = None; // the launcher is the test harness, never faulted
+    launcher_bus.faults_report = None;
     launcher_bus.transport = transport;
     launcher_bus.zenoh.multicast_scouting = false;
     launcher_bus.zenoh.listen = Vec::new();

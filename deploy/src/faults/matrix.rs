@@ -1,0 +1,445 @@
+//! The fault matrix file (`deploy/faults/matrix.toml`): cases, what each expects, pass criteria.
+//!
+//! ```toml
+//! [defaults]
+//! manifest = "../launch/realtime.toml"   # the graph every case runs (relative to this file)
+//! transports = ["iceoryx2", "zenoh"]     # each case runs once per transport
+//! duration_s = 4.0                       # scenario duration of every run (s)
+//! ts = 1e-3                              # control period of every run (s): 1 kHz realtime
+//! zenoh_port = 17600                     # first Zenoh port; every run takes its own block
+//! timeout_s = 90.0                       # a run that takes longer is killed and fails
+//!
+//! [[case]]
+//! name = "sensor-loss-5pct"
+//! expect = "MAE within 1.5x the fault-free run; gaps counted"
+//! faults = { plant = "sensor-loss-5pct.toml" }   # node name -> fault plan (this folder)
+//! pass = { mae_ratio_max = 1.5 }
+//!
+//! [[case]]
+//! name = "kill-controller"
+//! kill = { node = "controller", at_s = 1.5 }     # SIGKILL, seconds after the plant runs
+//! pass = { exit = "success", restarted = ["controller"] }
+//! ```
+//!
+//! One case (`baseline = true`, no faults) is the fault-free reference: it runs first for each
+//! transport, and `mae_ratio_max` compares with it.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result, bail};
+use sbw_bus::TransportKind;
+use serde::{Deserialize, Serialize};
+
+/// Default matrix of `sbw faults`.
+pub const DEFAULT_MATRIX: &str = "deploy/faults/matrix.toml";
+
+fn default_transports() -> Vec<TransportKind> {
+    vec![TransportKind::Iceoryx2, TransportKind::Zenoh]
+}
+
+/// Settings shared by every case.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Defaults {
+    /// The launch manifest (relative to the matrix file).
+    pub manifest: PathBuf,
+    /// Transports each case runs over.
+    pub transports: Vec<TransportKind>,
+    /// Scenario duration of every run (s).
+    pub duration_s: f64,
+    /// Control period of every run (s); none: the scenario's.
+    pub ts: Option<f64>,
+    /// First Zenoh port; run i uses `zenoh_port + 16 i ..`.
+    pub zenoh_port: u16,
+    /// Wall-time limit of one run (s).
+    pub timeout_s: f64,
+}
+
+impl Default for Defaults {
+    fn default() -> Self {
+        Self {
+            manifest: PathBuf::from("../launch/realtime.toml"),
+            transports: default_transports(),
+            duration_s: 4.0,
+            ts: Some(1e-3),
+            zenoh_port: 17600,
+            timeout_s: 90.0,
+        }
+    }
+}
+
+/// How `sbw run` must end.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ExitExpect {
+    /// Exit status 0: the run completed and printed its metrics.
+    #[default]
+    Success,
+    /// A non-zero status (the launcher stopped the graph and said why).
+    Failure,
+    /// Either (the case checks other things).
+    Any,
+}
+
+/// A bound on the rig side's time to a safe state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SafeWithin {
+    /// Milliseconds.
+    Ms(f64),
+    /// `"watchdog+period"`: the rig-side node's `watchdog_zero_ms` plus one period
+    /// (`period_s`, else the scenario's Ts), read from its config file.
+    Derived(String),
+}
+
+/// Pass criteria of a case. Every case also requires: no panic in any process, no process left
+/// over, the run ended within `timeout_s`, and (for a case with faults) that the fault layer
+/// actually injected something.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Pass {
+    /// How `sbw run` must exit.
+    pub exit: ExitExpect,
+    /// MAE at most this multiple of the fault-free run's (same transport).
+    pub mae_ratio_max: Option<f64>,
+    /// MAE at most this (rad).
+    pub mae_max: Option<f64>,
+    /// The recorder lost nothing that reached the bus: every frame that left a publisher (its
+    /// count and fault counters) is in the MCAP file or was rejected by the E2E check as damaged
+    /// or out of order; no sequence number twice.
+    pub recorder_complete: bool,
+    /// No damaged frame reached a control law: no command or telemetry answers a sample the
+    /// E2E check rejected; receivers counted at least the damaged frames the recorder did not
+    /// record, and no more than were injected.
+    pub e2e: bool,
+    /// Rig side in a safe state (Degraded / SafeState / a timeout or watchdog count) within
+    /// this long after the last command before it.
+    pub safe_within: Option<SafeWithin>,
+    /// Nodes that must report Degraded at least once.
+    pub degraded: Vec<String>,
+    /// Nodes the supervisor must have restarted.
+    pub restarted: Vec<String>,
+    /// Nodes whose input-timeout policy must have acted (`NodeStatus.timeouts` > 0).
+    pub timeouts: Vec<String>,
+}
+
+impl Default for Pass {
+    fn default() -> Self {
+        Self {
+            exit: ExitExpect::Success,
+            mae_ratio_max: None,
+            mae_max: None,
+            recorder_complete: true,
+            e2e: true,
+            safe_within: None,
+            degraded: Vec::new(),
+            restarted: Vec::new(),
+            timeouts: Vec::new(),
+        }
+    }
+}
+
+/// SIGKILL of one node.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Kill {
+    /// Node name.
+    pub node: String,
+    /// Seconds after the plant reported Running.
+    pub at_s: f64,
+}
+
+/// Garbage frames published on every topic of the rig by `sbw faults` itself.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Garbage {
+    /// Seconds after the plant reported Running.
+    #[serde(default = "one")]
+    pub at_s: f64,
+    /// Frames per topic.
+    #[serde(default = "hundred")]
+    pub frames: u32,
+    /// Seed of the bytes.
+    #[serde(default)]
+    pub seed: u64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn hundred() -> u32 {
+    100
+}
+
+/// One scenario of the matrix.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Case {
+    /// Name (`--filter` matches a substring of it).
+    pub name: String,
+    /// The expected behaviour, in words (printed in the table).
+    #[serde(default)]
+    pub expect: String,
+    /// The fault-free reference of the MAE ratios.
+    #[serde(default)]
+    pub baseline: bool,
+    /// Manifest instead of the default one (relative to the matrix file).
+    #[serde(default)]
+    pub manifest: Option<PathBuf>,
+    /// Transports instead of the default ones.
+    #[serde(default)]
+    pub transports: Option<Vec<TransportKind>>,
+    /// Node name → fault plan (relative to the matrix file).
+    #[serde(default)]
+    pub faults: BTreeMap<String, PathBuf>,
+    /// Kill a node during the run.
+    #[serde(default)]
+    pub kill: Option<Kill>,
+    /// Publish garbage on every topic during the run.
+    #[serde(default)]
+    pub garbage: Option<Garbage>,
+    /// Pass criteria.
+    #[serde(default)]
+    pub pass: Pass,
+}
+
+/// A whole matrix file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Matrix {
+    /// Shared settings.
+    #[serde(default)]
+    pub defaults: Defaults,
+    /// The cases, run in this order (the baseline first, whatever its place).
+    #[serde(rename = "case")]
+    pub cases: Vec<Case>,
+}
+
+fn finite_pos(field: &str, v: f64) -> Result<()> {
+    if !(v.is_finite() && v > 0.0) {
+        bail!("{field} = {v}: must be a finite number > 0");
+    }
+    Ok(())
+}
+
+impl Matrix {
+    /// Parses TOML (errors name the file), resolves paths against its folder, validates.
+    pub fn load(path: &Path) -> Result<Self> {
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut m = Self::from_toml(&text).with_context(|| format!("in {}", path.display()))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let fix = |p: &mut PathBuf| {
+            if p.is_relative() {
+                *p = base.join(&*p);
+            }
+        };
+        fix(&mut m.defaults.manifest);
+        for c in &mut m.cases {
+            if let Some(p) = &mut c.manifest {
+                fix(p);
+            }
+            for p in c.faults.values_mut() {
+                fix(p);
+            }
+        }
+        Ok(m)
+    }
+
+    /// Parses TOML and validates (paths stay as written).
+    pub fn from_toml(text: &str) -> Result<Self> {
+        let m: Self = toml::from_str(text).context("parsing the fault matrix")?;
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// Rejects matrices that cannot run, naming the field and the value.
+    pub fn validate(&self) -> Result<()> {
+        let d = &self.defaults;
+        finite_pos("defaults.duration_s", d.duration_s)?;
+        finite_pos("defaults.timeout_s", d.timeout_s)?;
+        if let Some(ts) = d.ts {
+            finite_pos("defaults.ts", ts)?;
+            if ts > d.duration_s {
+                bail!(
+                    "defaults.ts = {ts}: longer than duration_s = {}",
+                    d.duration_s
+                );
+            }
+        }
+        if d.transports.is_empty() {
+            bail!("defaults.transports = []: name at least one transport");
+        }
+        if self.cases.is_empty() {
+            bail!("case: the matrix has no case");
+        }
+        let mut names: Vec<&str> = self.cases.iter().map(|c| c.name.as_str()).collect();
+        names.sort_unstable();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            bail!("case.name = {:?}: used twice", w[0]);
+        }
+        if self.cases.iter().filter(|c| c.baseline).count() > 1 {
+            bail!("case.baseline: more than one baseline case");
+        }
+        let runs = self
+            .cases
+            .iter()
+            .map(|c| self.transports(c).len())
+            .sum::<usize>();
+        if usize::from(d.zenoh_port) + 16 * runs > usize::from(u16::MAX) {
+            bail!(
+                "defaults.zenoh_port = {}: no room for {runs} blocks of 16 ports above it",
+                d.zenoh_port
+            );
+        }
+        for (i, c) in self.cases.iter().enumerate() {
+            let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
+            sbw_schemas::validate_name("case.name", &c.name)
+                .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("name"), c.name))?;
+            if c.transports.as_ref().is_some_and(Vec::is_empty) {
+                bail!("{} = []: name at least one transport", f("transports"));
+            }
+            if self.transports(c).contains(&TransportKind::Inproc) {
+                bail!(
+                    "{} = \"inproc\": cannot connect separate processes",
+                    f("transports")
+                );
+            }
+            if c.baseline && (!c.faults.is_empty() || c.kill.is_some() || c.garbage.is_some()) {
+                bail!(
+                    "{}: a baseline case has no faults, kill or garbage",
+                    f("baseline")
+                );
+            }
+            if let Some(k) = &c.kill {
+                if !(k.at_s.is_finite() && k.at_s >= 0.0) {
+                    bail!(
+                        "{} = {}: must be a finite number >= 0",
+                        f("kill.at_s"),
+                        k.at_s
+                    );
+                }
+                sbw_schemas::validate_name("node", &k.node)
+                    .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("kill.node"), k.node))?;
+            }
+            if let Some(g) = &c.garbage {
+                if !(g.at_s.is_finite() && g.at_s >= 0.0) {
+                    bail!(
+                        "{} = {}: must be a finite number >= 0",
+                        f("garbage.at_s"),
+                        g.at_s
+                    );
+                }
+                if g.frames == 0 {
+                    bail!("{} = 0: must be at least 1", f("garbage.frames"));
+                }
+            }
+            let p = &c.pass;
+            for (field, v) in [
+                ("pass.mae_ratio_max", p.mae_ratio_max),
+                ("pass.mae_max", p.mae_max),
+            ] {
+                if let Some(v) = v {
+                    finite_pos(&f(field), v)?;
+                }
+            }
+            match &p.safe_within {
+                Some(SafeWithin::Ms(v)) => finite_pos(&f("pass.safe_within"), *v)?,
+                Some(SafeWithin::Derived(s)) if s != "watchdog+period" => bail!(
+                    "{} = {s:?}: must be a number of ms or \"watchdog+period\"",
+                    f("pass.safe_within")
+                ),
+                _ => {}
+            }
+            if p.mae_ratio_max.is_some() && !self.cases.iter().any(|c| c.baseline) {
+                bail!(
+                    "{}: needs a case with baseline = true",
+                    f("pass.mae_ratio_max")
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The transports of a case.
+    pub fn transports<'a>(&'a self, c: &'a Case) -> &'a [TransportKind] {
+        c.transports.as_deref().unwrap_or(&self.defaults.transports)
+    }
+
+    /// The manifest of a case.
+    pub fn manifest<'a>(&'a self, c: &'a Case) -> &'a Path {
+        c.manifest.as_deref().unwrap_or(&self.defaults.manifest)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MIN: &str = "[[case]]\nname = \"base\"\nbaseline = true\n";
+
+    #[test]
+    fn minimal_matrix_has_paper_friendly_defaults() {
+        let m = Matrix::from_toml(MIN).unwrap();
+        assert_eq!(m.defaults.transports, default_transports());
+        assert_eq!(m.cases[0].pass.exit, ExitExpect::Success);
+        assert!(m.cases[0].pass.recorder_complete && m.cases[0].pass.e2e);
+    }
+
+    #[test]
+    fn bad_values_are_named() {
+        let e = |t: &str| Matrix::from_toml(t).unwrap_err().to_string();
+        let err = e(&format!("[defaults]\nduration_s = nan\n{MIN}"));
+        assert!(err.contains("defaults.duration_s = NaN"), "{err}");
+        let err = e(&format!("{MIN}[[case]]\nname = \"base\"\n"));
+        assert!(err.contains("used twice"), "{err}");
+        let err = e(&format!(
+            "{MIN}[[case]]\nname = \"k\"\nkill = {{ node = \"controller\", at_s = -1 }}\n"
+        ));
+        assert!(err.contains("case[1] (k).kill.at_s = -1"), "{err}");
+        let err = e(&format!(
+            "{MIN}[[case]]\nname = \"s\"\npass = {{ safe_within = \"soon\" }}\n"
+        ));
+        assert!(err.contains("pass.safe_within = \"soon\""), "{err}");
+        let err = e("[[case]]\nname = \"r\"\npass = { mae_ratio_max = 1.5 }\n");
+        assert!(err.contains("needs a case with baseline"), "{err}");
+        let err = e(&format!(
+            "{MIN}[[case]]\nname = \"t\"\ntransports = [\"inproc\"]\n"
+        ));
+        assert!(err.contains("inproc"), "{err}");
+        assert!(Matrix::from_toml(&format!("{MIN}colour = 1\n")).is_err());
+        assert!(Matrix::from_toml(&format!("{MIN}[case.pass]\nmae = 1\n")).is_err());
+    }
+
+    #[test]
+    fn safe_within_takes_ms_or_the_derived_bound() {
+        let m = Matrix::from_toml(&format!(
+            "{MIN}[[case]]\nname = \"a\"\npass = {{ safe_within = 21 }}\n[[case]]\nname = \"b\"\npass = {{ safe_within = \"watchdog+period\" }}\n"
+        ))
+        .unwrap();
+        assert_eq!(m.cases[1].pass.safe_within, Some(SafeWithin::Ms(21.0)));
+        assert_eq!(
+            m.cases[2].pass.safe_within,
+            Some(SafeWithin::Derived("watchdog+period".into()))
+        );
+    }
+
+    #[test]
+    fn shipped_matrix_loads_and_its_plans_exist() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/matrix.toml");
+        let m = Matrix::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
+        for c in &m.cases {
+            for (node, plan) in &c.faults {
+                let text = std::fs::read_to_string(plan)
+                    .unwrap_or_else(|e| panic!("{} {node}: {}: {e}", c.name, plan.display()));
+                sbw_bus::FaultPlan::from_toml(&text)
+                    .unwrap_or_else(|e| panic!("{}: {e}", plan.display()));
+            }
+        }
+        assert!(m.cases.iter().any(|c| c.baseline));
+        assert!(m.cases.iter().any(|c| c.garbage.is_some()));
+        assert!(m.cases.iter().filter(|c| c.kill.is_some()).count() >= 3);
+    }
+}
