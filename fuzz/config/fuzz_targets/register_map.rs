@@ -1,0 +1,11 @@
+//! Any text as a Modbus register map: parsing and validation never panic.
+#![no_main]
+
+use libfuzzer_sys::fuzz_target;
+
+fuzz_target!(|data: &[u8]| {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
+    let _ = sbw_bridge::regmap::RegisterMap::from_toml(text);
+});
