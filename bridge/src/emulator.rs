@@ -270,6 +270,18 @@ pub struct EmulatorSnapshot {
     pub unanswered: u64,
     /// Times the bridge enabled the drive (rising edges seen by the model).
     pub enables: u64,
+    /// Wall time since the emulator started [s] (monotonic clock), when the snapshot was taken.
+    pub wall_s: f64,
+    /// Wall time [s] of the last write after which the drive was commanded a non-zero torque
+    /// (enable coil on and set-point ≠ 0). None: never.
+    pub last_torque_command_s: Option<f64>,
+    /// Wall time [s] of the write that made the commanded torque zero (set-point 0 or enable
+    /// off) after it was non-zero; None while it is non-zero. With the kill time of a
+    /// controller, this gives the watchdog's firing time as the drive sees it.
+    pub torque_zero_since_s: Option<f64>,
+    /// Wall time [s] of the write that switched the enable coil off after it was on; None while
+    /// it is on.
+    pub disabled_since_s: Option<f64>,
 }
 
 #[derive(Debug)]
@@ -277,6 +289,33 @@ struct Shared {
     bank: Bank,
     snap: EmulatorSnapshot,
     fault_injected: bool,
+    /// Wall-clock origin of the `*_s` event times.
+    start: Instant,
+    /// The enable coil has been written on at least once.
+    coil_was_on: bool,
+}
+
+impl Shared {
+    /// Records when the commanded torque and the enable coil change, as the bridge writes them.
+    fn note_writes(&mut self, map: &RegisterMap) {
+        let now = self.start.elapsed().as_secs_f64();
+        let enable = self.bank.get_flag(&map.drive.enable);
+        let torque = self.bank.get_number(&map.drive.torque_setpoint, map);
+        if enable && torque != 0.0 {
+            self.snap.last_torque_command_s = Some(now);
+            self.snap.torque_zero_since_s = None;
+        } else if self.snap.last_torque_command_s.is_some()
+            && self.snap.torque_zero_since_s.is_none()
+        {
+            self.snap.torque_zero_since_s = Some(now);
+        }
+        if enable {
+            self.coil_was_on = true;
+            self.snap.disabled_since_s = None;
+        } else if self.coil_was_on && self.snap.disabled_since_s.is_none() {
+            self.snap.disabled_since_s = Some(now);
+        }
+    }
 }
 
 fn lock(m: &Mutex<Shared>) -> MutexGuard<'_, Shared> {
@@ -380,6 +419,15 @@ impl Service {
             s.snap.exceptions += 1;
         }
         apply_fault_reset(&mut s, &self.map);
+        if matches!(
+            r,
+            Ok(Response::WriteSingleCoil(..)
+                | Response::WriteMultipleCoils(..)
+                | Response::WriteSingleRegister(..)
+                | Response::WriteMultipleRegisters(..))
+        ) {
+            s.note_writes(&self.map);
+        }
         r.map(Some)
     }
 }
@@ -515,6 +563,8 @@ impl EmulatorHandle {
             bank: Bank::new(),
             snap: EmulatorSnapshot::default(),
             fault_injected: false,
+            start: Instant::now(),
+            coil_was_on: false,
         }));
         // Initial sensor reading before anyone asks.
         {
@@ -698,7 +748,16 @@ impl EmulatorHandle {
 
     /// Current state.
     pub fn snapshot(&self) -> EmulatorSnapshot {
-        lock(&self.shared).snap
+        let s = lock(&self.shared);
+        EmulatorSnapshot {
+            wall_s: s.start.elapsed().as_secs_f64(),
+            ..s.snap
+        }
+    }
+
+    /// Wall time since the start [s]: the clock of the snapshot's `*_s` event times.
+    pub fn elapsed_s(&self) -> f64 {
+        lock(&self.shared).start.elapsed().as_secs_f64()
     }
 
     /// Stops the servers and the model and returns the final state.

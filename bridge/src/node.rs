@@ -14,10 +14,15 @@
 //! disabled, `Stopped` is published and a [`BridgeReport`] is returned (and written as JSON to
 //! `result` when set).
 //!
-//! NodeStatus has no field for the envelope's intervention counters: they are in the report,
-//! and the envelope state maps to the node state (Running → Running, watchdog zero stage →
-//! Degraded, disabled before the first Enable → Ready, watchdog-disabled, e-stop and drive
-//! fault → SafeState).
+//! `NodeStatus.interventions` carries the envelope's counters (the wire type itself),
+//! `NodeStatus.timeouts` the periods in which the command watchdog held the output (zero-torque
+//! or disabled stage), and the envelope state maps to the node state (Running → Running,
+//! watchdog zero stage → Degraded, disabled before the first Enable → Ready, watchdog-disabled,
+//! e-stop and drive fault → SafeState). The status header's `sim_time_ns` is k·P, so a launcher
+//! can show progress.
+//!
+//! [`run_with`] calls an observer once per period with the sample and the envelope's output:
+//! `sbw node bridge` scores the measured angle against a scenario's reference through it.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -30,12 +35,13 @@ use sbw_schemas::{
 };
 use serde::{Deserialize, Serialize};
 
-use crate::envelope::{EnvelopeState, InterventionCounters};
+use crate::envelope::{EnvelopeOutput, EnvelopeState, InterventionCounters};
 use crate::error::ConfigError;
 use crate::hw::SharedDevice;
 use crate::modbus::{ModbusConfig, ModbusDevice, ModbusStats};
 use crate::regmap::RegisterMap;
-use crate::rig::{HwCounters, Rig, RigConfig};
+use crate::rig::{AngleSample, HwCounters, Rig, RigConfig};
+use crate::stats::{LatencyStats, LatencySummary};
 
 /// When the loop starts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -92,6 +98,14 @@ pub struct BridgeNodeConfig {
     /// Where to write the report (JSON; relative to this file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub result: Option<PathBuf>,
+    /// A scenario to score the run against (relative to this file). The bridge crate only
+    /// resolves the path; `sbw node bridge` computes the scenario's metrics on the measured
+    /// angle with its reference at t_k = k·P.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario: Option<PathBuf>,
+    /// Name of the controller on the other side of the bus, for reports (`sbw run` sets it).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub controller: Option<String>,
 }
 
 fn default_name() -> String {
@@ -121,6 +135,9 @@ impl BridgeNodeConfig {
         cfg.register_map = dir.join(&cfg.register_map);
         if let Some(r) = &cfg.result {
             cfg.result = Some(dir.join(r));
+        }
+        if let Some(r) = &cfg.scenario {
+            cfg.scenario = Some(dir.join(r));
         }
         let map_text = std::fs::read_to_string(&cfg.register_map).map_err(|e| {
             ConfigError::invalid("register_map", cfg.register_map.display(), e.to_string())
@@ -175,6 +192,14 @@ pub struct BridgeReport {
     pub deadline_misses: u64,
     /// Periods without the command answering their sample in time.
     pub late_commands: u64,
+    /// Periods in which the watchdog held the output (zero-torque or disabled stage).
+    pub watchdog_periods: u64,
+    /// Wall time of the loop [s].
+    pub wall_s: f64,
+    /// Sample published → the command answering it received [µs].
+    pub command_rtt: LatencySummary,
+    /// Wake-up lateness of the periods (actual − ideal start) [µs].
+    pub jitter: LatencySummary,
     /// Commands received (OK by the end-to-end checks).
     pub commands: u64,
     /// Envelope interventions.
@@ -225,11 +250,36 @@ fn node_state(s: EnvelopeState) -> NodeState {
     }
 }
 
+/// One period as the observer of [`run_with`] sees it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PeriodRecord {
+    /// Period index k (sample k, sequence counter of its SensorSample before wrapping).
+    pub k: u64,
+    /// t_k = k·P [s].
+    pub t: f64,
+    /// The angle read in this period (raw and conditioned).
+    pub sample: AngleSample,
+    /// What the envelope sent to the drive.
+    pub output: EnvelopeOutput,
+    /// Whether the command answering sample k arrived in time.
+    pub answered: bool,
+}
+
 /// Runs the node until Stop, `stop`, or `max_steps`.
 pub fn run(
     config: &BridgeNodeConfig,
     map: RegisterMap,
     stop: &AtomicBool,
+) -> Result<BridgeReport, NodeError> {
+    run_with(config, map, stop, &mut |_| {})
+}
+
+/// [`run`], calling `observe` after every period (keep it short: it runs inside the period).
+pub fn run_with(
+    config: &BridgeNodeConfig,
+    map: RegisterMap,
+    stop: &AtomicBool,
+    observe: &mut dyn FnMut(&PeriodRecord),
 ) -> Result<BridgeReport, NodeError> {
     config.validate()?;
     let drive = ModbusDevice::new(config.drive.clone(), map)?;
@@ -237,13 +287,13 @@ pub fn run(
         None => {
             let (d, s) = SharedDevice::pair(drive);
             let mut r = Rig::new(config.bench, d, s)?;
-            let mut rep = run_loop(config, &mut r, stop)?;
+            let mut rep = run_loop(config, &mut r, stop, observe)?;
             rep.drive_modbus = r.drive().with(|d| d.stats());
             rep
         }
         Some(sc) => {
             let mut r = Rig::new(config.bench, drive, ModbusDevice::new(sc.clone(), map)?)?;
-            let mut rep = run_loop(config, &mut r, stop)?;
+            let mut rep = run_loop(config, &mut r, stop, observe)?;
             rep.drive_modbus = r.drive().stats();
             rep.sensor_modbus = Some(r.sensor().stats());
             rep
@@ -268,6 +318,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
     config: &BridgeNodeConfig,
     rig: &mut Rig<D, S>,
     stop: &AtomicBool,
+    observe: &mut dyn FnMut(&PeriodRecord),
 ) -> Result<BridgeReport, NodeError> {
     let bus = Bus::new(&config.bus, config.node_id)?;
     let topic = |s| {
@@ -290,17 +341,20 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
     let mut report = BridgeReport::default();
     let heartbeat = Duration::from_millis(config.heartbeat_ms);
     let mut next_beat = Instant::now();
-    let mut beat =
-        |status: &mut NodeStatus, e2e: sbw_schemas::E2eCounters, published: u64, force: bool| {
-            if force || Instant::now() >= next_beat {
-                status.heartbeat = status.heartbeat.wrapping_add(1);
-                status.uptime_ms = t_start.elapsed().as_millis() as u64;
-                status.e2e = e2e;
-                status.published = published;
-                let _ = status_pub.publish(status, 0);
-                next_beat = Instant::now() + heartbeat;
-            }
-        };
+    let mut beat = |status: &mut NodeStatus,
+                    e2e: sbw_schemas::E2eCounters,
+                    published: u64,
+                    sim_ns: u64,
+                    force: bool| {
+        if force || Instant::now() >= next_beat {
+            status.heartbeat = status.heartbeat.wrapping_add(1);
+            status.uptime_ms = t_start.elapsed().as_millis() as u64;
+            status.e2e = e2e;
+            status.published = published;
+            let _ = status_pub.publish(status, sim_ns);
+            next_beat = Instant::now() + heartbeat;
+        }
+    };
     let mine = |c: &Control| c.target.is_none_or(|t| t == config.node_id);
     // Wait for Start.
     let mut stopped = false;
@@ -316,7 +370,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             }
             let mut e2e = *command_sub.counters();
             e2e.add(control_sub.counters());
-            beat(&mut status, e2e, sensor_pub.published(), false);
+            beat(&mut status, e2e, sensor_pub.published(), 0, false);
             if let Some(c) =
                 control_sub.recv_deadline(Instant::now() + Duration::from_millis(20))?
             {
@@ -339,11 +393,23 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             }
         }
     }
+    // The controller must be subscribed before sample 0 (the launcher's Start comes after every
+    // node announced Ready, but a hand-started bridge may be first).
+    if !stopped && config.start == BridgeStart::OnControl {
+        let until = Instant::now() + Duration::from_secs_f64(config.start_timeout_s);
+        if !sensor_pub.wait_for_subscribers(until)? {
+            return Err(NodeError::StartTimeout(config.start_timeout_s));
+        }
+    }
     let period = Duration::from_secs_f64(config.bench.safety.period_s);
+    let cap = config.max_steps.map_or(1 << 20, |m| m.min(1 << 22) as usize);
+    let mut rtt = LatencyStats::new(cap);
+    let mut jitter = LatencyStats::new(cap);
     let t0 = Instant::now();
     let mut k: u64 = 0;
     while !stopped && !stop.load(Ordering::Relaxed) && config.max_steps.is_none_or(|m| k < m) {
         let tick = t0 + period.mul_f64(k as f64);
+        jitter.record(Instant::now().saturating_duration_since(tick).as_nanos() as u64);
         // 1. control.
         while let Some(c) = control_sub.try_recv()? {
             if !mine(&c.message) {
@@ -373,6 +439,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         };
         let sim_ns = (k as f64 * config.bench.safety.period_s * 1e9) as u64;
         let seq = sensor_pub.publish(&sample, sim_ns)?;
+        let sent = Instant::now();
         // 3. the answer.
         let deadline = tick + period.mul_f64(0.8);
         let mut answered = false;
@@ -383,6 +450,9 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
                     report.commands += 1;
                     let _ = rig.envelope_mut().on_command(&c.message, seq, clock());
                     answered = c.message.answers == seq;
+                    if answered {
+                        rtt.record(sent.elapsed().as_nanos() as u64);
+                    }
                 }
             }
         }
@@ -391,12 +461,27 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         }
         // 4. apply.
         let out = rig.apply(clock());
+        if matches!(
+            out.state,
+            EnvelopeState::WatchdogZero | EnvelopeState::WatchdogDisabled
+        ) {
+            report.watchdog_periods += 1;
+        }
+        observe(&PeriodRecord {
+            k,
+            t: k as f64 * config.bench.safety.period_s,
+            sample: s,
+            output: out,
+            answered,
+        });
         status.state = node_state(out.state);
         status.late = report.late_commands;
         status.deadline_misses = report.deadline_misses;
+        status.timeouts = report.watchdog_periods;
+        status.interventions = *rig.envelope().counters();
         let mut e2e = *command_sub.counters();
         e2e.add(control_sub.counters());
-        beat(&mut status, e2e, sensor_pub.published(), false);
+        beat(&mut status, e2e, sensor_pub.published(), sim_ns, false);
         k += 1;
         // 5. pace.
         let next = t0 + period.mul_f64(k as f64);
@@ -408,11 +493,17 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         }
     }
     rig.shutdown();
+    report.wall_s = t0.elapsed().as_secs_f64();
     status.state = NodeState::Stopped;
+    status.interventions = *rig.envelope().counters();
+    status.timeouts = report.watchdog_periods;
     let mut e2e = *command_sub.counters();
     e2e.add(control_sub.counters());
-    beat(&mut status, e2e, sensor_pub.published(), true);
+    let sim_ns = (k as f64 * config.bench.safety.period_s * 1e9) as u64;
+    beat(&mut status, e2e, sensor_pub.published(), sim_ns, true);
     report.steps = k;
+    report.command_rtt = rtt.summary();
+    report.jitter = jitter.summary();
     report.interventions = *rig.envelope().counters();
     report.hw = *rig.hw_counters();
     report.e2e = e2e;

@@ -9,6 +9,8 @@ pub struct LatencySummary {
     pub count: u64,
     /// Median [µs].
     pub p50_us: f64,
+    /// 90th percentile [µs].
+    pub p90_us: f64,
     /// 99th percentile [µs].
     pub p99_us: f64,
     /// Largest over the whole run [µs].
@@ -67,6 +69,7 @@ impl LatencyStats {
         LatencySummary {
             count: self.count,
             p50_us: rank(0.50),
+            p90_us: rank(0.90),
             p99_us: rank(0.99),
             max_us: self.max_ns as f64 / 1e3,
         }

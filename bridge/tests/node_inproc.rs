@@ -13,7 +13,8 @@ use sbw_bridge::rig::RigConfig;
 use sbw_bridge::{KalmanConfig, SafetyConfig};
 use sbw_bus::{Bus, BusConfig};
 use sbw_schemas::{
-    ActuatorCommand, CommandMode, Control, ControlCommand, SensorSample, Signal, Topic,
+    ActuatorCommand, CommandMode, Control, ControlCommand, NodeState, NodeStatus, SensorSample,
+    Signal, Topic,
 };
 
 const MAP: &str = include_str!("../../deploy/bridge/bench-map.toml");
@@ -79,6 +80,8 @@ fn setup(domain: &str) -> (EmulatorHandle, BridgeNodeConfig, RegisterMap, BusCon
         },
         bus: bus.clone(),
         result: None,
+        scenario: None,
+        controller: None,
     };
     (emu, cfg, map, bus)
 }
@@ -196,6 +199,10 @@ fn node_closes_the_loop_then_estop_latches_then_stop() {
 #[test]
 fn node_watchdog_when_the_controller_falls_silent() {
     let (emu, cfg, map, bus) = setup("bridge-node-watchdog");
+    let status_bus = Bus::new(&bus, 77).unwrap();
+    let mut status = status_bus
+        .subscriber::<NodeStatus>(&Topic::status("t", "bridge").unwrap())
+        .unwrap();
     let node = run_node(cfg, map);
     let emu_ref = &emu;
     let mut silent_since = None;
@@ -224,6 +231,20 @@ fn node_watchdog_when_the_controller_falls_silent() {
     );
     assert!(!snap.enabled && snap.applied_torque == 0.0, "{snap:?}");
     assert!(report.late_commands > 0);
+    // The published status carries the envelope's counters and the watchdog periods.
+    let mut last = None;
+    while let Some(m) = status.try_recv().unwrap() {
+        last = Some(m.message);
+    }
+    let last = last.expect("status published");
+    assert_eq!(last.state, NodeState::Stopped);
+    assert_eq!(last.interventions, report.interventions);
+    assert_eq!(last.timeouts, report.watchdog_periods);
+    assert!(report.watchdog_periods > 0, "{report:?}");
+    // The drive saw the zero stage first, then the disable.
+    let zero = snap.torque_zero_since_s.expect("torque went to zero");
+    let last_cmd = snap.last_torque_command_s.expect("torque was commanded");
+    assert!(zero > last_cmd && snap.disabled_since_s.unwrap() >= zero, "{snap:?}");
 }
 
 #[test]

@@ -94,14 +94,24 @@ Examples:\n  sbw sweep deploy/scenarios/paper-env1.toml --vary ts=1e-4,2e-4,5e-4
     },
     /// Launch the process graph of a manifest: plant, controller, recorder as OS processes.
     #[command(
-        after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml"
+        after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml\n  sbw run deploy/launch/bench-emulated.toml   # controller - bus - bridge - Modbus TCP - emulated bench, vs Table 5"
     )]
     Run(crate::launch::RunArgs),
-    /// Run one node (plant, controller, recorder) of a deployment.
+    /// Run one node (plant, controller, recorder, bridge, emulator) of a deployment.
     #[command(
-        after_help = "Examples:\n  sbw node plant --config deploy/nodes/plant.toml\n  sbw node controller --config deploy/nodes/controller.toml"
+        after_help = "Examples:\n  sbw node plant --config deploy/nodes/plant.toml\n  sbw node controller --config deploy/nodes/controller.toml\n  sbw node bridge --config deploy/bridge/bench-emulated.toml   # to a servo bench over Modbus\n  sbw node emulator --config deploy/emulator/bench.toml       # same as `sbw emulator`"
     )]
     Node(crate::node::NodeArgs),
+    /// Emulate the Section 6 bench: a Modbus TCP/RTU servo drive and angle sensor around the plant model.
+    #[command(
+        long_about = "Emulates the paper's Section 6 bench on this machine: a Modbus TCP and/or RTU server (on a \
+serial device or a pseudo-terminal pair it creates) that behaves like a servo drive in torque mode and a \
+linear potentiometer read by a 16-bit ADC, laid out by the bridge's register map, with the scenario's \
+plant model stepping in real time. `sbw node bridge` talks to it as to the real bench. Runs until SIGINT / \
+SIGTERM (or --duration); prints `listening tcp=ADDR rtu=PATH` on stdout once it serves.",
+        after_help = "Examples:\n  sbw emulator --config deploy/emulator/bench.toml\n  sbw emulator --config deploy/emulator/bench-rtu.toml   # RTU on a pty, linked at /tmp/sbw-bench.pty\n  sbw emulator --config deploy/emulator/bench.toml --tcp 127.0.0.1:0 --duration 10 --json"
+    )]
+    Emulator(crate::emulator::EmulatorArgs),
     /// Metrics and plots from an MCAP recording.
     #[command(
         after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json"
@@ -151,6 +161,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         ),
         Command::Run(a) => crate::launch::cli(a),
         Command::Node(a) => crate::node::command(a.role, &a.config),
+        Command::Emulator(a) => crate::emulator::cli(a),
         Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
         Command::Bench(b) => crate::bench_loop::cli(b),
         Command::Faults(a) => crate::faults::cli(a),

@@ -4,7 +4,9 @@
 pub mod bench_loop;
 pub mod cli;
 pub mod faults;
+pub mod emulator;
 pub mod fuzzy_bridge;
+pub mod hil;
 pub mod launch;
 pub mod node;
 pub mod output;

@@ -160,9 +160,15 @@ impl Manifest {
                 bail!("{field} = {v}: must be a finite number > 0");
             }
         }
-        let plants = self.nodes.iter().filter(|n| n.role == Role::Plant).count();
+        let plants = self
+            .nodes
+            .iter()
+            .filter(|n| matches!(n.role, Role::Plant | Role::Bridge))
+            .count();
         if plants != 1 {
-            bail!("node: {plants} nodes with role = \"plant\"; a graph needs exactly one rig side");
+            bail!(
+                "node: {plants} nodes with role = \"plant\" or \"bridge\"; a graph needs exactly one rig side"
+            );
         }
         let mut names: Vec<&str> = self.nodes.iter().map(ManifestNode::name).collect();
         names.sort_unstable();
@@ -197,7 +203,18 @@ mod tests {
             if p.extension().is_some_and(|e| e == "toml") {
                 let m = Manifest::load(&p).unwrap_or_else(|e| panic!("{}: {e:#}", p.display()));
                 for node in &m.nodes {
-                    crate::node::NodeConfig::load(&node.config).unwrap();
+                    match node.role {
+                        Role::Bridge => {
+                            sbw_bridge::node::BridgeNodeConfig::load(&node.config)
+                                .unwrap_or_else(|e| panic!("{}: {e}", node.config.display()));
+                        }
+                        Role::Emulator => {
+                            crate::emulator::load(&node.config).unwrap();
+                        }
+                        _ => {
+                            crate::node::NodeConfig::load(&node.config).unwrap();
+                        }
+                    }
                 }
                 n += 1;
             }

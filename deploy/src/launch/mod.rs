@@ -81,7 +81,10 @@ pub struct Outcome {
 /// The completed node configs of a launch, written into `run_dir`.
 #[derive(Debug)]
 struct Plan {
-    nodes: Vec<(ManifestNode, NodeConfig, PathBuf)>,
+    /// Bus nodes (a bridge has its own config format: None).
+    nodes: Vec<(ManifestNode, Option<NodeConfig>, PathBuf)>,
+    /// Emulators (no bus): started first, waited for until their Modbus port or pty is up.
+    emulators: Vec<crate::hil::PlannedEmulator>,
     launcher_bus: sbw_bus::BusConfig,
     rig: String,
     result: PathBuf,
@@ -108,7 +111,7 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
     let nodes: Vec<&ManifestNode> = m
         .nodes
         .iter()
-        .filter(|n| !(o.no_recorder && n.role == Role::Recorder))
+        .filter(|n| !(o.no_recorder && n.role == Role::Recorder) && n.role != Role::Emulator)
         .collect();
     let names: Vec<String> = nodes.iter().map(|n| n.name().to_owned()).collect();
     let endpoint = |i: usize| format!("tcp/127.0.0.1:{}", usize::from(port) + i);
@@ -120,7 +123,10 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
     let mut recording = None;
     let mut planned = Vec::new();
     for (i, n) in nodes.iter().enumerate() {
-        let mut cfg = NodeConfig::load(&n.config)?;
+        let mut cfg = match n.role {
+            Role::Bridge => crate::hil::placeholder_node_config(),
+            _ => NodeConfig::load(&n.config)?,
+        };
         cfg.name = n.name().to_owned();
         cfg.rig = rig.clone();
         cfg.node_id = i as u32 + 1;
@@ -162,7 +168,26 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
                 cfg.recorder.nodes = names.clone();
                 recording = Some(file);
             }
-            Role::Controller | Role::Echo => {}
+            Role::Controller | Role::Echo | Role::Emulator => {}
+            Role::Bridge => {
+                let path = run_dir.join(format!("{}.toml", cfg.name));
+                crate::hil::plan_bridge(
+                    mode,
+                    &n.config,
+                    &cfg.name,
+                    &rig,
+                    cfg.node_id,
+                    &scenario_path,
+                    m.controller,
+                    cfg.bus.clone(),
+                    &result,
+                    o.max_steps,
+                    &path,
+                )
+                .with_context(|| format!("node {}", cfg.name))?;
+                planned.push(((*n).clone(), None, path));
+                continue;
+            }
         }
         cfg.validate()
             .with_context(|| format!("node {} ({})", cfg.name, n.config.display()))?;
@@ -172,7 +197,7 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
             toml::to_string(&cfg).context("serialising a node config")?,
         )
         .with_context(|| format!("writing {}", path.display()))?;
-        planned.push(((*n).clone(), cfg, path));
+        planned.push(((*n).clone(), Some(cfg), path));
     }
     let mut launcher_bus = m.bus.clone();
     launcher_bus.faults = None; // the launcher is the test harness, never faulted
@@ -185,8 +210,19 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
         (PlantMode::Realtime, Some(s)) => s.min(scenario.steps()),
         _ => scenario.steps(),
     };
+    let emulators = m
+        .nodes
+        .iter()
+        .filter(|n| n.role == Role::Emulator)
+        .map(|n| {
+            let out = run_dir.join(format!("{}.toml", n.name()));
+            crate::hil::plan_emulator(&n.config, n.name(), &scenario_path, &out)
+                .with_context(|| format!("node {}", n.name()))
+        })
+        .collect::<Result<Vec<_>>>()?;
     Ok(Plan {
         nodes: planned,
+        emulators,
         launcher_bus,
         rig,
         result,
@@ -223,6 +259,13 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     }
     let mut control = bus.publisher::<Control>(&Topic::new(&plan.rig, Signal::Control)?)?;
 
+    // Emulators first (no bus): a bridge connects to its drive when it starts.
+    let mut emulators = Children::default();
+    let up_by = Instant::now() + Duration::from_secs_f64(m.start_timeout_s);
+    for e in &plan.emulators {
+        emulators.start(&exe, &e.name, Role::Emulator, &e.path)?;
+        crate::hil::wait_emulator(e, up_by, || !emulators.poll().is_empty())?;
+    }
     let mut children = Children::default();
     for (n, _, path) in &plan.nodes {
         children.start(&exe, n.name(), n.role, path)?;
@@ -230,8 +273,8 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     let plant_ix = plan
         .nodes
         .iter()
-        .position(|(n, _, _)| n.role == Role::Plant)
-        .context("no plant node")?;
+        .position(|(n, _, _)| matches!(n.role, Role::Plant | Role::Bridge))
+        .context("no rig-side node (plant or bridge)")?;
 
     // Ready handshake.
     let deadline = Instant::now() + Duration::from_secs_f64(m.start_timeout_s);
@@ -345,6 +388,13 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
                 bail!("{msg}; the graph was stopped (restart = {:?})", n.restart);
             }
         }
+        if let Some(&i) = emulators.poll().first() {
+            let p = &emulators.procs[i];
+            let msg = format!("emulator {} exited ({:?})", p.name, p.status);
+            control.publish(&stopc, 0)?;
+            children.shut_down(Duration::from_secs_f64(m.stop_timeout_s));
+            bail!("{msg}; the graph was stopped");
+        }
         if plant_exit.is_some() {
             break;
         }
@@ -359,6 +409,9 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     // The plant sent Stop; send it again for nodes that joined late, then reap.
     control.publish(&stopc, 0)?;
     children.shut_down(Duration::from_secs_f64(m.stop_timeout_s));
+    // Emulators serve until told to stop.
+    emulators.signal_all(rustix::process::Signal::TERM);
+    emulators.shut_down(Duration::from_secs_f64(m.stop_timeout_s));
     let exits: Vec<(String, Option<std::process::ExitStatus>)> = children
         .procs
         .iter()
@@ -417,6 +470,8 @@ pub fn command(manifest: &Path, o: &LaunchOptions, json: bool) -> Result<ExitCod
             eprintln!("recording: {}", rec.display());
         }
     }
+    // The bridge's figures (Modbus times, interventions) when the rig side was a bridge.
+    let bridge = crate::hil::bridge_lines(&outcome.run_dir.join("plant-result.json"));
     let _ = std::fs::remove_dir_all(&outcome.run_dir);
     let mut stdout = std::io::stdout().lock();
     if json {
@@ -430,6 +485,13 @@ pub fn command(manifest: &Path, o: &LaunchOptions, json: bool) -> Result<ExitCod
                 "realtime {:.0} Hz: {} deadline misses ({} overruns), {} late commands, jitter p99 {:.1} µs",
                 rt.rate_hz, rt.deadline_misses, rt.overruns, rt.late, rt.jitter.p99_us
             )?;
+        }
+        if !bridge.is_empty() {
+            write!(stdout, "{bridge}")?;
+            let what = "measured angle, emulated bench";
+            if let Some(t) = crate::hil::paper_comparison(&result, what) {
+                write!(stdout, "{t}")?;
+            }
         }
     }
     if outcome.plant.interrupted {

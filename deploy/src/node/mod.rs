@@ -52,6 +52,11 @@ pub enum Role {
     Recorder,
     /// Republishes sensor frames on the command topic unchanged (`sbw bench` raw round trip).
     Echo,
+    /// The rig side on a servo bench: sensor samples from and torque to the drive over Modbus,
+    /// through the safety envelope (config: sbw_bridge::node::BridgeNodeConfig).
+    Bridge,
+    /// The emulated bench (no bus): Modbus server around the plant model (`sbw emulator`).
+    Emulator,
 }
 
 impl Role {
@@ -62,6 +67,8 @@ impl Role {
             Role::Controller => "controller",
             Role::Recorder => "recorder",
             Role::Echo => "echo",
+            Role::Bridge => "bridge",
+            Role::Emulator => "emulator",
         }
     }
 
@@ -71,7 +78,8 @@ impl Role {
             Role::Plant => sbw_schemas::NodeRole::Plant,
             Role::Controller => sbw_schemas::NodeRole::Controller,
             Role::Recorder => sbw_schemas::NodeRole::Recorder,
-            Role::Echo => sbw_schemas::NodeRole::Other,
+            Role::Echo | Role::Emulator => sbw_schemas::NodeRole::Other,
+            Role::Bridge => sbw_schemas::NodeRole::Bridge,
         }
     }
 }
@@ -146,6 +154,12 @@ fn die_with_launcher() -> Result<()> {
 /// `sbw node ROLE --config FILE`.
 pub fn command(role: Role, config: &Path) -> Result<ExitCode> {
     die_with_launcher()?;
+    // Their own config formats (and signal handling).
+    match role {
+        Role::Bridge => return crate::hil::bridge_node(config),
+        Role::Emulator => return crate::emulator::command(config, None, None, false),
+        _ => {}
+    }
     let stop = StopFlag::install()?;
     let cfg = NodeConfig::load(config)?;
     tracing::info!(role = %role, rig = %cfg.rig, name = %cfg.name, transport = %cfg.bus.transport, "node starting");
@@ -154,6 +168,7 @@ pub fn command(role: Role, config: &Path) -> Result<ExitCode> {
         Role::Controller => controller::run(&cfg, &stop),
         Role::Recorder => recorder::run(&cfg, &stop),
         Role::Echo => crate::bench_loop::echo(&cfg, &stop),
+        Role::Bridge | Role::Emulator => anyhow::bail!("role {role}: handled above"),
     }
 }
 
