@@ -5,7 +5,7 @@
 //! manifest = "../launch/realtime.toml"   # the graph every case runs (relative to this file)
 //! transports = ["iceoryx2", "zenoh"]     # each case runs once per transport
 //! duration_s = 4.0                       # scenario duration of every run (s)
-//! ts = 1e-3                              # control period of every run (s): 1 kHz realtime
+//! ts = 2.5e-4                            # control period of every run (s): 4 kHz realtime
 //! zenoh_port = 17600                     # first Zenoh port; every run takes its own block
 //! timeout_s = 90.0                       # a run that takes longer is killed and fails
 //!
@@ -62,7 +62,7 @@ impl Default for Defaults {
             manifest: PathBuf::from("../launch/realtime.toml"),
             transports: default_transports(),
             duration_s: 4.0,
-            ts: Some(1e-3),
+            ts: Some(2.5e-4),
             zenoh_port: 17600,
             timeout_s: 90.0,
         }
@@ -191,6 +191,9 @@ pub struct Case {
     /// Transports instead of the default ones.
     #[serde(default)]
     pub transports: Option<Vec<TransportKind>>,
+    /// Control period instead of `defaults.ts` (a bench's period is fixed by its config).
+    #[serde(default)]
+    pub ts: Option<f64>,
     /// Node name → fault plan (relative to the matrix file).
     #[serde(default)]
     pub faults: BTreeMap<String, PathBuf>,
@@ -298,6 +301,9 @@ impl Matrix {
             let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
             sbw_schemas::validate_name("case.name", &c.name)
                 .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("name"), c.name))?;
+            if let Some(ts) = c.ts {
+                finite_pos(&f("ts"), ts)?;
+            }
             if c.transports.as_ref().is_some_and(Vec::is_empty) {
                 bail!("{} = []: name at least one transport", f("transports"));
             }

@@ -59,6 +59,7 @@ pub fn run_matrix(
     filter: Option<&str>,
     out: &std::path::Path,
     progress: bool,
+    stop: &crate::node::StopFlag,
 ) -> Result<Vec<CaseResult>> {
     let selected: Vec<&matrix::Case> = m
         .cases
@@ -99,6 +100,13 @@ pub fn run_matrix(
     let mut results = Vec::new();
     let total = runs.len();
     for (i, (c, t)) in runs.into_iter().enumerate() {
+        if stop.is_set() {
+            eprintln!(
+                "sbw faults: interrupted: {} of {total} runs not started",
+                total - i
+            );
+            break;
+        }
         if progress {
             eprintln!("sbw faults: [{}/{total}] {} over {t} ...", i + 1, c.name);
         }
@@ -109,6 +117,7 @@ pub fn run_matrix(
             index: i,
             out,
             baseline_mae: baseline_mae.iter().find(|(x, _)| *x == t).map(|(_, v)| *v),
+            stop,
         };
         let r = run::run_case(&ctx);
         if c.baseline {
@@ -236,7 +245,8 @@ pub fn table(results: &[CaseResult]) -> String {
 pub fn cli(a: FaultsArgs) -> Result<ExitCode> {
     let path = a.matrix.unwrap_or_else(|| PathBuf::from(DEFAULT_MATRIX));
     let m = Matrix::load(&path)?;
-    let results = run_matrix(&m, a.transport, a.filter.as_deref(), &a.out, true)?;
+    let stop = crate::node::StopFlag::install()?;
+    let results = run_matrix(&m, a.transport, a.filter.as_deref(), &a.out, true, &stop)?;
     let mut stdout = std::io::stdout().lock();
     if a.json {
         serde_json::to_writer(

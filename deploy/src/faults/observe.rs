@@ -267,18 +267,23 @@ pub fn children_of(pid: u32) -> Vec<(u32, String)> {
         let state = f.next().unwrap_or("");
         let ppid = f.next().and_then(|s| s.parse::<u32>().ok());
         if ppid == Some(pid) && state != "Z" {
-            let cmd = std::fs::read(format!("/proc/{p}/cmdline"))
-                .map(|b| {
-                    b.split(|c| *c == 0)
-                        .map(|s| String::from_utf8_lossy(s).into_owned())
-                        .collect::<Vec<_>>()
-                        .join(" ")
-                })
-                .unwrap_or_default();
-            out.push((p, cmd));
+            out.push((p, cmdline(p)));
         }
     }
     out
+}
+
+/// The command line of a process, arguments joined by spaces ("" if it is gone).
+pub fn cmdline(pid: u32) -> String {
+    std::fs::read(format!("/proc/{pid}/cmdline"))
+        .map(|b| {
+            b.split(|c| *c == 0)
+                .filter(|s| !s.is_empty())
+                .map(|s| String::from_utf8_lossy(s).into_owned())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .unwrap_or_default()
 }
 
 /// Whether a process is alive (and not a zombie).
@@ -322,6 +327,8 @@ mod tests {
     fn this_process_is_alive_and_has_no_children() {
         assert!(alive(std::process::id()));
         assert!(children_of(std::process::id()).is_empty());
+        let me = cmdline(std::process::id());
+        assert!(!me.is_empty() && !me.ends_with(' '), "{me:?}");
         assert!(!alive(u32::MAX));
     }
 }

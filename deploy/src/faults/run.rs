@@ -123,6 +123,8 @@ pub struct RunCtx<'a> {
     pub out: &'a Path,
     /// Fault-free MAE over this transport.
     pub baseline_mae: Option<f64>,
+    /// SIGINT / SIGTERM: the run is killed and the case fails as interrupted.
+    pub stop: &'a crate::node::StopFlag,
 }
 
 /// Kills the run's process group on drop (early `?`, panic).
@@ -179,13 +181,13 @@ fn free_block(start: u16, n: u16) -> bool {
 }
 
 /// Writes the case's scenario: the manifest's with the matrix's duration and Ts.
-fn write_scenario(src: &Path, m: &Matrix, dst: &Path) -> Result<()> {
+fn write_scenario(src: &Path, m: &Matrix, case: &Case, dst: &Path) -> Result<()> {
     let text =
         std::fs::read_to_string(src).with_context(|| format!("reading {}", src.display()))?;
     let mut t: toml::Table =
         toml::from_str(&text).with_context(|| format!("parsing {}", src.display()))?;
     t.insert("duration".into(), toml::Value::Float(m.defaults.duration_s));
-    if let Some(ts) = m.defaults.ts {
+    if let Some(ts) = case.ts.or(m.defaults.ts) {
         t.insert("ts".into(), toml::Value::Float(ts));
     }
     std::fs::write(dst, toml::to_string(&t)?).with_context(|| format!("writing {}", dst.display()))
@@ -288,7 +290,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     }
     m.zenoh_port = port;
     let scenario = dir.join("scenario.toml");
-    write_scenario(&m.scenario, matrix, &scenario)?;
+    write_scenario(&m.scenario, matrix, case, &scenario)?;
     m.scenario = scenario;
     for (node, plan) in &case.faults {
         let n = m
@@ -331,7 +333,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     let rig_config = rig_side(&m).map(|n| n.config.clone()).unwrap_or_default();
     let manifest_path = dir.join("manifest.toml");
     std::fs::write(&manifest_path, toml::to_string(&m)?)?;
-    let ts = matrix.defaults.ts.unwrap_or(1e-3);
+    let ts = case.ts.or(matrix.defaults.ts).unwrap_or(1e-3);
     obs.safe_bound_ms = match &case.pass.safe_within {
         Some(SafeWithin::Ms(v)) => Some(*v),
         Some(SafeWithin::Derived(_)) => Some(derived_bound(&rig_config, ts)?),
@@ -404,6 +406,11 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
             .and_then(|c| c.try_wait().ok().flatten())
         {
             break Some(st);
+        }
+        if ctx.stop.is_set() {
+            failures.push("interrupted (SIGINT / SIGTERM)".into());
+            guard.kill_group();
+            break guard.child.as_mut().and_then(|c| c.wait().ok());
         }
         if Instant::now() >= deadline {
             obs.timed_out = true;
@@ -478,14 +485,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     std::thread::sleep(Duration::from_millis(100));
     for (pid, cmdline) in &seen {
         // Same pid and same command line: the node itself, not a reused pid.
-        let now = std::fs::read(format!("/proc/{pid}/cmdline"))
-            .map(|b| {
-                b.split(|c| *c == 0)
-                    .map(|s| String::from_utf8_lossy(s).into_owned())
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            })
-            .unwrap_or_default();
+        let now = super::observe::cmdline(*pid);
         if alive(*pid) && &now == cmdline {
             obs.leftover.push(*pid);
         }
@@ -549,7 +549,11 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
         match Recording::read(&mcap) {
             Ok(r) => Some(r),
             Err(e) => {
-                failures.push(format!("recording: {e:#}"));
+                // A recorder killed mid-write leaves a truncated file: only a failure where
+                // the case checks the recording.
+                if case.pass.recorder_complete || case.pass.e2e {
+                    failures.push(format!("recording: {e:#}"));
+                }
                 None
             }
         }
@@ -577,10 +581,25 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
         obs.answers_to_rejected = r.answers_to_rejected();
         let known: BTreeSet<u32> = (1..=names.len() as u32).chain([LAUNCHER_NODE_ID]).collect();
         obs.foreign_sources = r.sources.difference(&known).copied().collect();
-        obs.time_to_safe_ms = r.time_to_safe_ms(&rig_node, 0);
+        // Only where something was done to the graph (a fault-free run has no "safe reaction").
+        if !case.faults.is_empty() || case.kill.is_some() || case.pass.safe_within.is_some() {
+            obs.time_to_safe_ms = r.time_to_safe_ms(&rig_node, 0);
+        }
     }
 
-    judge(ctx, obs, &reports, recording.as_ref(), &names, failures);
+    // The simulated plant publishes the state at t_N as one more sample; a bridge does not.
+    let rig_is_plant = m
+        .nodes
+        .iter()
+        .any(|n| n.role == Role::Plant && n.name() == rig_node);
+    judge(
+        ctx,
+        obs,
+        &reports,
+        recording.as_ref(),
+        rig_is_plant,
+        failures,
+    );
     Ok(())
 }
 
@@ -615,7 +634,7 @@ fn judge(
     obs: &Observed,
     reports: &BTreeMap<String, FaultReport>,
     rec: Option<&Recording>,
-    names: &[String],
+    rig_is_plant: bool,
     failures: &mut Vec<String>,
 ) {
     let p = &ctx.case.pass;
@@ -648,12 +667,10 @@ fn judge(
             obs.leftover_services
         ));
     }
-    for (node, c) in &obs.injected {
-        if injected_total(c) == 0 {
-            failures.push(format!(
-                "the fault layer of {node} injected nothing (the case tested nothing)"
-            ));
-        }
+    // A case whose plans injected nothing tested nothing (a low-traffic node's layer alone
+    // may well inject nothing: the sum over the case's layers counts).
+    if !obs.injected.is_empty() && obs.injected.values().map(injected_total).sum::<u64>() == 0 {
+        failures.push("the fault layers injected nothing (the case tested nothing)".into());
     }
     if ctx.case.garbage.is_some() && obs.garbage.values().sum::<u64>() == 0 {
         failures.push("no garbage frame could be published".into());
@@ -734,7 +751,9 @@ fn judge(
                         + obs.garbage.get(*s).copied().unwrap_or(0)
                 })
                 .sum();
-            let garbage: u64 = inputs
+            // Lower bound: the topics every controller subscribes to (the reference topic only
+            // with `reference = "topic"`).
+            let garbage: u64 = ["sensor", "control"]
                 .iter()
                 .map(|s| obs.garbage.get(*s).copied().unwrap_or(0))
                 .sum();
@@ -768,14 +787,13 @@ fn judge(
         if let (Some(steps), true) = (obs.steps, finished) {
             let c = rec.topics.get("sensor").cloned().unwrap_or_default();
             let allowed = explained_losses(reports, "sensor");
-            if c.recorded + allowed < steps + 1 {
+            let expected = steps + u64::from(rig_is_plant);
+            if c.recorded + allowed < expected {
                 failures.push(format!(
-                    "recorder: sensor: {} of {} samples recorded, the fault layers explain {allowed} losses",
-                    c.recorded,
-                    steps + 1
+                    "recorder: sensor: {} of {expected} samples recorded, the fault layers explain {allowed} losses",
+                    c.recorded
                 ));
             }
         }
-        let _ = names;
     }
 }
