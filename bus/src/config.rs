@@ -16,6 +16,8 @@
 //! max_subscribers = 8
 //! max_nodes = 16
 //! cleanup_dead_nodes = true
+//! lossless = ["sensor", "command", "telemetry"]   # no overflow: publishers wait (backpressure)
+//! lossless_retry_ms = 1000           # ... at most this long per frame and subscriber
 //!
 //! [zenoh]
 //! mode = "peer"                      # "peer" | "client"
@@ -175,6 +177,17 @@ pub struct Iceoryx2Config {
     pub cleanup_dead_nodes: bool,
     /// iceoryx2 node name (shows in `iox2 node list`); default: none.
     pub node_name: Option<String>,
+    /// Topics delivered without loss, by signal name (`sensor`, `command`, `reference`,
+    /// `telemetry`, `control`, `status`): their services are created without safe overflow and
+    /// a publisher facing a full subscriber buffer retries (backpressure) instead of dropping
+    /// the subscriber's oldest frame. A recorder then loses nothing; a slow subscriber slows the
+    /// publisher down. Must be the same in every process (iceoryx2 rejects a mismatch with
+    /// "incompatible overflow behavior").
+    pub lossless: Vec<String>,
+    /// Lossless topics: how long a publisher retries into a full subscriber buffer before it
+    /// gives that subscriber up for this frame (ms; the subscriber then counts a gap). Bounds
+    /// the stall a dead or stuck subscriber can cause.
+    pub lossless_retry_ms: u64,
 }
 
 impl Default for Iceoryx2Config {
@@ -185,6 +198,8 @@ impl Default for Iceoryx2Config {
             max_nodes: 16,
             cleanup_dead_nodes: true,
             node_name: None,
+            lossless: Vec::new(),
+            lossless_retry_ms: 1000,
         }
     }
 }
@@ -348,6 +363,22 @@ impl BusConfig {
             iceoryx2::prelude::NodeName::new(name)
                 .map_err(|e| BusError::config("iceoryx2.node_name", name, format!("{e:?}")))?;
         }
+        for name in &i.lossless {
+            if !sbw_schemas::Signal::ALL.iter().any(|s| s.name() == name) {
+                return Err(BusError::config(
+                    "iceoryx2.lossless",
+                    name,
+                    "expected sensor, command, reference, telemetry, control or status",
+                ));
+            }
+        }
+        if !(1..=60_000).contains(&i.lossless_retry_ms) {
+            return Err(BusError::config(
+                "iceoryx2.lossless_retry_ms",
+                i.lossless_retry_ms,
+                "must be in 1..=60000",
+            ));
+        }
         let z = &self.zenoh;
         for (field, list) in [("zenoh.connect", &z.connect), ("zenoh.listen", &z.listen)] {
             for ep in list {
@@ -452,6 +483,14 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("router"), "{e}");
+        let e = BusConfig::from_toml("[iceoryx2]\nlossless = [\"sensors\"]")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("iceoryx2.lossless = sensors"), "{e}");
+        let e = BusConfig::from_toml("[iceoryx2]\nlossless_retry_ms = 0")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("iceoryx2.lossless_retry_ms = 0"), "{e}");
         let e = BusConfig::from_toml("[iceoryx2]\nmax_nodes = 0")
             .unwrap_err()
             .to_string();

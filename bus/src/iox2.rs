@@ -8,14 +8,21 @@
 //!   A subscriber that only spins opens no listener, so publishers make no syscall for it.
 //! - Static allocation: publishers allocate `max_message_len`-byte slices up front
 //!   (`AllocationStrategy::Static`); a larger frame is an error, never a reallocation.
-//! - Subscriber buffers hold `queue_depth` samples with safe overflow (the oldest is dropped).
+//! - Subscriber buffers hold `queue_depth` samples with safe overflow (the oldest is dropped),
+//!   except on the topics of `iceoryx2.lossless`: their services do not overflow, and a
+//!   publisher facing a full buffer retries (iceoryx2's backpressure, spin → yield → sleep) for
+//!   up to `lossless_retry_ms` before it gives that one subscriber up for that frame. A recorder
+//!   on a lossless topic thus loses nothing: a slow recorder slows the loop down instead.
 //! - At start-up the stale resources of dead nodes (killed or crashed processes) are removed
 //!   (`Node::try_cleanup_dead_nodes`), so a restarted process can reopen its services.
 
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
+use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
@@ -128,11 +135,18 @@ impl Iceoryx2Transport {
         self.node.lock().unwrap_or_else(|p| p.into_inner())
     }
 
+    /// Whether `topic` is delivered without overflow (`iceoryx2.lossless`).
+    fn lossless(&self, topic: &Topic) -> bool {
+        let signal = topic.signal().name();
+        self.config.lossless.iter().any(|s| s == signal)
+    }
+
     fn pubsub(
         &self,
         topic: &Topic,
     ) -> Result<publish_subscribe::PortFactory<Iox2Service, [u8], ()>, BusError> {
         let name = service_name(topic)?;
+        let safe_overflow = !self.lossless(topic);
         let node = self.lock_node();
         retry(topic, "open publish-subscribe service", || {
             node.service_builder(&name)
@@ -142,7 +156,7 @@ impl Iceoryx2Transport {
                 .max_nodes(self.config.max_nodes)
                 .subscriber_max_buffer_size(self.queue_depth)
                 .history_size(0)
-                .enable_safe_overflow(true)
+                .enable_safe_overflow(safe_overflow)
                 .open_or_create()
                 .map_err(|e| (transient_pubsub(&e), format!("{e:?}")))
         })
@@ -234,10 +248,28 @@ impl Transport for Iceoryx2Transport {
     ) -> Result<Box<dyn RawPublisher>, BusError> {
         let service = self.pubsub(topic)?;
         let events = self.event(topic)?;
-        let publisher = service
+        let gave_up = Arc::new(AtomicU64::new(0));
+        let mut builder = service
             .publisher_builder()
             .initial_max_slice_len(options.max_message_len)
-            .allocation_strategy(AllocationStrategy::Static)
+            .allocation_strategy(AllocationStrategy::Static);
+        if self.lossless(topic) {
+            // Retry into a full buffer, but not for ever: a killed subscriber's buffer stays
+            // full until its resources are cleaned, and the publisher must not hang on it.
+            let limit = Duration::from_millis(self.config.lossless_retry_ms);
+            let count = gave_up.clone();
+            builder = builder
+                .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
+                .set_backpressure_handler(move |info: &BackpressureInfo| {
+                    if info.elapsed_time < limit {
+                        BackpressureAction::Retry
+                    } else {
+                        count.fetch_add(1, Ordering::Relaxed);
+                        BackpressureAction::DiscardData
+                    }
+                });
+        }
+        let publisher = builder
             .create()
             .map_err(|e| {
                 BusError::backend(NAME, topic.as_str(), "create publisher", format!("{e:?}"))
@@ -253,6 +285,8 @@ impl Transport for Iceoryx2Transport {
             _node: self.node.clone(),
             topic: topic.as_str().to_owned(),
             max_len: options.max_message_len,
+            gave_up,
+            gave_up_seen: 0,
         }))
     }
 
@@ -297,6 +331,9 @@ struct IoxPublisher {
     _node: Arc<Mutex<Node<Iox2Service>>>,
     topic: String,
     max_len: usize,
+    /// Lossless topics: frames given up for a subscriber after `lossless_retry_ms`.
+    gave_up: Arc<AtomicU64>,
+    gave_up_seen: u64,
 }
 
 impl std::fmt::Debug for IoxPublisher {
@@ -324,6 +361,15 @@ impl RawPublisher for IoxPublisher {
         sample
             .send()
             .map_err(|e| BusError::backend(NAME, &self.topic, "send", format!("{e:?}")))?;
+        let gave_up = self.gave_up.load(Ordering::Relaxed);
+        if gave_up != self.gave_up_seen {
+            self.gave_up_seen = gave_up;
+            tracing::warn!(
+                topic = %self.topic,
+                total = gave_up,
+                "iceoryx2: a subscriber's buffer stayed full for lossless_retry_ms; frame dropped for it"
+            );
+        }
         // Only blocking subscribers own listeners; with none, skip the notifier altogether.
         // A listener created concurrently misses nothing: its owner polls before it first waits.
         if self.events.dynamic_config().number_of_listeners() > 0 {
@@ -433,4 +479,143 @@ pub fn service_exists(topic: &Topic) -> Result<bool, BusError> {
         MessagingPattern::PublishSubscribe,
     )
     .map_err(|e| BusError::backend(NAME, topic.as_str(), "service details", format!("{e:?}")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Bus, TransportKind};
+    use sbw_schemas::{SensorSample, Signal};
+
+    fn config(lossless: &[&str], queue_depth: usize) -> BusConfig {
+        let mut c = BusConfig {
+            transport: TransportKind::Iceoryx2,
+            queue_depth,
+            ..BusConfig::default()
+        };
+        c.iceoryx2.lossless = lossless.iter().map(|s| (*s).to_owned()).collect();
+        c.iceoryx2.lossless_retry_ms = 20_000;
+        c
+    }
+
+    fn rig() -> String {
+        format!(
+            "ll{}x{:x}",
+            std::process::id(),
+            crate::monotonic_ns() & 0xffff_ffff
+        )
+    }
+
+    fn sample(i: u32) -> SensorSample {
+        SensorSample {
+            steering_angle: f64::from(i),
+            ..SensorSample::default()
+        }
+    }
+
+    #[test]
+    fn lossless_same_thread_smoke() {
+        let c = config(&["sensor"], 4);
+        let bus = Bus::new(&c, 1).unwrap();
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let mut sub = bus.subscriber::<SensorSample>(&topic).unwrap();
+        let mut p = bus.publisher::<SensorSample>(&topic).unwrap();
+        for i in 0..3 {
+            p.publish(&sample(i), 0).unwrap();
+        }
+        let mut got = Vec::new();
+        while let Some(r) = sub.try_recv().unwrap() {
+            got.push(r.message.steering_angle as u32);
+        }
+        assert_eq!(got, vec![0, 1, 2]);
+    }
+
+    /// A lossless topic delivers every frame to a subscriber far slower than the publisher,
+    /// through a buffer of 4: the publisher waits instead of overwriting.
+    #[test]
+    fn lossless_topic_delivers_every_frame_to_a_slow_subscriber() {
+        let c = config(&["sensor"], 4);
+        let bus = Bus::new(&c, 1).unwrap();
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let mut sub = bus.subscriber::<SensorSample>(&topic).unwrap();
+        let publ_bus = bus.clone();
+        let t = topic.clone();
+        const N: u32 = 200;
+        let producer = std::thread::spawn(move || {
+            let mut p = publ_bus.publisher::<SensorSample>(&t).unwrap();
+            for i in 0..N {
+                p.publish(&sample(i), 0).unwrap();
+            }
+        });
+        let mut got = Vec::new();
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while got.len() < N as usize && Instant::now() < deadline {
+            if let Some(r) = sub.recv_deadline(Instant::now() + Duration::from_millis(100)).unwrap() {
+                got.push(r.message.steering_angle as u32);
+                assert_eq!(r.lost, 0, "a frame was lost before {}", got.len());
+                if got.len() % 16 == 0 {
+                    std::thread::sleep(Duration::from_millis(2)); // slow consumer
+                }
+            }
+        }
+        producer.join().unwrap();
+        assert_eq!(got, (0..N).collect::<Vec<_>>());
+        assert_eq!(sub.counters().lost, 0);
+    }
+
+    /// The default (safe overflow) drops the oldest frames of a subscriber that does not read;
+    /// the receiver counts the gap.
+    #[test]
+    fn default_topic_overflows_and_the_gap_is_counted() {
+        let c = config(&[], 4);
+        let bus = Bus::new(&c, 1).unwrap();
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let mut sub = bus.subscriber::<SensorSample>(&topic).unwrap();
+        let mut p = bus.publisher::<SensorSample>(&topic).unwrap();
+        p.publish(&sample(0), 0).unwrap();
+        assert_eq!(sub.try_recv().unwrap().unwrap().message.steering_angle, 0.0);
+        for i in 1..=20 {
+            p.publish(&sample(i), 0).unwrap();
+        }
+        let mut got = Vec::new();
+        while let Some(r) = sub.try_recv().unwrap() {
+            got.push(r.message.steering_angle as u32);
+        }
+        assert_eq!(got, vec![17, 18, 19, 20]);
+        assert_eq!(sub.counters().lost, 16);
+    }
+
+    /// A subscriber that never reads (e.g. a killed process) stalls a lossless publisher at
+    /// most `lossless_retry_ms` per frame: the publisher goes on and the frame is dropped for
+    /// that subscriber only.
+    #[test]
+    fn a_stuck_subscriber_stalls_the_publisher_only_for_the_retry_limit() {
+        let mut c = config(&["sensor"], 2);
+        c.iceoryx2.lossless_retry_ms = 5;
+        let bus = Bus::new(&c, 1).unwrap();
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let mut stuck = bus.subscriber::<SensorSample>(&topic).unwrap();
+        let mut p = bus.publisher::<SensorSample>(&topic).unwrap();
+        for i in 0..6 {
+            p.publish(&sample(i), 0).unwrap();
+        }
+        // The two frames that fit are the first two; the rest were given up.
+        let first = stuck.try_recv().unwrap().unwrap();
+        assert_eq!(first.message.steering_angle, 0.0);
+        assert_eq!(
+            stuck.try_recv().unwrap().unwrap().message.steering_angle,
+            1.0
+        );
+        assert!(stuck.try_recv().unwrap().is_none());
+    }
+
+    #[test]
+    fn mismatched_overflow_settings_are_reported() {
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let a = Bus::new(&config(&["sensor"], 4), 1).unwrap();
+        let _sub = a.subscriber::<SensorSample>(&topic).unwrap();
+        let b = Bus::new(&config(&[], 4), 2).unwrap();
+        let e = b.publisher::<SensorSample>(&topic).unwrap_err().to_string();
+        assert!(e.contains("IncompatibleOverflowBehavior"), "{e}");
+    }
 }

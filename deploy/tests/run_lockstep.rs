@@ -46,18 +46,35 @@ fn sbw_run(
         run,
         "report of the {transport} recording differs from the run"
     );
-    let rows = |signal: &str| {
+    // Sequence continuity: the recorder loses nothing that reached the bus. Column 0 of every
+    // CSV is the header's sequence counter; each topic has one publisher, counting from 0.
+    let sequences = |signal: &str| -> Vec<u64> {
         let csv = out.join(format!("{rig}-{signal}.csv"));
         let text =
             std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
-        text.lines().count() - 1
+        text.lines()
+            .skip(1)
+            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .collect()
+    };
+    let continuous = |signal: &str| -> usize {
+        let seq = sequences(signal);
+        for (i, s) in seq.iter().enumerate() {
+            assert_eq!(
+                *s, i as u64,
+                "{transport}: {signal} frame {i} has sequence {s}: frames missing from the recording"
+            );
+        }
+        seq.len()
     };
     // Samples 0..=N (N = 20 000): nothing that reached the bus is missing from the recording.
-    assert_eq!(rows("sensor"), 20_001);
+    assert_eq!(continuous("sensor"), 20_001);
     // Commands 0..N-1 answered every step; the answer to the final sample N may not be sent
     // (the controller can see the plant's Stop first).
-    assert!(rows("command") >= 20_000, "{}", rows("command"));
-    assert!(rows("telemetry") >= 20_000, "{}", rows("telemetry"));
+    let commands = continuous("command");
+    assert!(commands >= 20_000, "{commands}");
+    let telemetry = continuous("telemetry");
+    assert!(telemetry >= 20_000, "{telemetry}");
     run
 }
 

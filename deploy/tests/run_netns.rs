@@ -81,7 +81,6 @@ fn node_config(
 }
 
 #[test]
-#[ignore = "issue 6 open: written but not yet verified (needs root and ip netns)"]
 fn plant_and_controller_in_two_namespaces_over_zenoh_tcp() {
     let tag = format!("{}", std::process::id() % 100_000);
     let subnet = (std::process::id() % 200) as u8 + 20;

@@ -10,7 +10,6 @@ use std::time::{Duration, Instant};
 use support::*;
 
 #[test]
-#[ignore = "issue 6 open: written but not yet verified"]
 fn sigint_stops_every_node_and_closes_the_recording() {
     let dir = tempfile::tempdir().unwrap();
     let rig = unique("s");
@@ -67,7 +66,6 @@ fn is_zombie(pid: u32) -> bool {
 }
 
 #[test]
-#[ignore = "issue 6 open: written but not yet verified"]
 fn killing_the_launcher_takes_the_nodes_with_it() {
     let dir = tempfile::tempdir().unwrap();
     let rig = unique("k");

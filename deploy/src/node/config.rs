@@ -62,6 +62,9 @@ pub struct PlantNodeConfig {
     /// Lockstep: give up (exit status 3) when the command answering a sample does not come
     /// within this time (s). Continuing without it would break determinism.
     pub command_timeout_s: f64,
+    /// Realtime command-timeout policy: the command in force is held while it is at most this
+    /// old (s); then the plant applies zero torque (counted in `NodeStatus.timeouts`).
+    pub command_hold_s: f64,
     /// Pause between "everybody is ready" and the first sample (ms): Zenoh propagates
     /// subscriber declarations asynchronously, so a Ready status can overtake them.
     pub settle_ms: u64,
@@ -84,6 +87,7 @@ impl Default for PlantNodeConfig {
             wait_for: Vec::new(),
             start_timeout_s: 60.0,
             command_timeout_s: 10.0,
+            command_hold_s: 0.02,
             settle_ms: 100,
             result: None,
             max_steps: None,
@@ -111,8 +115,9 @@ pub enum ReferenceSource {
 pub struct ControllerNodeConfig {
     /// Reference source.
     pub reference: ReferenceSource,
-    /// Realtime rigs: after this many sample periods without a sample the controller publishes
-    /// a SafeStop command and reports Degraded (0: never).
+    /// Realtime rigs: after this many missed sample periods the controller publishes a SafeStop
+    /// command (zero torque) and reports SafeState; after one it reports Degraded (0: never
+    /// react; the launcher sets 0 for lockstep runs: a paused lockstep plant is not a fault).
     pub safe_after_missed: u32,
     /// Publish ControllerTelemetry for every step.
     pub telemetry: bool,
@@ -122,7 +127,7 @@ impl Default for ControllerNodeConfig {
     fn default() -> Self {
         Self {
             reference: ReferenceSource::Internal,
-            safe_after_missed: 10,
+            safe_after_missed: 3,
             telemetry: true,
         }
     }
@@ -143,6 +148,9 @@ pub struct RecorderNodeConfig {
     pub linger_ms: u64,
     /// zstd-compress the MCAP chunks.
     pub compress: bool,
+    /// Frames the reader thread may queue ahead of the writer (JSON, MCAP, CSV). Beyond it the
+    /// reader waits (and with `bus.iceoryx2.lossless` topics so do the publishers).
+    pub buffer: usize,
 }
 
 impl Default for RecorderNodeConfig {
@@ -153,6 +161,7 @@ impl Default for RecorderNodeConfig {
             nodes: vec!["plant".into(), "controller".into(), "recorder".into()],
             linger_ms: 300,
             compress: true,
+            buffer: 65_536,
         }
     }
 }
@@ -241,6 +250,18 @@ impl NodeConfig {
             if !(v.is_finite() && v > 0.0) {
                 bail!("{field} = {v}: must be a finite number > 0");
             }
+        }
+        if !(p.command_hold_s.is_finite() && p.command_hold_s >= 0.0) {
+            bail!(
+                "plant.command_hold_s = {}: must be a finite number >= 0",
+                p.command_hold_s
+            );
+        }
+        if !(1..=(1 << 24)).contains(&self.recorder.buffer) {
+            bail!(
+                "recorder.buffer = {}: must be in 1..=16777216",
+                self.recorder.buffer
+            );
         }
         if p.max_steps == Some(0) {
             bail!("plant.max_steps = 0: must be at least 1");

@@ -19,6 +19,13 @@
 //! sample the metrics used) and recorded once more, as `sbw sim` does.
 //!
 //! Modes SafeStop and Disable of a command apply zero torque.
+//!
+//! **Command-timeout policy (realtime, issue 8).** The command in force is held (ZOH) while it
+//! is at most `plant.command_hold_s` old (time since it arrived); after that the plant applies
+//! zero torque — a steering motor must not keep pushing on the word of a controller that went
+//! silent — and counts each such period in `NodeStatus.timeouts`. The next command that arrives
+//! is applied again at once. In lockstep a missing command ends the run (exit status 3) after
+//! `plant.command_timeout_s`: going on would break determinism.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -38,7 +45,7 @@ use super::{
     sim_ns,
 };
 use crate::scenario::{ControllerKind, Scenario};
-use crate::sim::{Divergence, LoopCore, Recorder, RunResult, Truth};
+use crate::sim::{Divergence, LoopCore, Measurement, Recorder, RunResult, Truth};
 
 /// Largest number of per-step timings kept (RTT, jitter): 4 M × 4 bytes.
 const MAX_TIMINGS: usize = 1 << 22;
@@ -359,14 +366,17 @@ fn wait_for_start(cfg: &NodeConfig, ports: &mut Ports, stop: &StopFlag) -> Resul
     Ok(Outcome::Finished)
 }
 
+/// The SensorSample of measurement `m`. The simulated plant also sends its true friction
+/// torque τ_f (the value `sbw sim` hands to `ControlInput::friction_torque`), so a controller
+/// given the friction (NASTSM, `friction = "input"`) sees over the bus what it sees in sim.
 #[inline]
-fn sample_of(delta: f64) -> SensorSample {
+fn sample_of(m: &Measurement) -> SensorSample {
     SensorSample {
-        steering_angle: delta,
+        steering_angle: m.delta,
         motor_angle: None,
         motor_velocity: None,
         status: SensorStatus::Ok,
-        friction_torque: None,
+        friction_torque: Some(m.friction_torque),
     }
 }
 
@@ -410,7 +420,7 @@ fn lockstep(
         }
         let (m, r) = core.sample(k);
         let sent = Instant::now();
-        let seq = ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
+        let seq = ports.sensor.publish(&sample_of(&m), sim_ns(m.t))?;
         let give_up = sent + timeout;
         let cmd = loop {
             let until = (Instant::now() + slice).min(give_up);
@@ -452,7 +462,7 @@ fn lockstep(
     }
     if diverged.is_none() && !interrupted {
         let (m, r) = core.sample(n);
-        ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
+        ports.sensor.publish(&sample_of(&m), sim_ns(m.t))?;
         rec.record(n, m.t, &Truth::of(&core.plant), &r, &last, &[]);
     }
     let wall_s = start.elapsed().as_secs_f64();
@@ -507,8 +517,10 @@ fn realtime(
     let cap = (n as usize).min(MAX_TIMINGS);
     let mut rtt: Vec<u32> = Vec::with_capacity(cap);
     let mut jitter: Vec<u32> = Vec::with_capacity(cap);
-    let (mut late, mut misses, mut overruns) = (0u64, 0u64, 0u64);
+    let (mut late, mut misses, mut overruns, mut timeouts) = (0u64, 0u64, 0u64, 0u64);
     let mut held = 0.0_f64;
+    let hold = Duration::from_secs_f64(cfg.plant.command_hold_s);
+    let mut command_at: Option<Instant> = None;
     let mut last = ControlOutput::default();
     let mut diverged = None;
     let mut done = n;
@@ -529,13 +541,14 @@ fn realtime(
             jitter.push(lag.as_nanos().min(u128::from(u32::MAX)) as u32);
         }
         let (m, r) = core.sample(k);
-        let seq = ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
+        let seq = ports.sensor.publish(&sample_of(&m), sim_ns(m.t))?;
         let mut answered = false;
         while let Some(c) = ports
             .command
             .recv_deadline(next.checked_sub(spin).unwrap_or(next))?
         {
             held = torque_of(&c.message);
+            command_at = Some(Instant::now());
             if c.message.answers == seq {
                 answered = true;
                 if rtt.len() < cap {
@@ -547,6 +560,11 @@ fn realtime(
         }
         if !answered {
             misses += 1;
+        }
+        if command_at.is_some_and(|at| at.elapsed() > hold) {
+            // The command-timeout policy: the held command expired.
+            held = 0.0;
+            timeouts += 1;
         }
         let out = ControlOutput {
             tau_sm: held,
@@ -566,16 +584,18 @@ fn realtime(
                 break;
             }
             ports.update_status(late, misses + overruns);
+            ports.status.set_timeouts(timeouts);
             ports.status.tick(Instant::now(), sim_ns(m.t))?;
         }
     }
     if diverged.is_none() && !interrupted {
         let (m, r) = core.sample(done);
-        ports.sensor.publish(&sample_of(m.delta), sim_ns(m.t))?;
+        ports.sensor.publish(&sample_of(&m), sim_ns(m.t))?;
         rec.record(done, m.t, &Truth::of(&core.plant), &r, &last, &[]);
     }
     let wall_s = start.elapsed().as_secs_f64();
     ports.update_status(late, misses + overruns);
+    ports.status.set_timeouts(timeouts);
     Ok(PlantResult {
         scenario: scenario.name.clone(),
         controller: kind,

@@ -24,6 +24,8 @@ use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{RecvTimeoutError, SyncSender, sync_channel};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -101,17 +103,19 @@ fn cells(out: &mut String, values: &[f64]) {
 
 impl Recordable for SensorSample {
     const SCHEMA_NAME: &'static str = "sbw.SensorSample";
-    const PROPERTIES: &'static str = r#""steering_angle":{"type":"number"},"motor_angle":{"type":["number","null"]},"motor_velocity":{"type":["number","null"]},"status":{"enum":["Ok","Degraded","Fault"]}"#;
-    const CSV_COLUMNS: &'static str = "steering_angle,motor_angle,motor_velocity,status";
+    const PROPERTIES: &'static str = r#""steering_angle":{"type":"number"},"motor_angle":{"type":["number","null"]},"motor_velocity":{"type":["number","null"]},"status":{"enum":["Ok","Degraded","Fault"]},"friction_torque":{"type":["number","null"]}"#;
+    const CSV_COLUMNS: &'static str =
+        "steering_angle,motor_angle,motor_velocity,status,friction_torque";
     fn csv_cells(&self, out: &mut String) {
         let opt = |v: Option<f64>| v.map_or(String::new(), |v| v.to_string());
         let _ = write!(
             out,
-            ",{},{},{},{:?}",
+            ",{},{},{},{:?},{}",
             self.steering_angle,
             opt(self.motor_angle),
             opt(self.motor_velocity),
-            self.status
+            self.status,
+            opt(self.friction_torque)
         );
     }
 }
@@ -184,12 +188,12 @@ impl Recordable for Control {
 
 impl Recordable for NodeStatus {
     const SCHEMA_NAME: &'static str = "sbw.NodeStatus";
-    const PROPERTIES: &'static str = r#""role":{"enum":["Plant","Controller","Recorder","Bridge","Launcher","Other"]},"state":{"enum":["Starting","Ready","Running","Degraded","SafeState","Stopping","Stopped","Fault"]},"heartbeat":{"type":"integer"},"uptime_ms":{"type":"integer"},"published":{"type":"integer"},"e2e":{"type":"object","properties":{"ok":{"type":"integer"},"repeated":{"type":"integer"},"wrong_sequence":{"type":"integer"},"corrupt":{"type":"integer"},"stale":{"type":"integer"},"wrong_version":{"type":"integer"},"lost":{"type":"integer"}}},"deadline_misses":{"type":"integer"},"late":{"type":"integer"}"#;
-    const CSV_COLUMNS: &'static str = "role,state,heartbeat,uptime_ms,published,e2e_ok,e2e_rejected,e2e_lost,deadline_misses,late";
+    const PROPERTIES: &'static str = r#""role":{"enum":["Plant","Controller","Recorder","Bridge","Launcher","Other"]},"state":{"enum":["Starting","Ready","Running","Degraded","SafeState","Stopping","Stopped","Fault"]},"heartbeat":{"type":"integer"},"uptime_ms":{"type":"integer"},"published":{"type":"integer"},"e2e":{"type":"object","properties":{"ok":{"type":"integer"},"repeated":{"type":"integer"},"wrong_sequence":{"type":"integer"},"corrupt":{"type":"integer"},"stale":{"type":"integer"},"wrong_version":{"type":"integer"},"lost":{"type":"integer"}}},"deadline_misses":{"type":"integer"},"late":{"type":"integer"},"timeouts":{"type":"integer"},"interventions":{"type":"object","properties":{"torque_limited":{"type":"integer"},"slew_limited":{"type":"integer"},"soft_limit_blocked":{"type":"integer"},"no_angle":{"type":"integer"},"watchdog_zero":{"type":"integer"},"watchdog_disable":{"type":"integer"},"estops":{"type":"integer"},"drive_faults":{"type":"integer"},"enable_refused":{"type":"integer"},"rejected_non_finite":{"type":"integer"},"rejected_stale":{"type":"integer"},"ignored_not_armed":{"type":"integer"},"controller_safe_requests":{"type":"integer"}}}"#;
+    const CSV_COLUMNS: &'static str = "role,state,heartbeat,uptime_ms,published,e2e_ok,e2e_rejected,e2e_lost,deadline_misses,late,timeouts,interventions";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(
             out,
-            ",{:?},{:?},{},{},{},{},{},{},{},{}",
+            ",{:?},{:?},{},{},{},{},{},{},{},{},{},{}",
             self.role,
             self.state,
             self.heartbeat,
@@ -199,19 +203,19 @@ impl Recordable for NodeStatus {
             self.e2e.rejected(),
             self.e2e.lost,
             self.deadline_misses,
-            self.late
+            self.late,
+            self.timeouts,
+            self.interventions.total()
         );
     }
 }
 
-/// One subscribed topic and where it goes.
+/// One recorded topic: its MCAP channel and CSV file (the subscriber lives in the reader).
 #[derive(Debug)]
-struct Channel<T: Recordable> {
-    sub: Subscriber<T>,
+struct Channel {
     channel_id: u16,
     csv: Option<BufWriter<File>>,
     recorded: u64,
-    last: Option<T>,
 }
 
 /// Buffers reused for every message (no allocation once warm).
@@ -221,14 +225,12 @@ struct Scratch {
     line: String,
 }
 
-impl<T: Recordable> Channel<T> {
-    fn open(
-        bus: &Bus,
+impl Channel {
+    fn open<T: Recordable>(
         writer: &mut mcap::Writer<BufWriter<File>>,
         topic: &Topic,
         csv_path: Option<PathBuf>,
     ) -> Result<Self> {
-        let sub = bus.subscriber::<T>(topic)?;
         let schema =
             writer.add_schema(T::SCHEMA_NAME, "jsonschema", T::json_schema().as_bytes())?;
         let channel_id = writer.add_channel(schema, topic.as_str(), "json", &BTreeMap::new())?;
@@ -247,40 +249,22 @@ impl<T: Recordable> Channel<T> {
             None => None,
         };
         Ok(Self {
-            sub,
             channel_id,
             csv,
             recorded: 0,
-            last: None,
         })
     }
 
-    /// Writes every frame available now; returns how many frames were read.
-    fn drain(
+    fn write<T: Recordable>(
         &mut self,
         writer: &mut mcap::Writer<BufWriter<File>>,
         s: &mut Scratch,
-    ) -> Result<u64> {
-        let mut n = 0;
-        while let Some(c) = self.sub.try_recv_checked()? {
-            n += 1;
-            if let Some((header, message)) = c.ok() {
-                self.write(writer, s, &header, message)?;
-            }
-        }
-        Ok(n)
-    }
-
-    fn write(
-        &mut self,
-        writer: &mut mcap::Writer<BufWriter<File>>,
-        s: &mut Scratch,
-        header: &Header,
-        message: T,
+        f: &Framed<T>,
     ) -> Result<()> {
+        let header = &f.header;
         let env = Envelope {
             header: HeaderJson::from(header),
-            message,
+            message: &f.message,
         };
         s.json.clear();
         serde_json::to_writer(&mut s.json, &env)?;
@@ -288,7 +272,7 @@ impl<T: Recordable> Channel<T> {
             &mcap::records::MessageHeader {
                 channel_id: self.channel_id,
                 sequence: header.sequence,
-                log_time: monotonic_ns(),
+                log_time: f.received_ns,
                 publish_time: header.mono_time_ns,
             },
             &s.json,
@@ -303,18 +287,212 @@ impl<T: Recordable> Channel<T> {
                 header.sim_time_ns as f64 * 1e-9,
                 header.mono_time_ns
             );
-            env.message.csv_cells(&mut s.line);
+            f.message.csv_cells(&mut s.line);
             s.line.push('\n');
             csv.write_all(s.line.as_bytes())?;
         }
         self.recorded += 1;
-        self.last = Some(env.message);
         Ok(())
     }
 
     fn finish(&mut self) -> Result<()> {
         if let Some(csv) = &mut self.csv {
             csv.flush()?;
+        }
+        Ok(())
+    }
+}
+
+/// A received message with its header and reception time.
+#[derive(Debug, Clone)]
+struct Framed<T> {
+    header: Header,
+    message: T,
+    /// CLOCK_MONOTONIC at reception (the MCAP log time).
+    received_ns: u64,
+}
+
+/// What the reader thread hands to the writer.
+// Unboxed on purpose: boxing the large variants would allocate once per frame.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug)]
+enum Frame {
+    Sensor(Framed<SensorSample>),
+    Command(Framed<ActuatorCommand>),
+    Reference(Framed<ReferenceSample>),
+    Telemetry(Framed<ControllerTelemetry>),
+    Control(Framed<Control>),
+    /// Status of node `.0` (index into `recorder.nodes`).
+    Status(usize, Framed<NodeStatus>),
+    /// E2E counts over the data topics so far.
+    Counters(E2eCounters),
+}
+
+/// The subscribers, owned by the reader thread.
+#[derive(Debug)]
+struct Readers {
+    sensor: Subscriber<SensorSample>,
+    command: Subscriber<ActuatorCommand>,
+    reference: Subscriber<ReferenceSample>,
+    telemetry: Subscriber<ControllerTelemetry>,
+    control: Subscriber<Control>,
+    statuses: Vec<Subscriber<NodeStatus>>,
+}
+
+/// Moves every OK frame of `sub` available now into `tx`; returns how many frames were read.
+/// Blocks while the writer's queue is full: with lossless topics that backpressure reaches
+/// the publishers instead of dropping frames.
+fn pump<T: Message>(
+    sub: &mut Subscriber<T>,
+    tx: &SyncSender<Frame>,
+    wrap: impl Fn(Framed<T>) -> Frame,
+) -> Result<u64> {
+    let mut n = 0;
+    while let Some(c) = sub.try_recv_checked()? {
+        n += 1;
+        if let Some((header, message)) = c.ok() {
+            let f = Framed {
+                header,
+                message,
+                received_ns: monotonic_ns(),
+            };
+            if tx.send(wrap(f)).is_err() {
+                break; // the writer is gone (it failed): nothing left to do
+            }
+        }
+    }
+    Ok(n)
+}
+
+impl Readers {
+    fn counters(&self) -> E2eCounters {
+        let mut e2e = E2eCounters::default();
+        e2e.add(self.sensor.counters());
+        e2e.add(self.command.counters());
+        e2e.add(self.telemetry.counters());
+        e2e.add(self.reference.counters());
+        e2e.add(self.control.counters());
+        e2e
+    }
+
+    fn pass(&mut self, tx: &SyncSender<Frame>) -> Result<u64> {
+        let mut n = pump(&mut self.sensor, tx, Frame::Sensor)?;
+        n += pump(&mut self.command, tx, Frame::Command)?;
+        n += pump(&mut self.telemetry, tx, Frame::Telemetry)?;
+        n += pump(&mut self.reference, tx, Frame::Reference)?;
+        n += pump(&mut self.control, tx, Frame::Control)?;
+        for (i, st) in self.statuses.iter_mut().enumerate() {
+            n += pump(st, tx, |f| Frame::Status(i, f))?;
+        }
+        Ok(n)
+    }
+
+    /// The reader loop: drain every topic, sleep on the busiest (sensor) when all are empty,
+    /// until `quit`; then one last pass.
+    fn run(mut self, tx: SyncSender<Frame>, quit: &AtomicBool) -> Result<()> {
+        let mut reported = Instant::now();
+        let mut last = E2eCounters::default();
+        while !quit.load(Ordering::Relaxed) {
+            let n = self.pass(&tx)?;
+            if n == 0 {
+                let deadline = Instant::now() + Duration::from_millis(1);
+                if let Some(c) = self.sensor.recv_checked_deadline(deadline)? {
+                    if let Some((header, message)) = c.ok() {
+                        let f = Framed {
+                            header,
+                            message,
+                            received_ns: monotonic_ns(),
+                        };
+                        if tx.send(Frame::Sensor(f)).is_err() {
+                            return Ok(());
+                        }
+                    }
+                }
+            }
+            if reported.elapsed() >= Duration::from_millis(50) {
+                reported = Instant::now();
+                let c = self.counters();
+                if c != last {
+                    last = c;
+                    let _ = tx.send(Frame::Counters(c));
+                }
+            }
+        }
+        self.pass(&tx)?;
+        let _ = tx.send(Frame::Counters(self.counters()));
+        Ok(())
+    }
+}
+
+/// The writer's side: MCAP channels and CSV files.
+#[derive(Debug)]
+struct Channels {
+    sensor: Channel,
+    command: Channel,
+    reference: Channel,
+    telemetry: Channel,
+    control: Channel,
+    statuses: Vec<Channel>,
+    e2e: E2eCounters,
+    /// The last control message was a Stop or an EStop.
+    saw_stop: bool,
+}
+
+impl Channels {
+    /// Writes one frame; returns whether it counts as traffic for the linger (heartbeats and
+    /// counters do not: ours never stop).
+    fn write(
+        &mut self,
+        w: &mut mcap::Writer<BufWriter<File>>,
+        s: &mut Scratch,
+        f: &Frame,
+    ) -> Result<bool> {
+        match f {
+            Frame::Sensor(f) => self.sensor.write(w, s, f)?,
+            Frame::Command(f) => self.command.write(w, s, f)?,
+            Frame::Reference(f) => self.reference.write(w, s, f)?,
+            Frame::Telemetry(f) => self.telemetry.write(w, s, f)?,
+            Frame::Control(f) => {
+                self.saw_stop = matches!(
+                    f.message.command,
+                    ControlCommand::Stop | ControlCommand::EStop
+                );
+                self.control.write(w, s, f)?;
+            }
+            Frame::Status(i, f) => {
+                if let Some(c) = self.statuses.get_mut(*i) {
+                    c.write(w, s, f)?;
+                }
+                return Ok(false);
+            }
+            Frame::Counters(c) => {
+                self.e2e = *c;
+                return Ok(false);
+            }
+        }
+        Ok(true)
+    }
+
+    fn recorded(&self) -> u64 {
+        self.sensor.recorded
+            + self.command.recorded
+            + self.telemetry.recorded
+            + self.reference.recorded
+            + self.control.recorded
+    }
+
+    fn finish(&mut self) -> Result<()> {
+        for c in [
+            &mut self.sensor,
+            &mut self.command,
+            &mut self.telemetry,
+            &mut self.reference,
+            &mut self.control,
+        ] {
+            c.finish()?;
+        }
+        for c in &mut self.statuses {
+            c.finish()?;
         }
         Ok(())
     }
@@ -332,6 +510,12 @@ pub fn csv_path(mcap: &Path, signal: &str) -> PathBuf {
 pub const METADATA_NAME: &str = "sbw";
 
 /// Runs the recorder until Control::Stop (then drains for `linger_ms`) or a signal.
+///
+/// Two threads: a **reader** that only moves frames from the bus into a bounded in-memory queue
+/// of `recorder.buffer` frames (cheap: it keeps up with any loop rate, so subscriber buffers
+/// do not overflow while the writer compresses a chunk), and the **writer** (this thread:
+/// JSON, MCAP, CSV). When the queue is full the reader waits; on `iceoryx2.lossless` topics
+/// the publishers then wait too (backpressure) — nothing that reached the bus is dropped.
 pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let rc = &cfg.recorder;
     let scenario_text = std::fs::read_to_string(&cfg.scenario)
@@ -361,33 +545,43 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let bus = Bus::new(&cfg.bus, cfg.node_id).context("opening the bus")?;
     let t = |s| Topic::new(&cfg.rig, s);
     let csv = |s: &str| rc.csv.then(|| csv_path(&rc.output, s));
-    let mut sensor =
-        Channel::<SensorSample>::open(&bus, &mut writer, &t(Signal::Sensor)?, csv("sensor"))?;
-    let mut command =
-        Channel::<ActuatorCommand>::open(&bus, &mut writer, &t(Signal::Command)?, csv("command"))?;
-    let mut reference = Channel::<ReferenceSample>::open(
-        &bus,
-        &mut writer,
-        &t(Signal::Reference)?,
-        csv("reference"),
-    )?;
-    let mut telemetry = Channel::<ControllerTelemetry>::open(
-        &bus,
-        &mut writer,
-        &t(Signal::Telemetry)?,
-        csv("telemetry"),
-    )?;
-    let mut control =
-        Channel::<Control>::open(&bus, &mut writer, &t(Signal::Control)?, csv("control"))?;
-    let mut statuses = Vec::new();
+    let (ts, tc, tr, tt, tl) = (
+        t(Signal::Sensor)?,
+        t(Signal::Command)?,
+        t(Signal::Reference)?,
+        t(Signal::Telemetry)?,
+        t(Signal::Control)?,
+    );
+    let mut status_topics = Vec::new();
     for n in &rc.nodes {
-        statuses.push(Channel::<NodeStatus>::open(
-            &bus,
-            &mut writer,
-            &Topic::status(&cfg.rig, n)?,
-            csv(&format!("status-{n}")),
-        )?);
+        status_topics.push(Topic::status(&cfg.rig, n)?);
     }
+    let readers = Readers {
+        sensor: bus.subscriber(&ts)?,
+        command: bus.subscriber(&tc)?,
+        reference: bus.subscriber(&tr)?,
+        telemetry: bus.subscriber(&tt)?,
+        control: bus.subscriber(&tl)?,
+        statuses: status_topics
+            .iter()
+            .map(|t| bus.subscriber::<NodeStatus>(t))
+            .collect::<Result<_, _>>()?,
+    };
+    let mut ch = Channels {
+        sensor: Channel::open::<SensorSample>(&mut writer, &ts, csv("sensor"))?,
+        command: Channel::open::<ActuatorCommand>(&mut writer, &tc, csv("command"))?,
+        reference: Channel::open::<ReferenceSample>(&mut writer, &tr, csv("reference"))?,
+        telemetry: Channel::open::<ControllerTelemetry>(&mut writer, &tt, csv("telemetry"))?,
+        control: Channel::open::<Control>(&mut writer, &tl, csv("control"))?,
+        statuses: rc
+            .nodes
+            .iter()
+            .zip(&status_topics)
+            .map(|(n, t)| Channel::open::<NodeStatus>(&mut writer, t, csv(&format!("status-{n}"))))
+            .collect::<Result<_>>()?,
+        e2e: E2eCounters::default(),
+        saw_stop: false,
+    };
     let mut status = StatusReporter::new(
         &bus,
         &cfg.rig,
@@ -395,110 +589,95 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         sbw_schemas::NodeRole::Recorder,
         cfg.heartbeat_ms,
     )?;
-    status.set_state(NodeState::Ready, 0)?;
-    tracing::info!(file = %rc.output.display(), "recorder ready");
 
+    let (tx, rx) = sync_channel::<Frame>(rc.buffer);
+    let quit = AtomicBool::new(false);
     let mut s = Scratch::default();
     let linger = Duration::from_millis(rc.linger_ms);
-    let mut stopping: Option<Instant> = None;
-    let mut last_frame = Instant::now();
-    loop {
-        let before_control = control.recorded;
-        let mut n = sensor.drain(&mut writer, &mut s)?;
-        n += command.drain(&mut writer, &mut s)?;
-        n += telemetry.drain(&mut writer, &mut s)?;
-        n += reference.drain(&mut writer, &mut s)?;
-        n += control.drain(&mut writer, &mut s)?;
-        let now = Instant::now();
-        if n > 0 {
-            last_frame = now;
-        }
-        // Heartbeats (our own included) never stop: they do not count as traffic for the linger.
-        for st in &mut statuses {
-            n += st.drain(&mut writer, &mut s)?;
-        }
-        if stopping.is_none() && control.recorded > before_control && saw_stop(&control) {
-            stopping = Some(now);
-        }
-        if stop.is_set() && stopping.is_none() {
-            stopping = Some(now);
-        }
-        if let Some(since) = stopping {
-            // Bounded: a publisher that never stops cannot keep the recorder open for ever.
-            if now.saturating_duration_since(last_frame) >= linger
-                || now.saturating_duration_since(since) >= 20 * linger
-            {
-                break;
+    let written: Result<()> = std::thread::scope(|scope| {
+        let reader = std::thread::Builder::new()
+            .name("recorder-reader".into())
+            .spawn_scoped(scope, || readers.run(tx, &quit))
+            .context("starting the reader thread")?;
+        let mut stopping: Option<Instant> = None;
+        let mut last_frame = Instant::now();
+        let result = (|| -> Result<()> {
+            // Subscribed (the readers exist): announce.
+            status.set_state(NodeState::Ready, 0)?;
+            tracing::info!(file = %rc.output.display(), "recorder ready");
+            loop {
+                match rx.recv_timeout(Duration::from_millis(5)) {
+                    Ok(f) => {
+                        if ch.write(&mut writer, &mut s, &f)? {
+                            last_frame = Instant::now();
+                        }
+                        // Whatever else is queued, without waiting.
+                        while let Ok(f) = rx.try_recv() {
+                            if ch.write(&mut writer, &mut s, &f)? {
+                                last_frame = Instant::now();
+                            }
+                        }
+                    }
+                    Err(RecvTimeoutError::Timeout) => {}
+                    Err(RecvTimeoutError::Disconnected) => return Ok(()), // reader failed
+                }
+                let now = Instant::now();
+                if stopping.is_none() && (ch.saw_stop || stop.is_set()) {
+                    stopping = Some(now);
+                }
+                if let Some(since) = stopping {
+                    // Bounded: a publisher that never stops cannot keep us open for ever.
+                    if now.saturating_duration_since(last_frame) >= linger
+                        || now.saturating_duration_since(since) >= 20 * linger
+                    {
+                        return Ok(());
+                    }
+                }
+                status.update(ch.recorded(), ch.e2e, 0, 0);
+                status.tick(now, 0)?;
             }
-        }
-        if n == 0 {
-            // Sleep on the busiest topic; the others are drained on the next pass.
-            if let Some(c) = sensor
-                .sub
-                .recv_checked_deadline(now + Duration::from_millis(2))?
-            {
-                last_frame = Instant::now();
-                if let Some((h, m)) = c.ok() {
-                    sensor.write(&mut writer, &mut s, &h, m)?;
+        })();
+        // Every path ends the reader (else the scope would wait for it for ever) and drains
+        // the queue until it is gone (else it could block on a full queue).
+        quit.store(true, Ordering::Relaxed);
+        let mut error = result.err();
+        while let Ok(f) = rx.recv() {
+            if error.is_none() {
+                if let Err(e) = ch.write(&mut writer, &mut s, &f) {
+                    error = Some(e);
                 }
             }
         }
-        let mut e2e = E2eCounters::default();
-        e2e.add(sensor.sub.counters());
-        e2e.add(command.sub.counters());
-        e2e.add(telemetry.sub.counters());
-        e2e.add(reference.sub.counters());
-        e2e.add(control.sub.counters());
-        let recorded = sensor.recorded
-            + command.recorded
-            + telemetry.recorded
-            + reference.recorded
-            + control.recorded;
-        status.update(recorded, e2e, 0, 0);
-        status.tick(now, 0)?;
-    }
-    for w in [
-        &mut sensor.csv,
-        &mut command.csv,
-        &mut telemetry.csv,
-        &mut reference.csv,
-        &mut control.csv,
-    ]
-    .into_iter()
-    .flatten()
-    {
-        w.flush()?;
-    }
-    for st in &mut statuses {
-        st.finish()?;
-    }
+        let joined = match reader.join() {
+            Ok(r) => r.context("recorder reader"),
+            Err(_) => Err(anyhow::anyhow!("the recorder's reader thread panicked")),
+        };
+        match error {
+            Some(e) => Err(e),
+            None => joined,
+        }
+    });
+    written?;
+    ch.finish()?;
     writer.finish()?;
-    let mut e2e = E2eCounters::default();
-    for c in [
-        sensor.sub.counters(),
-        command.sub.counters(),
-        telemetry.sub.counters(),
-    ] {
-        e2e.add(c);
-    }
     tracing::info!(
         file = %rc.output.display(),
-        sensor = sensor.recorded,
-        command = command.recorded,
-        telemetry = telemetry.recorded,
-        rejected = e2e.rejected(),
-        lost = e2e.lost,
+        sensor = ch.sensor.recorded,
+        command = ch.command.recorded,
+        telemetry = ch.telemetry.recorded,
+        rejected = ch.e2e.rejected(),
+        lost = ch.e2e.lost,
         "recording finished"
     );
+    if ch.e2e.lost > 0 {
+        eprintln!(
+            "recorder: {} frames lost on the bus before they reached the recorder (subscriber buffer overflow or publisher gave up); see iceoryx2.lossless",
+            ch.e2e.lost
+        );
+    }
+    status.update(ch.recorded(), ch.e2e, 0, 0);
     status.set_state(NodeState::Stopped, 0)?;
     Ok(ExitCode::SUCCESS)
-}
-
-/// Whether the control channel's last recorded message was a Stop or an EStop.
-fn saw_stop(control: &Channel<Control>) -> bool {
-    control
-        .last
-        .is_some_and(|c| matches!(c.command, ControlCommand::Stop | ControlCommand::EStop))
 }
 
 #[cfg(test)]

@@ -53,6 +53,11 @@ impl StatusReporter {
         self.status.late = late;
     }
 
+    /// Periods in which an input timed out and the node's timeout policy acted.
+    pub fn set_timeouts(&mut self, timeouts: u64) {
+        self.status.timeouts = timeouts;
+    }
+
     /// Changes the state and publishes at once.
     pub fn set_state(&mut self, state: NodeState, sim_time_ns: u64) -> Result<()> {
         self.status.state = state;
