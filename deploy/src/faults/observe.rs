@@ -50,9 +50,10 @@ impl SourceSeq {
     }
 
     fn push(&mut self, seq: u32) {
-        // A jump back by more than a reorder window starts a new incarnation.
+        // A jump back by more than a reorder window, or back to 0 (every publisher starts
+        // there), starts a new incarnation: a restarted node.
         if let Some(p) = self.prev {
-            if seq < p && p - seq > 64 {
+            if seq < p && (p - seq > 64 || seq == 0) {
                 self.close();
             }
         }
@@ -302,11 +303,23 @@ mod tests {
     #[test]
     fn continuity_counts_gaps_duplicates_and_restarts() {
         let mut s = SourceSeq::default();
-        for q in [0, 1, 2, 4, 4, 5, 0, 1, 3] {
+        for q in [0, 1, 2, 4, 4, 5, 3, 7] {
             s.push(q);
         }
-        // Second incarnation starts only after a jump back of more than 64.
+        // A short jump back (reordering) stays in the incarnation; 4 twice, 6 missing.
         assert_eq!(s.incarnations, 1);
+        s.close();
+        assert_eq!((s.missing, s.duplicates), (1, 1));
+        let mut s = SourceSeq::default();
+        for q in [0, 1, 2, 3, 0, 1] {
+            s.push(q);
+        }
+        s.close();
+        assert_eq!(
+            (s.incarnations, s.duplicates, s.missing),
+            (2, 0, 0),
+            "restart at 0"
+        );
         let mut s = SourceSeq::default();
         for q in (0..100).chain([101, 101]).chain(0..10) {
             s.push(q);
