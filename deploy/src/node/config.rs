@@ -228,6 +228,7 @@ impl NodeConfig {
         if let Some(r) = &mut self.plant.result {
             fix(r);
         }
+        sbw_bus::fault::resolve_paths(&mut self.bus, base); // `[bus] faults` plan and report
     }
 
     /// Rejects values that cannot work, naming the field and the value.
