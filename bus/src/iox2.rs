@@ -538,14 +538,17 @@ mod tests {
         let bus = Bus::new(&c, 1).unwrap();
         let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
         let mut sub = bus.subscriber::<SensorSample>(&topic).unwrap();
-        let publ_bus = bus.clone();
-        let t = topic.clone();
+        let mut p = bus.publisher::<SensorSample>(&topic).unwrap();
+        // Backpressure needs the connection attached on both sides: a subscriber attaches to
+        // a new publisher when it next receives (the nodes poll long before the first sample).
+        assert!(sub.try_recv().unwrap().is_none());
         const N: u32 = 200;
+        // The publisher outlives the reading: a dropped publisher takes its samples along.
         let producer = std::thread::spawn(move || {
-            let mut p = publ_bus.publisher::<SensorSample>(&t).unwrap();
             for i in 0..N {
                 p.publish(&sample(i), 0).unwrap();
             }
+            p
         });
         let mut got = Vec::new();
         let deadline = Instant::now() + Duration::from_secs(60);
@@ -558,8 +561,9 @@ mod tests {
                 }
             }
         }
-        producer.join().unwrap();
+        let p = producer.join().unwrap();
         assert_eq!(got, (0..N).collect::<Vec<_>>());
+        drop(p);
         assert_eq!(sub.counters().lost, 0);
     }
 
