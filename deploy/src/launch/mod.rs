@@ -51,6 +51,8 @@ pub struct LaunchOptions {
     pub rig: Option<String>,
     /// Scenario instead of the manifest's.
     pub scenario: Option<PathBuf>,
+    /// Controller instead of the manifest's (and the scenario's).
+    pub controller: Option<crate::scenario::ControllerKind>,
     /// Plant mode instead of the manifest's.
     pub mode: Option<PlantMode>,
     /// First Zenoh port instead of the manifest's.
@@ -131,8 +133,8 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
         cfg.rig = rig.clone();
         cfg.node_id = i as u32 + 1;
         cfg.scenario = scenario_path.clone();
-        if m.controller.is_some() {
-            cfg.controller_kind = m.controller;
+        if let Some(c) = o.controller.or(m.controller) {
+            cfg.controller_kind = Some(c);
         }
         let mut bus = m.bus.clone();
         bus.transport = transport;
@@ -167,6 +169,11 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
                 cfg.recorder.output = file.clone();
                 cfg.recorder.nodes = names.clone();
                 recording = Some(file);
+            }
+            // A lockstep plant pauses whenever it likes (and the launcher, a recorder or the
+            // machine may hold it up): that is no missing sample, so no SafeStop.
+            Role::Controller if mode == PlantMode::Lockstep => {
+                cfg.controller.safe_after_missed = 0;
             }
             Role::Controller | Role::Echo | Role::Emulator => {}
             Role::Bridge => {
@@ -380,6 +387,13 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
             }
             let (n, _, _) = &plan.nodes[i];
             if n.restart == RestartPolicy::OnFailure && p.restarts < n.max_restarts {
+                tracing::warn!(node = %p.name, status = ?p.status, "node failed: restarting it");
+                // A killed node leaves its iceoryx2 ports behind (a full subscriber buffer,
+                // publisher slots): remove them so that the new process can open its services
+                // and publishers stop delivering to the dead one.
+                if transport == TransportKind::Iceoryx2 {
+                    clean_iceoryx2();
+                }
                 children.restart(&exe, i)?;
             } else {
                 let msg = format!("node {} failed ({:?})", p.name, p.status);
@@ -520,6 +534,9 @@ pub struct RunArgs {
     /// Scenario file instead of the manifest's.
     #[arg(long)]
     pub scenario: Option<PathBuf>,
+    /// Controller instead of the manifest's `controller` (default: the scenario's).
+    #[arg(long, value_enum)]
+    pub controller: Option<crate::scenario::ControllerKind>,
     /// Plant mode instead of the manifest's.
     #[arg(long, value_enum)]
     pub mode: Option<PlantMode>,
@@ -544,6 +561,7 @@ pub fn cli(a: RunArgs) -> Result<ExitCode> {
         transport: a.transport,
         rig: a.rig,
         scenario: a.scenario,
+        controller: a.controller,
         mode: a.mode,
         zenoh_port: a.zenoh_port,
         out: a.out,
