@@ -705,7 +705,7 @@ fn judge(
         }
     }
     for n in &p.timeouts {
-        if !obs.nodes.get(n).is_some_and(|s| s.timeouts > 0) {
+        if obs.nodes.get(n).is_none_or(|s| s.timeouts == 0) {
             failures.push(format!("node {n} reported no input timeout"));
         }
     }
