@@ -128,6 +128,11 @@ non-zero if a case failed.\n\n\
 Examples:\n  sbw faults\n  sbw faults --transport zenoh --filter sensor-loss\n  sbw faults deploy/faults/matrix.toml --json"
     )]
     Faults(crate::faults::FaultsArgs),
+    /// Issue the CA, certificates, passwords and Zenoh configs of a secured bench (mTLS,
+    /// user/password, access control).
+    Certs(crate::certs::CertsArgs),
+    /// Run the bench network's Zenoh router (deploy/zenoh/router.json5 rendered by `sbw certs`).
+    Router(crate::certs::RouterArgs),
 }
 
 /// Runs the parsed command line.
@@ -165,6 +170,8 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         Command::Report(a) => crate::node::report::command(&a.recording, a.out.as_deref(), a.json),
         Command::Bench(b) => crate::bench_loop::cli(b),
         Command::Faults(a) => crate::faults::cli(a),
+        Command::Certs(a) => crate::certs::command(&a),
+        Command::Router(a) => crate::certs::router(&a),
     }
 }
 

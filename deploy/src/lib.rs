@@ -2,6 +2,7 @@
 //! paper reproduction, parameter studies, CSV/JSON/plot output.
 
 pub mod bench_loop;
+pub mod certs;
 pub mod cli;
 pub mod faults;
 pub mod emulator;
