@@ -22,10 +22,10 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
 use iceoryx2::service::builder::publish_subscribe::{
@@ -269,11 +269,9 @@ impl Transport for Iceoryx2Transport {
                     }
                 });
         }
-        let publisher = builder
-            .create()
-            .map_err(|e| {
-                BusError::backend(NAME, topic.as_str(), "create publisher", format!("{e:?}"))
-            })?;
+        let publisher = builder.create().map_err(|e| {
+            BusError::backend(NAME, topic.as_str(), "create publisher", format!("{e:?}"))
+        })?;
         let notifier = events.notifier_builder().create().map_err(|e| {
             BusError::backend(NAME, topic.as_str(), "create notifier", format!("{e:?}"))
         })?;
@@ -553,7 +551,10 @@ mod tests {
         let mut got = Vec::new();
         let deadline = Instant::now() + Duration::from_secs(60);
         while got.len() < N as usize && Instant::now() < deadline {
-            if let Some(r) = sub.recv_deadline(Instant::now() + Duration::from_millis(100)).unwrap() {
+            if let Some(r) = sub
+                .recv_deadline(Instant::now() + Duration::from_millis(100))
+                .unwrap()
+            {
                 got.push(r.message.steering_angle as u32);
                 assert_eq!(r.lost, 0, "a frame was lost before {}", got.len());
                 if got.len() % 16 == 0 {

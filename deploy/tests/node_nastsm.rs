@@ -15,7 +15,10 @@ fn nastsm_input_scenario(dir: &std::path::Path) -> std::path::PathBuf {
     let text = std::fs::read_to_string(repo_root().join("deploy/scenarios/nastsm-case1.toml"))
         .expect("nastsm-case1.toml");
     let friction = "friction = { kind = \"coulomb\", fc = 10.0, velocity_scale = 1e-3 }";
-    assert!(text.contains(friction), "the scenario changed: update this test");
+    assert!(
+        text.contains(friction),
+        "the scenario changed: update this test"
+    );
     let text = text
         .replace(friction, "friction = { kind = \"input\" }")
         .replace("duration = 200.0", "duration = 0.5")

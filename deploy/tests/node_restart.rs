@@ -20,8 +20,7 @@ fn cmdline(pid: u32) -> String {
 
 /// Column `name` of a recorder CSV, as strings.
 fn column(path: &std::path::Path, name: &str) -> Vec<String> {
-    let text =
-        std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().expect("header").split(',').collect();
     let i = header
@@ -115,11 +114,13 @@ fn a_killed_realtime_controller_is_restarted_and_the_loop_resumes() {
         "no second controller incarnation in the recording"
     );
     // The plant's command-timeout policy acted while no controller answered.
-    let timeouts: Vec<u64> =
-        column(&dir.path().join(format!("{rig}-status-plant.csv")), "timeouts")
-            .iter()
-            .map(|a| a.parse().unwrap())
-            .collect();
+    let timeouts: Vec<u64> = column(
+        &dir.path().join(format!("{rig}-status-plant.csv")),
+        "timeouts",
+    )
+    .iter()
+    .map(|a| a.parse().unwrap())
+    .collect();
     assert!(
         timeouts.last().copied().unwrap_or(0) > 0,
         "the plant never zeroed the torque of the dead controller: {timeouts:?}"

@@ -72,8 +72,10 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
 
     let ts = core.ts();
     let slice = Duration::from_millis(20);
-    let mut watchdog =
-        SampleWatchdog::new(Duration::from_secs_f64(ts), cfg.controller.safe_after_missed);
+    let mut watchdog = SampleWatchdog::new(
+        Duration::from_secs_f64(ts),
+        cfg.controller.safe_after_missed,
+    );
     let mut last_k: Option<u64> = None;
     let mut last_seq = 0u32;
     let mut latest_ref: Option<Reference> = None;
@@ -369,7 +371,11 @@ mod tests {
         assert_eq!(w.poll(t0 + TS * 100), WatchAction::None);
         assert_eq!(w.next_deadline(), None);
         assert_eq!(w.sample(t0), WatchState::Running);
-        assert_eq!(w.poll(t0 + TS), WatchAction::None, "the next sample is not late yet");
+        assert_eq!(
+            w.poll(t0 + TS),
+            WatchAction::None,
+            "the next sample is not late yet"
+        );
         assert_eq!(w.next_deadline(), Some(t0 + TS * 2));
         assert_eq!(w.poll(t0 + TS * 2), WatchAction::Degraded);
         assert_eq!(w.state(), WatchState::Degraded);
