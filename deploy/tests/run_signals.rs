@@ -31,7 +31,15 @@ fn sigint_stops_every_node_and_closes_the_recording() {
         assert!(Instant::now() < deadline, "the nodes did not start");
         std::thread::sleep(Duration::from_millis(50));
     }
-    std::thread::sleep(Duration::from_secs(3));
+    // The loop runs once the recorder writes samples (its CSV is buffered: > 8 KiB on disk
+    // means about a hundred rows). On a loaded machine the start handshake can take seconds;
+    // a SIGINT before the start is a different case (no metrics to print).
+    let csv = dir.path().join(format!("{rig}-sensor.csv"));
+    while std::fs::metadata(&csv).map_or(0, |m| m.len()) < 16 * 1024 {
+        assert!(Instant::now() < deadline, "the loop did not start");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    std::thread::sleep(Duration::from_millis(500));
     let nodes = children_of_launcher(pid);
     assert_eq!(nodes.len(), 3, "{nodes:?}");
     g.signal("INT");
