@@ -19,7 +19,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use sbw_bus::{Bus, BusConfig, TransportKind, recv_with};
+use sbw_bus::{Bus, BusConfig, TransportKind, WaitStrategy, recv_with};
 use sbw_schemas::{FrameMeta, NodeState, NodeStatus, SensorSample, Signal, Topic};
 use serde::Serialize;
 
@@ -37,9 +37,11 @@ pub enum BenchCommand {
         after_help = "Examples:\n  sbw bench loop\n  sbw bench loop --transport iceoryx2 --json"
     )]
     Loop(LoopArgs),
-    /// Ping-pong round trips (p50, p90, p99, max) of SensorSample-sized frames between two
-    /// processes.
-    #[command(after_help = "Examples:\n  sbw bench bus --transport zenoh --samples 20000 --json")]
+    /// Ping-pong round trips (p50, p90, p99, max) of SensorSample frames through our layer,
+    /// next to the raw transport's, per transport and wait strategy (sbw_bus::bench).
+    #[command(
+        after_help = "Examples:\n  sbw bench bus\n  sbw bench bus --transport zenoh --wait block --samples 20000 --json"
+    )]
     Bus(BusArgs),
 }
 
@@ -58,6 +60,15 @@ pub struct LoopArgs {
     /// Skip the realtime runs.
     #[arg(long)]
     pub no_realtime: bool,
+    /// Wait strategy of every node and of the raw ping-pong (block, spin, spin-then-block[:N]);
+    /// default: the default manifest's `[bus] wait`.
+    #[arg(long)]
+    pub wait: Option<WaitStrategy>,
+    /// Also measure the latency cost of TLS against plain TCP: raw Zenoh round trips on
+    /// loopback over tcp and over tls with mutual TLS + user/password + access control as
+    /// deployed (certificates made on the fly by `sbw certs`' library; JSON key "tls").
+    #[arg(long)]
+    pub tls: bool,
     /// First Zenoh port.
     #[arg(long, default_value_t = 17_447)]
     pub zenoh_port: u16,
@@ -69,16 +80,19 @@ pub struct LoopArgs {
 /// `sbw bench bus` arguments.
 #[derive(Debug, Clone, clap::Args)]
 pub struct BusArgs {
-    /// Transport (default: iceoryx2 and zenoh).
+    /// Transport (default: inproc, iceoryx2 and zenoh).
     #[arg(long)]
     pub transport: Option<TransportKind>,
-    /// Round trips.
+    /// Measured round trips per transport and wait strategy (ours and raw each).
     #[arg(long, default_value_t = 10_000)]
-    pub samples: u64,
-    /// First Zenoh port.
-    #[arg(long, default_value_t = 17_547)]
-    pub zenoh_port: u16,
-    /// Print one JSON object.
+    pub samples: usize,
+    /// Wait strategy: block, spin, spin-then-block[:N]; repeatable (default: spin and block).
+    #[arg(long)]
+    pub wait: Vec<WaitStrategy>,
+    /// Alternating raw/ours phases the samples are split into (load drift hits both alike).
+    #[arg(long, default_value_t = 4)]
+    pub rounds: usize,
+    /// Print one JSON object: {"transports": [{"name", "wait", "samples", "p50_us", ...}]}.
     #[arg(long)]
     pub json: bool,
 }
@@ -104,13 +118,13 @@ pub struct LockstepFigures {
     pub meets_target: bool,
     /// Steps run.
     pub steps: u64,
+    /// Realtime runs at 1 kHz and 10 kHz (empty with `--no-realtime`).
+    pub realtime: Vec<RealtimeFigures>,
 }
 
 /// Realtime figures of one transport and rate.
 #[derive(Clone, Debug, Serialize)]
 pub struct RealtimeFigures {
-    /// Transport.
-    pub transport: String,
     /// Rate (Hz).
     pub rate_hz: f64,
     /// Steps run.
@@ -129,30 +143,17 @@ pub struct RealtimeFigures {
     pub rtt_p99_us: f64,
 }
 
-/// The `sbw bench loop --json` object.
+/// The `sbw bench loop --json` object (issue 6): per transport `steps_per_s`, `rtt_p50_us`,
+/// `rtt_p99_us`, `raw_rtt_p50_us` (and a few more), and per realtime rate `rate_hz`,
+/// `deadline_misses`, `jitter_p99_us` (and a few more):
+/// `{"transports": [{"transport": "iceoryx2", "steps_per_s": …, "realtime": [{"rate_hz": …}]}]}`.
 #[derive(Clone, Debug, Serialize)]
 pub struct LoopReport {
     /// Per transport.
-    pub lockstep: Vec<LockstepFigures>,
-    /// Per transport and rate.
-    pub realtime: Vec<RealtimeFigures>,
-}
-
-/// `sbw bench bus --json`: per transport.
-#[derive(Clone, Debug, Serialize)]
-pub struct BusFigures {
-    /// Transport.
-    pub transport: String,
-    /// Round trips.
-    pub samples: u64,
-    /// Percentiles.
-    pub p50_us: f64,
-    /// p90.
-    pub p90_us: f64,
-    /// p99.
-    pub p99_us: f64,
-    /// Max.
-    pub max_us: f64,
+    pub transports: Vec<LockstepFigures>,
+    /// `--tls`: Zenoh over TLS against plain TCP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls: Option<crate::certs::TlsCost>,
 }
 
 /// Dispatches `sbw bench`.
@@ -203,16 +204,21 @@ pub fn short_scenario(dir: &Path, ts: f64, steps: u64) -> Result<PathBuf> {
 fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
     let stop = StopFlag::install()?;
     let dir = tempdir()?;
-    let manifest = Manifest::load(&repo_file(crate::launch::DEFAULT_MANIFEST))?;
+    let mut manifest = Manifest::load(&repo_file(crate::launch::DEFAULT_MANIFEST))?;
+    // One wait strategy for the loop and the raw round trip it is compared with.
+    if let Some(w) = a.wait {
+        manifest.bus.wait = w;
+    }
+    let wait = manifest.bus.wait;
     let mut report = LoopReport {
-        lockstep: Vec::new(),
-        realtime: Vec::new(),
+        transports: Vec::new(),
+        tls: None,
     };
     let lock_scn = short_scenario(&dir, 1e-4, a.steps)?;
     for (i, t) in transports(a.transport).into_iter().enumerate() {
         let port = a.zenoh_port + 20 * i as u16;
         eprintln!("bench loop: {t}: raw round trip ({} samples)", a.samples);
-        let raw = raw_rtt(t, a.samples, port, &dir, &stop)?;
+        let raw = raw_rtt(t, wait, a.samples, port, &dir, &stop)?;
         eprintln!("bench loop: {t}: lockstep, {} steps", a.steps);
         let o = LaunchOptions {
             transport: Some(t),
@@ -231,7 +237,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
         } else {
             0.0
         };
-        report.lockstep.push(LockstepFigures {
+        let mut figures = LockstepFigures {
             transport: t.to_string(),
             steps_per_s: p.steps_per_s(),
             rtt_p50_us: p.rtt.p50_us,
@@ -241,7 +247,8 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
             target_steps_per_s: target,
             meets_target: p.steps_per_s() >= target,
             steps: p.steps,
-        });
+            realtime: Vec::new(),
+        };
         if !a.no_realtime {
             for (j, (ts, steps)) in [(1e-3, 2_000u64), (1e-4, 10_000u64)]
                 .into_iter()
@@ -265,8 +272,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
                 let _ = std::fs::remove_dir_all(&out.run_dir);
                 let p = &out.plant;
                 let rt = p.realtime.unwrap_or_default();
-                report.realtime.push(RealtimeFigures {
-                    transport: t.to_string(),
+                figures.realtime.push(RealtimeFigures {
                     rate_hz: rt.rate_hz,
                     steps: p.steps,
                     deadline_misses: rt.deadline_misses,
@@ -278,6 +284,10 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
                 });
             }
         }
+        report.transports.push(figures);
+    }
+    if a.tls {
+        report.tls = Some(crate::certs::tls_cost(a.samples, a.zenoh_port + 90, &stop)?);
     }
     let _ = std::fs::remove_dir_all(&dir);
     let mut stdout = std::io::stdout().lock();
@@ -290,7 +300,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
             "{:>9}  {:>11}  {:>10}  {:>10}  {:>12}  {:>12}  {:>6}",
             "transport", "steps/s", "rtt p50 µs", "rtt p99 µs", "raw p50 µs", "target/s", "meets"
         )?;
-        for l in &report.lockstep {
+        for l in &report.transports {
             writeln!(
                 stdout,
                 "{:>9}  {:>11.0}  {:>10.1}  {:>10.1}  {:>12.1}  {:>12.0}  {:>6}",
@@ -303,7 +313,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
                 l.meets_target
             )?;
         }
-        if !report.realtime.is_empty() {
+        if report.transports.iter().any(|l| !l.realtime.is_empty()) {
             writeln!(
                 stdout,
                 "\n{:>9}  {:>8}  {:>7}  {:>15}  {:>8}  {:>14}  {:>14}",
@@ -315,60 +325,66 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
                 "jitter p99 µs",
                 "jitter max µs"
             )?;
-            for r in &report.realtime {
-                writeln!(
-                    stdout,
-                    "{:>9}  {:>8.0}  {:>7}  {:>15}  {:>8}  {:>14.1}  {:>14.1}",
-                    r.transport,
-                    r.rate_hz,
-                    r.steps,
-                    r.deadline_misses,
-                    r.overruns,
-                    r.jitter_p99_us,
-                    r.jitter_max_us
-                )?;
+            for l in &report.transports {
+                for r in &l.realtime {
+                    writeln!(
+                        stdout,
+                        "{:>9}  {:>8.0}  {:>7}  {:>15}  {:>8}  {:>14.1}  {:>14.1}",
+                        l.transport,
+                        r.rate_hz,
+                        r.steps,
+                        r.deadline_misses,
+                        r.overruns,
+                        r.jitter_p99_us,
+                        r.jitter_max_us
+                    )?;
+                }
             }
+        }
+        if let Some(t) = &report.tls {
+            writeln!(
+                stdout,
+                "\nzenoh raw round trip on loopback, {} samples each: tcp p50 {:.1} µs p99 {:.1} µs; \
+                 tls (mTLS + usrpwd + ACL) p50 {:.1} µs p99 {:.1} µs; TLS costs {:+.1} µs (p50), {:+.1} µs (p99)",
+                t.samples,
+                t.tcp_rtt_p50_us,
+                t.tcp_rtt_p99_us,
+                t.tls_rtt_p50_us,
+                t.tls_rtt_p99_us,
+                t.cost_p50_us,
+                t.cost_p99_us
+            )?;
         }
     }
     Ok(ExitCode::SUCCESS)
 }
 
+/// `sbw bench bus`: [`sbw_bus::bench::run`] (issue 5's benchmark: our layer next to the raw
+/// transport, ping and pong on two threads of this process).
 fn bench_bus(a: &BusArgs) -> Result<ExitCode> {
-    let stop = StopFlag::install()?;
-    let dir = tempdir()?;
-    let mut all = Vec::new();
-    for (i, t) in transports(a.transport).into_iter().enumerate() {
-        if t == TransportKind::Inproc {
-            bail!("sbw bench bus measures between two processes: use iceoryx2 or zenoh");
-        }
-        let r = raw_rtt(t, a.samples, a.zenoh_port + 10 * i as u16, &dir, &stop)?;
-        all.push(BusFigures {
-            transport: t.to_string(),
-            samples: r.count,
-            p50_us: r.p50_us,
-            p90_us: r.p90_us,
-            p99_us: r.p99_us,
-            max_us: r.max_us,
-        });
+    let mut opts = sbw_bus::bench::BenchOptions {
+        samples: a.samples,
+        rounds: a.rounds,
+        ..sbw_bus::bench::BenchOptions::default()
+    };
+    if let Some(t) = a.transport {
+        opts.transports = vec![t];
     }
-    let _ = std::fs::remove_dir_all(&dir);
+    if !a.wait.is_empty() {
+        opts.waits = a.wait.clone();
+    }
+    opts.warmup = opts.warmup.min(a.samples.max(1));
+    eprintln!(
+        "bench bus: {} round trips per transport and wait strategy, ours and raw ...",
+        opts.samples
+    );
+    let report = sbw_bus::bench::run(&opts).context("sbw bench bus")?;
     let mut stdout = std::io::stdout().lock();
     if a.json {
-        serde_json::to_writer(&mut stdout, &serde_json::json!({ "transports": all }))?;
+        serde_json::to_writer(&mut stdout, &report)?;
         writeln!(stdout)?;
     } else {
-        writeln!(
-            stdout,
-            "{:>9}  {:>8}  {:>9}  {:>9}  {:>9}  {:>9}",
-            "transport", "samples", "p50 µs", "p90 µs", "p99 µs", "max µs"
-        )?;
-        for f in &all {
-            writeln!(
-                stdout,
-                "{:>9}  {:>8}  {:>9.1}  {:>9.1}  {:>9.1}  {:>9.1}",
-                f.transport, f.samples, f.p50_us, f.p90_us, f.p99_us, f.max_us
-            )?;
-        }
+        write!(stdout, "{}", report.table())?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -382,6 +398,7 @@ fn tempdir() -> Result<PathBuf> {
 /// Raw ping-pong against an echo node in another process.
 pub fn raw_rtt(
     t: TransportKind,
+    wait: WaitStrategy,
     samples: u64,
     port: u16,
     dir: &Path,
@@ -391,6 +408,7 @@ pub fn raw_rtt(
     let ep = format!("tcp/127.0.0.1:{port}");
     let mut echo_bus = BusConfig {
         transport: t,
+        wait,
         ..BusConfig::default()
     };
     echo_bus.zenoh.listen = vec![ep.clone()];
@@ -403,6 +421,7 @@ pub fn raw_rtt(
     std::fs::write(&cfg_path, toml::to_string(&echo_cfg)?)?;
     let mut ping_bus = BusConfig {
         transport: t,
+        wait,
         ..BusConfig::default()
     };
     ping_bus.zenoh.connect = vec![ep];
