@@ -129,7 +129,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     // Let the loop run a second with torque flowing.
     let t_run = emu.elapsed_s();
     until(&emu, "torque commanded for 1 s", |s| {
-        s.wall_s > t_run + 1.0 && s.torque_zero_since_s.is_none() && s.enabled
+        s.wall_s > t_run + 1.0
+            && s.last_torque_command_s.is_some_and(|t| t > t_run + 0.9)
+            && s.torque_zero_since_s.is_none()
+            && s.enabled
     });
 
     // 1. Stall: SIGSTOP for 100 ms (beyond the zero stage, short of the disable stage).
@@ -158,7 +161,9 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     // 2. Kill.
     let t_before = emu.elapsed_s();
     until(&emu, "torque flowing before the kill", |s| {
-        s.wall_s > t_before + 0.5 && s.torque_zero_since_s.is_none()
+        s.wall_s > t_before + 0.5
+            && s.last_torque_command_s.is_some_and(|t| t > t_before + 0.4)
+            && s.torque_zero_since_s.is_none()
     });
     let t_kill = emu.elapsed_s();
     signal(ctrl_proc.pid(), Signal::KILL);
