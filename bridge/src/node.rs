@@ -402,7 +402,9 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         }
     }
     let period = Duration::from_secs_f64(config.bench.safety.period_s);
-    let cap = config.max_steps.map_or(1 << 20, |m| m.min(1 << 22) as usize);
+    let cap = config
+        .max_steps
+        .map_or(1 << 20, |m| m.min(1 << 22) as usize);
     let mut rtt = LatencyStats::new(cap);
     let mut jitter = LatencyStats::new(cap);
     let t0 = Instant::now();

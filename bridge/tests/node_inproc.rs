@@ -244,7 +244,10 @@ fn node_watchdog_when_the_controller_falls_silent() {
     // The drive saw the zero stage first, then the disable.
     let zero = snap.torque_zero_since_s.expect("torque went to zero");
     let last_cmd = snap.last_torque_command_s.expect("torque was commanded");
-    assert!(zero > last_cmd && snap.disabled_since_s.unwrap() >= zero, "{snap:?}");
+    assert!(
+        zero > last_cmd && snap.disabled_since_s.unwrap() >= zero,
+        "{snap:?}"
+    );
 }
 
 #[test]

@@ -169,8 +169,8 @@ pub fn bridge_node(path: &Path) -> Result<ExitCode> {
         }
     })
     .with_context(|| format!("bridge node ({})", path.display()))?;
-    let interrupted =
-        stop.load(std::sync::atomic::Ordering::Relaxed) || cfg.max_steps.is_some_and(|m| report.steps < m);
+    let interrupted = stop.load(std::sync::atomic::Ordering::Relaxed)
+        || cfg.max_steps.is_some_and(|m| report.steps < m);
     eprintln!("sbw node bridge: {}", summary_line(&report));
     if let Some(out) = &result_path {
         if let Some(dir) = out.parent() {
@@ -244,12 +244,10 @@ pub fn plan_bridge(
     out: &Path,
 ) -> Result<()> {
     if mode != PlantMode::Realtime {
-        bail!(
-            "mode = {mode:?}: a bridge runs on the clock of its bench; use mode = \"realtime\""
-        );
+        bail!("mode = {mode:?}: a bridge runs on the clock of its bench; use mode = \"realtime\"");
     }
-    let (mut cfg, _map) = BridgeNodeConfig::load(config)
-        .map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
+    let (mut cfg, _map) =
+        BridgeNodeConfig::load(config).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
     cfg.name = name.to_owned();
     cfg.rig = rig.to_owned();
     cfg.node_id = node_id;
@@ -291,7 +289,12 @@ pub struct PlannedEmulator {
 
 /// The launcher's completion of an emulator config: the run's scenario (its plant is
 /// emulated), absolute paths. Written to `out`.
-pub fn plan_emulator(config: &Path, name: &str, scenario: &Path, out: &Path) -> Result<PlannedEmulator> {
+pub fn plan_emulator(
+    config: &Path,
+    name: &str,
+    scenario: &Path,
+    out: &Path,
+) -> Result<PlannedEmulator> {
     // Load once as given: errors name the user's file.
     crate::emulator::load(config)?;
     let mut file = crate::emulator::read_file(config)?;
@@ -356,7 +359,10 @@ pub fn wait_emulator(
             return Ok(());
         }
         if exited() {
-            bail!("emulator {} exited before it was up; its log is above", e.name);
+            bail!(
+                "emulator {} exited before it was up; its log is above",
+                e.name
+            );
         }
         if Instant::now() >= deadline {
             bail!(
@@ -447,7 +453,11 @@ pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
                 "\nTable 5 ({}), {what}: the paper's rig is not modelled (see bridge/README.md)",
                 kind.paper_name()
             );
-            let _ = writeln!(s, "{:<9} {:>10} {:>10} {:>9}", "metric", "paper", "ours", "diff");
+            let _ = writeln!(
+                s,
+                "{:<9} {:>10} {:>10} {:>9}",
+                "metric", "paper", "ours", "diff"
+            );
             for (i, m) in paper::Metric::ALL.iter().enumerate() {
                 let _ = writeln!(
                     s,

@@ -35,7 +35,14 @@ fn closed_loop_over_modbus_tcp_json() {
     let v: serde_json::Value = serde_json::from_str(out.trim())
         .unwrap_or_else(|e| panic!("not one JSON object ({e}): {out:?}"));
     // The same keys as `sbw sim --json`.
-    for k in ["scenario", "controller", "windows", "overall", "steps", "wall_s"] {
+    for k in [
+        "scenario",
+        "controller",
+        "windows",
+        "overall",
+        "steps",
+        "wall_s",
+    ] {
         assert!(v.get(k).is_some(), "key {k} missing: {v}");
     }
     assert_eq!(v["scenario"], "hil-sine");
@@ -43,7 +50,9 @@ fn closed_loop_over_modbus_tcp_json() {
     assert_eq!(v["steps"].as_u64(), Some((SECONDS * 1e3) as u64));
     let mae = v["overall"]["mae"].as_f64().unwrap();
     let rmse = v["overall"]["rmse"].as_f64().unwrap();
-    eprintln!("emulated bench over TCP, {SECONDS} s of hil-sine: MAE {mae:.4e} rad, RMSE {rmse:.4e} rad (measured angle)");
+    eprintln!(
+        "emulated bench over TCP, {SECONDS} s of hil-sine: MAE {mae:.4e} rad, RMSE {rmse:.4e} rad (measured angle)"
+    );
     assert!(mae < 0.05, "MAE {mae} rad: {v}");
     assert!(rmse < 0.02, "RMSE {rmse} rad: {v}");
     assert!(rmse > 0.0 && rmse <= mae);

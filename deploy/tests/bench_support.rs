@@ -21,7 +21,10 @@ pub fn short_hil_sine(dir: &Path, seconds: f64) -> PathBuf {
         .replace("duration = 180.0", &format!("duration = {seconds:?}"))
         .replace("end_s = 180.0", &format!("end_s = {seconds:?}"))
         .replace("window_s = 180.0", &format!("window_s = {seconds:?}"));
-    assert_ne!(cut, text, "hil-sine.toml changed: the cut no longer applies");
+    assert_ne!(
+        cut, text,
+        "hil-sine.toml changed: the cut no longer applies"
+    );
     let p = dir.join("hil-sine-short.toml");
     std::fs::write(&p, cut).unwrap();
     p
@@ -45,7 +48,9 @@ pub fn emulator_config(dir: &Path, scenario: &Path, link: &Link) -> PathBuf {
     let text = format!(
         "scenario = {:?}\nregister_map = {:?}\n[emulator]\nperiod_s = 1e-3\n{serve}",
         scenario.display().to_string(),
-        shipped("deploy/bridge/bench-map.toml").display().to_string(),
+        shipped("deploy/bridge/bench-map.toml")
+            .display()
+            .to_string(),
     );
     let p = dir.join("emulator.toml");
     std::fs::write(&p, text).unwrap();
@@ -56,8 +61,13 @@ pub fn emulator_config(dir: &Path, scenario: &Path, link: &Link) -> PathBuf {
 pub fn bridge_config(dir: &Path, link: &Link, rig: &str, extra: &str) -> PathBuf {
     let text = std::fs::read_to_string(shipped("deploy/bridge/bench-emulated.toml")).unwrap();
     let endpoint = match link {
-        Link::Tcp(port) => format!("endpoint = {{ kind = \"tcp\", address = \"127.0.0.1:{port}\" }}"),
-        Link::Rtu(p) => format!("endpoint = {{ kind = \"rtu\", path = {:?} }}", p.display().to_string()),
+        Link::Tcp(port) => {
+            format!("endpoint = {{ kind = \"tcp\", address = \"127.0.0.1:{port}\" }}")
+        }
+        Link::Rtu(p) => format!(
+            "endpoint = {{ kind = \"rtu\", path = {:?} }}",
+            p.display().to_string()
+        ),
     };
     let map = shipped("deploy/bridge/bench-map.toml");
     let text = text
@@ -86,7 +96,9 @@ pub fn manifest(dir: &Path, rig: &str, scenario: &Path, emulator: &Path, bridge:
         scenario.display().to_string(),
         emulator.display().to_string(),
         bridge.display().to_string(),
-        shipped("deploy/nodes/controller-realtime.toml").display().to_string(),
+        shipped("deploy/nodes/controller-realtime.toml")
+            .display()
+            .to_string(),
     );
     let p = dir.join("manifest.toml");
     std::fs::write(&p, text).unwrap();

@@ -44,7 +44,10 @@ fn until(
         if f(&s) {
             return s;
         }
-        assert!(Instant::now() < deadline, "timed out waiting for {what}: {s:?}");
+        assert!(
+            Instant::now() < deadline,
+            "timed out waiting for {what}: {s:?}"
+        );
         std::thread::sleep(Duration::from_millis(1));
     }
 }
@@ -92,7 +95,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     b.arg("node").arg("bridge").arg("--config").arg(&bridge);
     let bridge_proc = Guard::spawn(b, "sbw node bridge");
     let mut c = sbw();
-    c.arg("node").arg("controller").arg("--config").arg(&controller);
+    c.arg("node")
+        .arg("controller")
+        .arg("--config")
+        .arg(&controller);
     let ctrl_proc = Guard::spawn(c, "sbw node controller");
 
     // Launcher's part: both Ready, then Start until the bridge runs.
@@ -156,7 +162,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     let resumed = until(&emu, "torque after the stall", |s| {
         s.last_torque_command_s.is_some_and(|t| t > t_cont) && s.torque_zero_since_s.is_none()
     });
-    assert!(resumed.enabled && resumed.disabled_since_s.is_none(), "{resumed:?}");
+    assert!(
+        resumed.enabled && resumed.disabled_since_s.is_none(),
+        "{resumed:?}"
+    );
 
     // 2. Kill.
     let t_before = emu.elapsed_s();

@@ -25,8 +25,8 @@
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
@@ -77,9 +77,15 @@ pub fn read_file(path: &Path) -> Result<EmulatorFile> {
 pub fn load(path: &Path) -> Result<(EmulatorSettings, RegisterMap, PlantConfig)> {
     let file = read_file(path)?;
     let map_path = &file.register_map;
-    let map_text = std::fs::read_to_string(map_path)
-        .with_context(|| format!("{}: register_map: reading {}", path.display(), map_path.display()))?;
-    let map = RegisterMap::from_toml(&map_text).with_context(|| format!("{}", map_path.display()))?;
+    let map_text = std::fs::read_to_string(map_path).with_context(|| {
+        format!(
+            "{}: register_map: reading {}",
+            path.display(),
+            map_path.display()
+        )
+    })?;
+    let map =
+        RegisterMap::from_toml(&map_text).with_context(|| format!("{}", map_path.display()))?;
     let scenario = crate::cli::load_scenario(&file.scenario)
         .with_context(|| format!("{}: scenario", path.display()))?;
     file.emulator
