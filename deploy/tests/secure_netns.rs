@@ -1,0 +1,611 @@
+//! Issue 9: the secured bench link in two network namespaces joined by a veth pair.
+//!
+//! - `closed_loop_over_mutual_tls`: the rig side (netns A, identity `bridge`, listening on
+//!   `tls/10.x.y.1:port`) and the controller (netns B, identity `controller`) close the loop
+//!   over Zenoh TLS with mutual TLS, user/password authentication and the access control of
+//!   deploy/zenoh/secure-*.json5 as rendered by `sbw certs`; the metrics equal `sbw sim`'s.
+//!   The rig side is the simulated plant (`sbw node plant`): see deploy/README.md for why.
+//! - `publishers_without_valid_credentials_are_refused`: publishers without a client
+//!   certificate, with a certificate of another CA, with a wrong or no password, or over plain
+//!   TCP never get a command to the rig side, while the real controller, publishing at the same
+//!   time, does (so the listener demonstrably hears commands).
+//! - `authenticated_but_unauthorised_publishers_are_refused`: the recorder's identity, the
+//!   bridge's own identity and a certificate/user mismatch connect (the test checks that their
+//!   Zenoh session has a peer) but the access control drops every command they publish.
+//!
+//! The rig-side listener and the publishers are this test binary re-executed inside a
+//! namespace (`ip netns exec NS <this exe> --exact helper --ignored`) with the role in the
+//! environment. Certificates are generated at test time with `sbw::certs::generate`, the
+//! library function behind `sbw certs`. Needs root and `ip netns`: skipped with a message
+//! elsewhere. Namespaces (with the veth pair) and processes are removed by guards, also when
+//! a test fails.
+
+#[path = "run_support.rs"]
+mod support;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use sbw::certs::{Bundle, CertOptions, generate, render, templates};
+use sbw_bus::{Bus, BusConfig, TransportKind, ZenohTransport, recv_with};
+use sbw_schemas::{ActuatorCommand, HEADER_LEN, Header, Signal, Topic};
+use support::*;
+
+// ---------------------------------------------------------------------------------------------
+// Namespaces
+
+/// Two namespaces and a veth pair (A = 10.232.S.1, B = 10.232.S.2); deleted on drop.
+struct Netns {
+    a: String,
+    b: String,
+    addr_a: String,
+}
+
+fn ip(args: &[&str]) -> Result<(), String> {
+    let out = Command::new("ip")
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .map_err(|e| format!("running ip: {e}"))?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(format!(
+            "`ip {}` failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        ))
+    }
+}
+
+impl Netns {
+    fn create() -> Result<Netns, String> {
+        use std::sync::atomic::{AtomicU32, Ordering};
+        static N: AtomicU32 = AtomicU32::new(0);
+        let n = N.fetch_add(1, Ordering::Relaxed);
+        let tag = format!("{}{n}", std::process::id() % 100_000);
+        let subnet = (std::process::id().wrapping_mul(7).wrapping_add(n * 31)) % 250 + 1;
+        let ns = Netns {
+            a: format!("sbwSA{tag}"),
+            b: format!("sbwSB{tag}"),
+            addr_a: format!("10.232.{subnet}.1"),
+        };
+        let (va, vb) = (format!("vsa{tag}"), format!("vsb{tag}"));
+        let cidr_a = format!("{}/24", ns.addr_a);
+        let cidr_b = format!("10.232.{subnet}.2/24");
+        let steps: Vec<Vec<&str>> = vec![
+            vec!["netns", "add", &ns.a],
+            vec!["netns", "add", &ns.b],
+            vec!["link", "add", &va, "type", "veth", "peer", "name", &vb],
+            vec!["link", "set", &va, "netns", &ns.a],
+            vec!["link", "set", &vb, "netns", &ns.b],
+            vec!["-n", &ns.a, "addr", "add", &cidr_a, "dev", &va],
+            vec!["-n", &ns.b, "addr", "add", &cidr_b, "dev", &vb],
+            vec!["-n", &ns.a, "link", "set", &va, "up"],
+            vec!["-n", &ns.b, "link", "set", &vb, "up"],
+            vec!["-n", &ns.a, "link", "set", "lo", "up"],
+            vec!["-n", &ns.b, "link", "set", "lo", "up"],
+        ];
+        for s in &steps {
+            // On failure the guard (ns) drops here and removes what was made.
+            ip(s)?;
+        }
+        Ok(ns)
+    }
+
+    /// `ip netns exec NS program args...`
+    fn command(&self, which: &str, program: &Path) -> Command {
+        let mut c = Command::new("ip");
+        c.args(["netns", "exec", which]).arg(program);
+        c.stdin(Stdio::null());
+        c
+    }
+}
+
+impl Drop for Netns {
+    fn drop(&mut self) {
+        let _ = ip(&["netns", "del", &self.a]);
+        let _ = ip(&["netns", "del", &self.b]);
+    }
+}
+
+/// The namespaces, or None (and a SKIPPED message) where they cannot be made.
+fn namespaces_or_skip(test: &str) -> Option<Netns> {
+    match Netns::create() {
+        Ok(ns) => Some(ns),
+        Err(e) => {
+            eprintln!("SKIPPED {test}: network namespaces unavailable here ({e}; needs root and iproute2)");
+            None
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Certificates and configs
+
+const PORT: u16 = 7447;
+
+/// A bundle for `rig` in `dir/name`, the bridge's certificate valid for `bridge_addr`.
+fn bundle(dir: &Path, name: &str, rig: &str, bridge_addr: &str) -> Bundle {
+    let d = dir.join(name);
+    let mut o = CertOptions::new(rig, &d);
+    o.days = 2;
+    o.sans = vec![(Some("bridge".into()), bridge_addr.into())];
+    generate(&d, &o).expect("sbw certs")
+}
+
+/// A bus TOML section for Zenoh with a config file and endpoints.
+fn zenoh_bus(config_file: Option<&Path>, connect: &[String], listen: &[String]) -> BusConfig {
+    let mut b = BusConfig {
+        transport: TransportKind::Zenoh,
+        queue_depth: 4096,
+        ..BusConfig::default()
+    };
+    b.zenoh.config_file = config_file.map(Path::to_owned);
+    b.zenoh.connect = connect.to_vec();
+    b.zenoh.listen = listen.to_vec();
+    b
+}
+
+fn write_text(path: &Path, text: &str) -> PathBuf {
+    std::fs::write(path, text).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
+    path.to_owned()
+}
+
+/// `text` without the lines that contain any of `needles`.
+fn without_lines(text: &str, needles: &[&str]) -> String {
+    text.lines()
+        .filter(|l| !needles.iter().any(|n| l.contains(n)))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+// ---------------------------------------------------------------------------------------------
+// Helper processes (this binary re-executed in a namespace)
+
+const ROLE: &str = "SBW_SECURE_ROLE";
+const BUS: &str = "SBW_SECURE_BUS";
+const RIG: &str = "SBW_SECURE_RIG";
+const OUT: &str = "SBW_SECURE_OUT";
+const SOURCE: &str = "SBW_SECURE_SOURCE";
+const STOP: &str = "SBW_SECURE_STOP";
+
+fn helper_command(ns: &Netns, which: &str, role: &str, bus: &Path, rig: &str, out: &Path) -> Command {
+    let exe = std::env::current_exe().expect("test executable");
+    let mut c = ns.command(which, &exe);
+    c.args(["--exact", "helper", "--ignored", "--nocapture", "--test-threads=1"]);
+    c.env(ROLE, role)
+        .env(BUS, bus)
+        .env(RIG, rig)
+        .env(OUT, out)
+        .env("RUST_LOG", "warn");
+    c.stdout(Stdio::null());
+    c
+}
+
+/// Not a test of its own: the listener and publisher processes of the tests below.
+#[test]
+#[ignore = "helper process of the secure_netns tests (they start it inside a namespace)"]
+fn helper() {
+    let role = std::env::var(ROLE).expect("SBW_SECURE_ROLE: run only by the secure_netns tests");
+    let env = |k: &str| std::env::var(k).unwrap_or_else(|_| panic!("{k} not set"));
+    let bus_cfg = BusConfig::from_toml(&std::fs::read_to_string(env(BUS)).unwrap()).unwrap();
+    let rig = env(RIG);
+    let out = PathBuf::from(env(OUT));
+    let topic = Topic::new(&rig, Signal::Command).unwrap();
+    match role.as_str() {
+        // The rig side: counts the command frames per header source id until the stop file
+        // appears (bounded: 120 s), then writes "source count" lines.
+        "rig" => {
+            let stop = PathBuf::from(env(STOP));
+            let bus = Bus::new(&bus_cfg, 1).expect("rig bus");
+            let mut sub = bus.raw_subscriber(&topic).unwrap();
+            std::fs::write(out.with_extension("ready"), "ready").unwrap();
+            let mut seen: BTreeMap<u32, u64> = BTreeMap::new();
+            let mut buf = vec![0u8; 512];
+            let end = Instant::now() + Duration::from_secs(120);
+            while !stop.exists() && Instant::now() < end {
+                let deadline = Instant::now() + Duration::from_millis(20);
+                if let Some(n) = recv_with(sub.as_mut(), &mut buf, bus_cfg.wait, deadline).unwrap()
+                {
+                    if n >= HEADER_LEN {
+                        let h = Header::read(buf[..HEADER_LEN].try_into().unwrap());
+                        *seen.entry(h.source).or_default() += 1;
+                    }
+                }
+            }
+            let text: String = seen.iter().map(|(s, n)| format!("{s} {n}\n")).collect();
+            std::fs::write(&out, text).unwrap();
+        }
+        // A publisher: opens its session (which may be refused), waits up to 5 s for a peer,
+        // publishes a command every 5 ms for 3 s, writes "connected published".
+        "pub" => {
+            let source: u32 = env(SOURCE).parse().unwrap();
+            let transport = ZenohTransport::new(&bus_cfg).expect("zenoh session");
+            let session = transport.session().clone();
+            let bus = Bus::with_transport(Arc::new(transport), &bus_cfg, source).unwrap();
+            let mut publisher = bus.publisher::<ActuatorCommand>(&topic).unwrap();
+            let peers = || {
+                use zenoh::Wait as _;
+                session.info().peers_zid().wait().count()
+            };
+            let until = Instant::now() + Duration::from_secs(5);
+            while peers() == 0 && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            // A legitimate publisher also waits for the rig's subscription to arrive.
+            let _ = publisher.wait_for_subscribers(Instant::now() + Duration::from_secs(3));
+            let connected = peers() > 0;
+            let mut published = 0u64;
+            let end = Instant::now() + Duration::from_secs(3);
+            while Instant::now() < end {
+                let cmd = ActuatorCommand {
+                    torque: 0.5,
+                    answers: published as u32,
+                    ..ActuatorCommand::default()
+                };
+                if publisher.publish(&cmd, published * 5_000_000).is_ok() {
+                    published += 1;
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
+            std::fs::write(&out, format!("{connected} {published}\n")).unwrap();
+        }
+        other => panic!("unknown helper role {other:?}"),
+    }
+}
+
+/// One publisher to start: what it is, its source id and its bus config.
+struct Attempt {
+    what: &'static str,
+    source: u32,
+    bus: BusConfig,
+    /// Must its session reach the rig side (authenticated), or must it be refused before?
+    authenticated: bool,
+}
+
+struct Outcome {
+    /// Frames the rig side received per source.
+    seen: BTreeMap<u32, u64>,
+    /// Per attempt: (connected, published).
+    publishers: Vec<(bool, u64)>,
+}
+
+/// Starts the rig side in A (bridge identity, TLS listener), then every attempt in B at the
+/// same time, and collects what the rig side saw.
+fn run_attempts(ns: &Netns, dir: &Path, rig: &str, b: &Bundle, attempts: &[Attempt]) -> Outcome {
+    let rig_bus = zenoh_bus(
+        Some(&b.identity("bridge").unwrap().zenoh_peer),
+        &[],
+        &[format!("tls/{}:{PORT}", ns.addr_a)],
+    );
+    let rig_bus_path = write_text(&dir.join("rig-bus.toml"), &rig_bus.to_toml().unwrap());
+    let rig_out = dir.join("rig.txt");
+    let stop = dir.join("rig.stop");
+    let mut c = helper_command(ns, &ns.a, "rig", &rig_bus_path, rig, &rig_out);
+    c.env(STOP, &stop);
+    let rig_side = Guard::spawn(c, "rig-side listener in netns A");
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !rig_out.with_extension("ready").exists() {
+        assert!(Instant::now() < deadline, "the rig side was not ready within 60 s");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let mut pubs = Vec::new();
+    for a in attempts {
+        let bus_path = write_text(
+            &dir.join(format!("pub-{}.toml", a.source)),
+            &a.bus.to_toml().unwrap(),
+        );
+        let out = dir.join(format!("pub-{}.txt", a.source));
+        let mut c = helper_command(ns, &ns.b, "pub", &bus_path, rig, &out);
+        c.env(SOURCE, a.source.to_string());
+        pubs.push((Guard::spawn(c, a.what), out));
+    }
+    let mut publishers = Vec::new();
+    for ((g, out), a) in pubs.into_iter().zip(attempts) {
+        let st = g.wait(Duration::from_secs(120)).status;
+        assert!(st.success(), "publisher {:?} failed: {st}", a.what);
+        let text = std::fs::read_to_string(&out).unwrap();
+        let mut it = text.split_whitespace();
+        let connected = it.next() == Some("true");
+        let published: u64 = it.next().unwrap().parse().unwrap();
+        publishers.push((connected, published));
+    }
+    // Frames in flight when the publishers stopped get half a second to arrive.
+    std::thread::sleep(Duration::from_millis(500));
+    std::fs::write(&stop, "stop").unwrap();
+    let st = rig_side.wait(Duration::from_secs(60)).status;
+    assert!(st.success(), "the rig side failed: {st}");
+    let seen = std::fs::read_to_string(&rig_out)
+        .unwrap()
+        .lines()
+        .map(|l| {
+            let (s, n) = l.split_once(' ').unwrap();
+            (s.parse().unwrap(), n.parse().unwrap())
+        })
+        .collect();
+    Outcome { seen, publishers }
+}
+
+fn check(outcome: &Outcome, attempts: &[Attempt]) {
+    eprintln!("rig side saw (source: frames): {:?}", outcome.seen);
+    for (a, (connected, published)) in attempts.iter().zip(&outcome.publishers) {
+        eprintln!(
+            "  {:<60} source {:>2}: connected {connected}, published {published}, seen by the rig {}",
+            a.what,
+            a.source,
+            outcome.seen.get(&a.source).copied().unwrap_or(0)
+        );
+    }
+    // The positive control: the real controller is heard.
+    let ctrl = outcome.seen.get(&CONTROLLER_SOURCE).copied().unwrap_or(0);
+    assert!(
+        ctrl > 100,
+        "the rig side heard only {ctrl} commands of the real controller: the test setup is broken"
+    );
+    for (a, (connected, published)) in attempts.iter().zip(&outcome.publishers) {
+        if a.source == CONTROLLER_SOURCE {
+            continue;
+        }
+        assert!(*published > 100, "{}: published only {published}", a.what);
+        assert_eq!(
+            *connected, a.authenticated,
+            "{}: session connected = {connected}, expected {}",
+            a.what, a.authenticated
+        );
+        assert_eq!(
+            outcome.seen.get(&a.source).copied().unwrap_or(0),
+            0,
+            "{}: the rig side received its commands",
+            a.what
+        );
+    }
+}
+
+const CONTROLLER_SOURCE: u32 = 2;
+
+fn controller_attempt(b: &Bundle, ep: &str) -> Attempt {
+    Attempt {
+        what: "the controller (valid certificate, password, authorised)",
+        source: CONTROLLER_SOURCE,
+        bus: zenoh_bus(
+            Some(&b.identity("controller").unwrap().zenoh_peer),
+            &[ep.to_owned()],
+            &[],
+        ),
+        authenticated: true,
+    }
+}
+
+#[test]
+fn publishers_without_valid_credentials_are_refused() {
+    let Some(ns) = namespaces_or_skip("publishers_without_valid_credentials_are_refused") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rig = unique("sec");
+    let b = bundle(dir, "certs", &rig, &ns.addr_a);
+    // Another CA issuing the same names: what an attacker can make without our CA key.
+    let rogue = bundle(dir, "rogue", &rig, &ns.addr_a);
+    let ep = format!("tls/{}:{PORT}", ns.addr_a);
+    let ctrl = b.identity("controller").unwrap();
+    let ctrl_text = std::fs::read_to_string(&ctrl.zenoh_peer).unwrap();
+    let file = |name: &str, text: &str| write_text(&dir.join(name), text);
+    let no_cert = file(
+        "no-cert.json5",
+        &without_lines(&ctrl_text, &["connect_private_key", "connect_certificate"]),
+    );
+    let rogue_cert = file(
+        "rogue-cert.json5",
+        &ctrl_text
+            .replace(
+                &format!("{}/controller.pem", b.dir.display()),
+                &format!("{}/controller.pem", rogue.dir.display()),
+            )
+            .replace(
+                &format!("{}/controller-key.pem", b.dir.display()),
+                &format!("{}/controller-key.pem", rogue.dir.display()),
+            ),
+    );
+    let wrong_pw = file(
+        "wrong-password.json5",
+        &ctrl_text.replace(&ctrl.password, "not-the-password"),
+    );
+    let no_pw = file(
+        "no-password.json5",
+        &without_lines(&ctrl_text, &["user:", "password:"]),
+    );
+    let attempts = vec![
+        controller_attempt(&b, &ep),
+        Attempt {
+            what: "no client certificate",
+            source: 11,
+            bus: zenoh_bus(Some(&no_cert), &[ep.clone()], &[]),
+            authenticated: false,
+        },
+        Attempt {
+            what: "controller CN signed by another CA",
+            source: 12,
+            bus: zenoh_bus(Some(&rogue_cert), &[ep.clone()], &[]),
+            authenticated: false,
+        },
+        Attempt {
+            what: "valid controller certificate, wrong password",
+            source: 13,
+            bus: zenoh_bus(Some(&wrong_pw), &[ep.clone()], &[]),
+            authenticated: false,
+        },
+        Attempt {
+            what: "valid controller certificate, no user/password",
+            source: 14,
+            bus: zenoh_bus(Some(&no_pw), &[ep.clone()], &[]),
+            authenticated: false,
+        },
+        Attempt {
+            what: "plain TCP to the TLS port",
+            source: 15,
+            bus: zenoh_bus(None, &[format!("tcp/{}:{PORT}", ns.addr_a)], &[]),
+            authenticated: false,
+        },
+    ];
+    let outcome = run_attempts(&ns, dir, &rig, &b, &attempts);
+    check(&outcome, &attempts);
+    drop(ns);
+}
+
+#[test]
+fn authenticated_but_unauthorised_publishers_are_refused() {
+    let Some(ns) = namespaces_or_skip("authenticated_but_unauthorised_publishers_are_refused")
+    else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rig = unique("sea");
+    let b = bundle(dir, "certs", &rig, &ns.addr_a);
+    let ep = format!("tls/{}:{PORT}", ns.addr_a);
+    // Configs of the generic peer template (no access control of their own, so that nothing
+    // but the rig side's access control can stop them).
+    let peer = |identity: &str, creds_of: &str, name: &str| {
+        let c = b.identity(creds_of).unwrap();
+        let text = render(templates::PEER, &rig, &b.dir, identity, &c.user, &c.password).unwrap();
+        write_text(&dir.join(name), &text)
+    };
+    let recorder = b.identity("recorder").unwrap().zenoh_peer.clone();
+    let attempts = vec![
+        controller_attempt(&b, &ep),
+        Attempt {
+            what: "the recorder's identity (may only listen)",
+            source: 21,
+            bus: zenoh_bus(Some(&recorder), &[ep.clone()], &[]),
+            authenticated: true,
+        },
+        Attempt {
+            what: "the bridge's own identity dialling in",
+            source: 22,
+            bus: zenoh_bus(Some(&peer("bridge", "bridge", "as-bridge.json5")), &[ep.clone()], &[]),
+            authenticated: true,
+        },
+        Attempt {
+            what: "controller certificate with the recorder's user/password",
+            source: 23,
+            bus: zenoh_bus(
+                Some(&peer("controller", "recorder", "mixed.json5")),
+                &[ep.clone()],
+                &[],
+            ),
+            authenticated: true,
+        },
+    ];
+    let outcome = run_attempts(&ns, dir, &rig, &b, &attempts);
+    check(&outcome, &attempts);
+    drop(ns);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The closed loop
+
+fn node_config(name: &str, id: u32, rig: &str, scenario: &Path, bus: &BusConfig, extra: &str) -> String {
+    #[derive(serde::Serialize)]
+    struct Head<'a> {
+        name: &'a str,
+        rig: &'a str,
+        node_id: u32,
+        scenario: &'a Path,
+        bus: &'a BusConfig,
+    }
+    let head = toml::to_string(&Head {
+        name,
+        rig,
+        node_id: id,
+        scenario,
+        bus,
+    })
+    .unwrap();
+    format!("{head}\n{extra}")
+}
+
+#[test]
+fn closed_loop_over_mutual_tls() {
+    let Some(ns) = namespaces_or_skip("closed_loop_over_mutual_tls") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rig = unique("sel");
+    let b = bundle(dir, "certs", &rig, &ns.addr_a);
+    let scenario = short_scenario(dir);
+    let sim = sim_json(&scenario);
+    let ep = format!("tls/{}:{PORT}", ns.addr_a);
+    let result = dir.join("result.json");
+
+    // Rig side: the simulated plant with the bridge's identity and config.
+    let plant_bus = zenoh_bus(
+        Some(&b.identity("bridge").unwrap().zenoh_peer),
+        &[],
+        &[ep.clone()],
+    );
+    let plant_cfg = write_text(
+        &dir.join("plant.toml"),
+        &node_config(
+            "plant",
+            1,
+            &rig,
+            &scenario,
+            &plant_bus,
+            &format!(
+                "[plant]\nmode = \"lockstep\"\nstart = \"ready\"\nwait_for = [\"controller\"]\nsettle_ms = 500\nresult = \"{}\"\n",
+                result.display()
+            ),
+        ),
+    );
+    let ctrl_bus = zenoh_bus(
+        Some(&b.identity("controller").unwrap().zenoh_peer),
+        &[ep],
+        &[],
+    );
+    let ctrl_cfg = write_text(
+        &dir.join("controller.toml"),
+        // Lockstep: no SafeStop on a late sample (a SafeStop command would answer no sample).
+        &node_config(
+            "controller",
+            2,
+            &rig,
+            &scenario,
+            &ctrl_bus,
+            "[controller]\nsafe_after_missed = 0\n",
+        ),
+    );
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+    let mut p = ns.command(&ns.a, &exe);
+    p.args(["node", "plant", "--config"]).arg(&plant_cfg);
+    p.stdout(Stdio::null());
+    let plant = Guard::spawn(p, "plant (bridge identity) in netns A");
+    let mut c = ns.command(&ns.b, &exe);
+    c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
+    c.stdout(Stdio::null());
+    let controller = Guard::spawn(c, "controller in netns B");
+
+    let out = plant.wait(Duration::from_secs(600));
+    assert!(out.status.success(), "plant failed: {:?}", out.status);
+    let out = controller.wait(Duration::from_secs(60));
+    assert!(out.status.success(), "controller failed: {:?}", out.status);
+
+    let text = std::fs::read_to_string(&result).expect("plant result");
+    let r: sbw::node::plant::PlantResult = serde_json::from_str(&text).unwrap();
+    eprintln!(
+        "closed loop over mTLS across namespaces: {} steps, {:.0} steps/s, round trip p50 {:.0} µs, p99 {:.0} µs",
+        r.steps,
+        r.steps_per_s(),
+        r.rtt.p50_us,
+        r.rtt.p99_us
+    );
+    let mut got = serde_json::to_value(sbw::output::SimJson::of(&r.to_run_result())).unwrap();
+    got.as_object_mut().unwrap().remove("wall_s");
+    assert_eq!(got, sim, "the loop over TLS differs from sbw sim");
+    drop(ns);
+}
