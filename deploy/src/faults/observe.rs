@@ -217,6 +217,17 @@ impl Recording {
             .count() as u64
     }
 
+    /// The longest silence of the command topic: (last command before it, first after it),
+    /// publisher monotonic times (ns).
+    pub fn longest_command_gap(&self) -> Option<(u64, u64)> {
+        let mut times: Vec<u64> = self.commands.iter().map(|c| c.mono_ns).collect();
+        times.sort_unstable();
+        times
+            .windows(2)
+            .map(|w| (w[0], w[1]))
+            .max_by_key(|(a, b)| b - a)
+    }
+
     /// Time from the last command before the rig side first showed a safe reaction (state
     /// Degraded or SafeState, or a rise of its timeout or watchdog counters) to that status
     /// (ms), for reactions after `after_ns`.
@@ -328,6 +339,34 @@ mod tests {
         assert_eq!(s.incarnations, 2);
         assert_eq!(s.missing, 1, "100 is missing");
         assert_eq!(s.duplicates, 1);
+    }
+
+    #[test]
+    fn longest_gap_and_time_to_safe_inside_it() {
+        let cmd = |t: u64| CommandAt {
+            mono_ns: t * 1_000_000,
+            answers: 0,
+            mode: CommandMode::Run,
+        };
+        let mut r = Recording {
+            commands: vec![cmd(0), cmd(1), cmd(2), cmd(202), cmd(203)],
+            ..Recording::default()
+        };
+        assert_eq!(r.longest_command_gap(), Some((2_000_000, 202_000_000)));
+        let st = |t: u64, state| StatusAt {
+            mono_ns: t * 1_000_000,
+            status: NodeStatus {
+                state,
+                ..NodeStatus::default()
+            },
+        };
+        r.statuses.insert(
+            "bridge".into(),
+            vec![st(1, NodeState::Running), st(23, NodeState::Degraded)],
+        );
+        let ms = r.time_to_safe_ms("bridge", 2_000_000).unwrap();
+        assert!((ms - 21.0).abs() < 1e-9, "{ms}");
+        assert_eq!(r.time_to_safe_ms("plant", 0), None);
     }
 
     #[test]

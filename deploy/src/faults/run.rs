@@ -582,7 +582,14 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
         let known: BTreeSet<u32> = (1..=names.len() as u32).chain([LAUNCHER_NODE_ID]).collect();
         obs.foreign_sources = r.sources.difference(&known).copied().collect();
         // Only where something was done to the graph (a fault-free run has no "safe reaction").
-        if !case.faults.is_empty() || case.kill.is_some() || case.pass.safe_within.is_some() {
+        if case.pass.safe_within.is_some() {
+            // The reaction to the command stream going silent: the first safe status within
+            // the longest gap of the command topic, from the last command before it.
+            obs.time_to_safe_ms = r.longest_command_gap().and_then(|(from, to)| {
+                r.time_to_safe_ms(&rig_node, from)
+                    .filter(|ms| from + (ms * 1e6) as u64 <= to)
+            });
+        } else if !case.faults.is_empty() || case.kill.is_some() {
             obs.time_to_safe_ms = r.time_to_safe_ms(&rig_node, 0);
         }
     }
@@ -763,7 +770,8 @@ fn judge(
                     "controller counted {counted} damaged frames, only {injected} were injected"
                 ));
             }
-            if counted < garbage {
+            // (only when the run completed: a run stopped early may report before the garbage)
+            if counted < garbage && obs.exit_code == Some(0) {
                 failures.push(format!("controller counted {counted} damaged frames, {garbage} garbage frames were sent to it"));
             }
         }
