@@ -428,7 +428,9 @@ fn lockstep(
                 Some(c) if c.message.answers == seq => break c.message,
                 Some(_) => late += 1,
                 None => {
-                    if stop.is_set() {
+                    // A Stop to the rig also reaches the controller, which may quit before it
+                    // answers this sample: look at the control topic while waiting too.
+                    if stop.is_set() || ports.poll_control(&mut unused)? {
                         interrupted = true;
                         break ActuatorCommand::default();
                     }
