@@ -476,6 +476,8 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
             output: out,
             answered,
         });
+        // A state change is published at once (time to safe state is observable on the bus).
+        let changed = status.state != node_state(out.state);
         status.state = node_state(out.state);
         status.late = report.late_commands;
         status.deadline_misses = report.deadline_misses;
@@ -483,7 +485,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         status.interventions = *rig.envelope().counters();
         let mut e2e = *command_sub.counters();
         e2e.add(control_sub.counters());
-        beat(&mut status, e2e, sensor_pub.published(), sim_ns, false);
+        beat(&mut status, e2e, sensor_pub.published(), sim_ns, changed);
         k += 1;
         // 5. pace.
         let next = t0 + period.mul_f64(k as f64);
