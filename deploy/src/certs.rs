@@ -38,7 +38,8 @@ use rcgen::{
 };
 
 /// The identities issued by default.
-pub const DEFAULT_IDENTITIES: [&str; 5] = ["bridge", "controller", "recorder", "operator", "router"];
+pub const DEFAULT_IDENTITIES: [&str; 5] =
+    ["bridge", "controller", "recorder", "operator", "router"];
 
 /// Where the files are installed on a machine by default (the rendered configs point there).
 pub const DEFAULT_INSTALL_DIR: &str = "/etc/sbw/certs";
@@ -181,7 +182,9 @@ impl CertOptions {
         }
         let dir = self.install_dir.to_string_lossy();
         if dir.contains(['"', '\\', '\n', '\r']) || dir.contains("{{") {
-            bail!("--install-dir {dir:?}: must not contain quotes, backslashes, newlines or '{{{{'");
+            bail!(
+                "--install-dir {dir:?}: must not contain quotes, backslashes, newlines or '{{{{'"
+            );
         }
         if !self.install_dir.is_absolute() {
             bail!("--install-dir {dir:?}: must be an absolute path (the services read it)");
@@ -490,17 +493,19 @@ pub fn generate(dir: &Path, o: &CertOptions) -> Result<Bundle> {
     let ca_cert_path = dir.join("ca.pem");
     let ca_key_path = dir.join("ca-key.pem");
     write_file(&ca_cert_path, ca_cert.pem().as_bytes(), 0o644, o.force)?;
-    write_file(&ca_key_path, ca_key.serialize_pem().as_bytes(), 0o600, o.force)?;
+    write_file(
+        &ca_key_path,
+        ca_key.serialize_pem().as_bytes(),
+        0o600,
+        o.force,
+    )?;
     let dict_path = dir.join("usrpwd.txt");
     write_file(&dict_path, dictionary.as_bytes(), 0o600, o.force)?;
     let router_path = zdir.join("router.json5");
-    let (ruser, rpass) = issued
-        .iter()
-        .find(|i| i.name == "router")
-        .map_or_else(
-            || (user_name("router", &o.rig), String::from("unused")),
-            |i| (i.user.clone(), i.password.clone()),
-        );
+    let (ruser, rpass) = issued.iter().find(|i| i.name == "router").map_or_else(
+        || (user_name("router", &o.rig), String::from("unused")),
+        |i| (i.user.clone(), i.password.clone()),
+    );
     let text = render(
         templates::ROUTER,
         &o.rig,
@@ -553,7 +558,11 @@ pub fn command(a: &CertsArgs) -> Result<ExitCode> {
         o.install_dir.display()
     )?;
     for i in &b.identities {
-        writeln!(e, "  {:<12} CN {:<32} user {}", i.name, i.common_name, i.user)?;
+        writeln!(
+            e,
+            "  {:<12} CN {:<32} user {}",
+            i.name, i.common_name, i.user
+        )?;
     }
     writeln!(
         e,
@@ -578,7 +587,10 @@ pub fn router(a: &RouterArgs) -> Result<ExitCode> {
     let _session = zenoh::open(z)
         .wait()
         .map_err(|e| anyhow::anyhow!("starting the router of {}: {e}", config.display()))?;
-    eprintln!("sbw router: running ({}); SIGINT or SIGTERM stops it", config.display());
+    eprintln!(
+        "sbw router: running ({}); SIGINT or SIGTERM stops it",
+        config.display()
+    );
     while !stop.is_set() {
         std::thread::sleep(Duration::from_millis(100));
     }
@@ -634,6 +646,13 @@ fn tls_cost_in(
     o.days = 1;
     o.identities = vec!["bridge".into(), "controller".into()];
     let b = generate(&certs, &o)?;
+    let plain = tmp.join("plain.json5");
+    std::fs::write(
+        &plain,
+        "{ scouting: { multicast: { enabled: false }, gossip: { enabled: false } },\n  \
+         transport: { link: { protocols: [\"tcp\"] } } }\n",
+    )
+    .with_context(|| format!("writing {}", plain.display()))?;
     let (mut tcp, mut tls) = (Vec::new(), Vec::new());
     let rounds = 2u64;
     let per_round = samples.div_ceil(rounds);
@@ -652,7 +671,9 @@ fn tls_cost_in(
                     Some(b.identity("controller").map(|i| i.zenoh_peer.clone())),
                 )
             } else {
-                ("tcp", None, None)
+                // Same Zenoh settings but plain TCP, no authentication, no access control:
+                // the difference is what the secured link adds.
+                ("tcp", Some(Some(plain.clone())), Some(Some(plain.clone())))
             };
             let ep = format!("{scheme}/127.0.0.1:{p}");
             let v = ping_pong(
@@ -793,11 +814,7 @@ mod tests {
     fn names_follow_the_acl() {
         assert_eq!(common_name("controller", "bench1"), "controller.bench1.sbw");
         assert_eq!(user_name("bridge", "bench1"), "bench1-bridge");
-        for t in [
-            templates::BRIDGE,
-            templates::CONTROLLER,
-            templates::ROUTER,
-        ] {
+        for t in [templates::BRIDGE, templates::CONTROLLER, templates::ROUTER] {
             assert!(t.contains("controller.{{rig}}.sbw") || t.contains("bridge.{{rig}}.sbw"));
         }
     }
@@ -872,7 +889,10 @@ mod tests {
             let pem = std::fs::read_to_string(&i.cert).unwrap();
             assert!(pem.starts_with("-----BEGIN CERTIFICATE-----"));
             let key = std::fs::read_to_string(&i.key).unwrap();
-            assert!(key.starts_with("-----BEGIN PRIVATE KEY-----"), "PKCS#8 for zenoh");
+            assert!(
+                key.starts_with("-----BEGIN PRIVATE KEY-----"),
+                "PKCS#8 for zenoh"
+            );
         }
         let dict = std::fs::read_to_string(&b.dictionary).unwrap();
         assert_eq!(dict.lines().count(), DEFAULT_IDENTITIES.len());
@@ -887,7 +907,10 @@ mod tests {
         assert!(contains(&der, &[10, 0, 0, 2]));
         let ctrl_der =
             pem_body(&std::fs::read_to_string(&b.identity("controller").unwrap().cert).unwrap());
-        assert!(!contains(&ctrl_der, &[10, 0, 0, 2]), "bridge= SAN only on the bridge");
+        assert!(
+            !contains(&ctrl_der, &[10, 0, 0, 2]),
+            "bridge= SAN only on the bridge"
+        );
         // Nothing is overwritten without --force.
         let old_ca = std::fs::read(&b.ca_cert).unwrap();
         let e = generate(&dir, &o).unwrap_err().to_string();

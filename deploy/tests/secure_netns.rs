@@ -117,7 +117,9 @@ fn namespaces_or_skip(test: &str) -> Option<Netns> {
     match Netns::create() {
         Ok(ns) => Some(ns),
         Err(e) => {
-            eprintln!("SKIPPED {test}: network namespaces unavailable here ({e}; needs root and iproute2)");
+            eprintln!(
+                "SKIPPED {test}: network namespaces unavailable here ({e}; needs root and iproute2)"
+            );
             None
         }
     }
@@ -173,10 +175,23 @@ const OUT: &str = "SBW_SECURE_OUT";
 const SOURCE: &str = "SBW_SECURE_SOURCE";
 const STOP: &str = "SBW_SECURE_STOP";
 
-fn helper_command(ns: &Netns, which: &str, role: &str, bus: &Path, rig: &str, out: &Path) -> Command {
+fn helper_command(
+    ns: &Netns,
+    which: &str,
+    role: &str,
+    bus: &Path,
+    rig: &str,
+    out: &Path,
+) -> Command {
     let exe = std::env::current_exe().expect("test executable");
     let mut c = ns.command(which, &exe);
-    c.args(["--exact", "helper", "--ignored", "--nocapture", "--test-threads=1"]);
+    c.args([
+        "--exact",
+        "helper",
+        "--ignored",
+        "--nocapture",
+        "--test-threads=1",
+    ]);
     c.env(ROLE, role)
         .env(BUS, bus)
         .env(RIG, rig)
@@ -290,7 +305,10 @@ fn run_attempts(ns: &Netns, dir: &Path, rig: &str, b: &Bundle, attempts: &[Attem
     let rig_side = Guard::spawn(c, "rig-side listener in netns A");
     let deadline = Instant::now() + Duration::from_secs(60);
     while !rig_out.with_extension("ready").exists() {
-        assert!(Instant::now() < deadline, "the rig side was not ready within 60 s");
+        assert!(
+            Instant::now() < deadline,
+            "the rig side was not ready within 60 s"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let mut pubs = Vec::new();
@@ -472,7 +490,15 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
     // but the rig side's access control can stop them).
     let peer = |identity: &str, creds_of: &str, name: &str| {
         let c = b.identity(creds_of).unwrap();
-        let text = render(templates::PEER, &rig, &b.dir, identity, &c.user, &c.password).unwrap();
+        let text = render(
+            templates::PEER,
+            &rig,
+            &b.dir,
+            identity,
+            &c.user,
+            &c.password,
+        )
+        .unwrap();
         write_text(&dir.join(name), &text)
     };
     let recorder = b.identity("recorder").unwrap().zenoh_peer.clone();
@@ -487,7 +513,11 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
         Attempt {
             what: "the bridge's own identity dialling in",
             source: 22,
-            bus: zenoh_bus(Some(&peer("bridge", "bridge", "as-bridge.json5")), &[ep.clone()], &[]),
+            bus: zenoh_bus(
+                Some(&peer("bridge", "bridge", "as-bridge.json5")),
+                &[ep.clone()],
+                &[],
+            ),
             authenticated: true,
         },
         Attempt {
@@ -509,7 +539,14 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
 // ---------------------------------------------------------------------------------------------
 // The closed loop
 
-fn node_config(name: &str, id: u32, rig: &str, scenario: &Path, bus: &BusConfig, extra: &str) -> String {
+fn node_config(
+    name: &str,
+    id: u32,
+    rig: &str,
+    scenario: &Path,
+    bus: &BusConfig,
+    extra: &str,
+) -> String {
     #[derive(serde::Serialize)]
     struct Head<'a> {
         name: &'a str,

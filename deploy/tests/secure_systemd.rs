@@ -28,7 +28,10 @@ fn settings(text: &str) -> Vec<(String, String)> {
 }
 
 fn get<'a>(s: &'a [(String, String)], key: &str) -> Option<&'a str> {
-    s.iter().rev().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    s.iter()
+        .rev()
+        .find(|(k, _)| k == key)
+        .map(|(_, v)| v.as_str())
 }
 
 #[test]
@@ -46,10 +49,17 @@ fn units_have_the_deployment_properties() {
         let text = std::fs::read_to_string(u).unwrap();
         let s = settings(&text);
         assert_eq!(get(&s, "Restart"), Some("on-failure"), "{name}");
-        let burst: u32 = get(&s, "StartLimitBurst").expect("StartLimitBurst").parse().unwrap();
+        let burst: u32 = get(&s, "StartLimitBurst")
+            .expect("StartLimitBurst")
+            .parse()
+            .unwrap();
         assert!((1..=10).contains(&burst), "{name}: StartLimitBurst {burst}");
         assert!(get(&s, "StartLimitIntervalSec").is_some(), "{name}");
-        assert_eq!(get(&s, "RemoveIPC"), Some("no"), "{name}: iceoryx2 needs RemoveIPC=no");
+        assert_eq!(
+            get(&s, "RemoveIPC"),
+            Some("no"),
+            "{name}: iceoryx2 needs RemoveIPC=no"
+        );
         assert_eq!(get(&s, "User"), Some("sbw"), "{name}: dedicated user");
         assert_eq!(get(&s, "NoNewPrivileges"), Some("yes"), "{name}");
         let exec = get(&s, "ExecStart").expect("ExecStart");
@@ -59,8 +69,16 @@ fn units_have_the_deployment_properties() {
         // Units whose processes may share iceoryx2 memory with others keep /dev/shm and /tmp
         // common with them.
         if exec.contains(" node ") {
-            assert_eq!(get(&s, "PrivateTmp"), Some("no"), "{name}: /tmp/iceoryx2 shared");
-            assert_eq!(get(&s, "PrivateDevices"), Some("no"), "{name}: /dev/shm shared");
+            assert_eq!(
+                get(&s, "PrivateTmp"),
+                Some("no"),
+                "{name}: /tmp/iceoryx2 shared"
+            );
+            assert_eq!(
+                get(&s, "PrivateDevices"),
+                Some("no"),
+                "{name}: /dev/shm shared"
+            );
             assert!(text.contains("ReadWritePaths=/dev/shm"), "{name}");
         }
         // The command line exists in this sbw: `sbw <args up to --config> --help` succeeds.
@@ -109,11 +127,17 @@ fn systemd_analyze_verify_accepts_the_units() {
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     eprintln!("systemd-analyze verify: {stderr}");
-    assert!(out.status.success(), "systemd-analyze verify failed: {stderr}");
+    assert!(
+        out.status.success(),
+        "systemd-analyze verify failed: {stderr}"
+    );
     // Warnings about our units (unknown keys, bad values) print but do not fail the verify.
     for c in &copies {
         let name = c.file_name().unwrap().to_string_lossy();
         let ours: Vec<&str> = stderr.lines().filter(|l| l.contains(&*name)).collect();
-        assert!(ours.is_empty(), "systemd-analyze complains about {name}: {ours:?}");
+        assert!(
+            ours.is_empty(),
+            "systemd-analyze complains about {name}: {ours:?}"
+        );
     }
 }
