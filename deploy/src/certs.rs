@@ -713,8 +713,8 @@ fn ping_pong(
     samples: u64,
     stop: &crate::node::StopFlag,
 ) -> Result<Vec<u32>> {
-    use sbw_bus::{Bus, BusConfig, TransportKind, recv_with};
-    use sbw_schemas::{NodeState, NodeStatus, SensorSample, Signal, Topic};
+    use sbw_bus::{Bus, BusConfig, TransportKind};
+    use sbw_schemas::{NodeStatus, Signal, Topic};
     let zbus = |file: Option<PathBuf>, connect: bool| {
         let mut c = BusConfig {
             transport: TransportKind::Zenoh,
@@ -743,58 +743,16 @@ fn ping_pong(
     let exe = std::env::current_exe()?;
     let mut children = crate::launch::supervisor::Children::default();
     children.start(&exe, "echo", crate::node::Role::Echo, &cfg_path)?;
-    let result = (|| -> Result<Vec<u32>> {
-        let deadline = Instant::now() + Duration::from_secs(30);
-        loop {
-            if let Some(s) = status.try_recv()? {
-                if s.message.state == NodeState::Ready {
-                    break;
-                }
-            }
-            if !children.poll().is_empty() {
-                bail!("the echo node exited before it was ready ({ep})");
-            }
-            if Instant::now() >= deadline || stop.is_set() {
-                bail!("the echo node was not ready within 30 s ({ep})");
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        while !out.has_subscribers()? {
-            if Instant::now() >= deadline {
-                bail!("the echo node did not subscribe within 30 s ({ep})");
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-        std::thread::sleep(Duration::from_millis(100));
-        let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
-        let n = sbw_schemas::encode(
-            &SensorSample {
-                steering_angle: 0.1,
-                ..SensorSample::default()
-            },
-            &sbw_schemas::FrameMeta::default(),
-            &mut frame,
-        )?;
-        let mut buf = vec![0u8; 512];
-        let warmup = (samples / 10).max(100);
-        let mut rtt = Vec::with_capacity(samples as usize);
-        let wait = bus.config().wait;
-        for i in 0..warmup + samples {
-            if stop.is_set() {
-                break;
-            }
-            let t0 = Instant::now();
-            out.publish(&frame[..n])?;
-            match recv_with(back.as_mut(), &mut buf, wait, t0 + Duration::from_secs(2))? {
-                Some(_) if i >= warmup => {
-                    rtt.push(t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
-                }
-                Some(_) => {}
-                None => bail!("{ep}: no echo within 2 s (round trip {i})"),
-            }
-        }
-        Ok(rtt)
-    })();
+    let result = ping_loop(
+        &bus,
+        &mut status,
+        back.as_mut(),
+        out.as_mut(),
+        &mut children,
+        ep,
+        samples,
+        stop,
+    );
     let _ = control.publish(
         &sbw_schemas::Control {
             command: sbw_schemas::ControlCommand::Stop,
@@ -804,6 +762,72 @@ fn ping_pong(
     );
     children.shut_down(Duration::from_secs(5));
     result
+}
+
+/// The measured part of [`ping_pong`]: waits for the echo, then times the round trips.
+#[allow(clippy::too_many_arguments)]
+fn ping_loop(
+    bus: &sbw_bus::Bus,
+    status: &mut sbw_bus::Subscriber<sbw_schemas::NodeStatus>,
+    back: &mut dyn sbw_bus::RawSubscriber,
+    out: &mut dyn sbw_bus::RawPublisher,
+    children: &mut crate::launch::supervisor::Children,
+    ep: &str,
+    samples: u64,
+    stop: &crate::node::StopFlag,
+) -> Result<Vec<u32>> {
+    use sbw_bus::recv_with;
+    use sbw_schemas::{NodeState, SensorSample};
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Some(s) = status.try_recv()? {
+            if s.message.state == NodeState::Ready {
+                break;
+            }
+        }
+        if !children.poll().is_empty() {
+            bail!("the echo node exited before it was ready ({ep})");
+        }
+        if Instant::now() >= deadline || stop.is_set() {
+            bail!("the echo node was not ready within 30 s ({ep})");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    while !out.has_subscribers()? {
+        if Instant::now() >= deadline {
+            bail!("the echo node did not subscribe within 30 s ({ep})");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
+    let n = sbw_schemas::encode(
+        &SensorSample {
+            steering_angle: 0.1,
+            ..SensorSample::default()
+        },
+        &sbw_schemas::FrameMeta::default(),
+        &mut frame,
+    )?;
+    let mut buf = vec![0u8; 512];
+    let warmup = (samples / 10).max(100);
+    let mut rtt = Vec::with_capacity(samples as usize);
+    let wait = bus.config().wait;
+    for i in 0..warmup + samples {
+        if stop.is_set() {
+            break;
+        }
+        let t0 = Instant::now();
+        out.publish(&frame[..n])?;
+        match recv_with(back, &mut buf, wait, t0 + Duration::from_secs(2))? {
+            Some(_) if i >= warmup => {
+                rtt.push(t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
+            }
+            Some(_) => {}
+            None => bail!("{ep}: no echo within 2 s (round trip {i})"),
+        }
+    }
+    Ok(rtt)
 }
 
 #[cfg(test)]

@@ -442,25 +442,25 @@ fn publishers_without_valid_credentials_are_refused() {
         Attempt {
             what: "no client certificate",
             source: 11,
-            bus: zenoh_bus(Some(&no_cert), &[ep.clone()], &[]),
+            bus: zenoh_bus(Some(&no_cert), std::slice::from_ref(&ep), &[]),
             authenticated: false,
         },
         Attempt {
             what: "controller CN signed by another CA",
             source: 12,
-            bus: zenoh_bus(Some(&rogue_cert), &[ep.clone()], &[]),
+            bus: zenoh_bus(Some(&rogue_cert), std::slice::from_ref(&ep), &[]),
             authenticated: false,
         },
         Attempt {
             what: "valid controller certificate, wrong password",
             source: 13,
-            bus: zenoh_bus(Some(&wrong_pw), &[ep.clone()], &[]),
+            bus: zenoh_bus(Some(&wrong_pw), std::slice::from_ref(&ep), &[]),
             authenticated: false,
         },
         Attempt {
             what: "valid controller certificate, no user/password",
             source: 14,
-            bus: zenoh_bus(Some(&no_pw), &[ep.clone()], &[]),
+            bus: zenoh_bus(Some(&no_pw), std::slice::from_ref(&ep), &[]),
             authenticated: false,
         },
         Attempt {
@@ -507,7 +507,7 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
         Attempt {
             what: "the recorder's identity (may only listen)",
             source: 21,
-            bus: zenoh_bus(Some(&recorder), &[ep.clone()], &[]),
+            bus: zenoh_bus(Some(&recorder), std::slice::from_ref(&ep), &[]),
             authenticated: true,
         },
         Attempt {
@@ -515,7 +515,7 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
             source: 22,
             bus: zenoh_bus(
                 Some(&peer("bridge", "bridge", "as-bridge.json5")),
-                &[ep.clone()],
+                std::slice::from_ref(&ep),
                 &[],
             ),
             authenticated: true,
@@ -525,7 +525,7 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
             source: 23,
             bus: zenoh_bus(
                 Some(&peer("controller", "recorder", "mixed.json5")),
-                &[ep.clone()],
+                std::slice::from_ref(&ep),
                 &[],
             ),
             authenticated: true,
@@ -584,7 +584,7 @@ fn closed_loop_over_mutual_tls() {
     let plant_bus = zenoh_bus(
         Some(&b.identity("bridge").unwrap().zenoh_peer),
         &[],
-        &[ep.clone()],
+        std::slice::from_ref(&ep),
     );
     let plant_cfg = write_text(
         &dir.join("plant.toml"),
