@@ -39,6 +39,11 @@ declare -A seeds=(
 )
 targets=${FUZZ_TARGETS:-"decode_frame e2e_checker fault_plan bus_config scenario node_config manifest fault_matrix register_map bridge_config"}
 
+# Build flags per fuzz dir: the decoders in release (fast, a minute to build); the config
+# parsers pull iceoryx2, Zenoh and the sbw library, whose instrumented release build
+# (codegen-units=1) takes more than half an hour on a loaded 2-core machine: a dev build
+# (debug assertions on) compiles several times faster and is plenty for parsers.
+declare -A flags=([fuzz]="--release --debug-assertions" [fuzz/config]="--dev")
 start=$(date +%s)
 # The config targets build the workspace crates: start from the workspace's tested versions.
 [[ -f fuzz/config/Cargo.lock ]] || cp Cargo.lock fuzz/config/Cargo.lock
@@ -47,7 +52,8 @@ for fd in fuzz fuzz/config; do
     for t in $targets; do [[ ${dir[$t]} == "$fd" ]] && want=1; done
     (( want )) || continue
     echo "fuzz/ci.sh: building the targets of $fd" >&2
-    cargo fuzz build --fuzz-dir "$fd" -s none --release --debug-assertions
+    # shellcheck disable=SC2086
+    cargo fuzz build --fuzz-dir "$fd" -s none ${flags[$fd]}
 done
 echo "fuzz/ci.sh: built in $(( $(date +%s) - start )) s" >&2
 
@@ -61,7 +67,8 @@ for t in $targets; do
         for f in ${seeds[$t]}; do [[ -f $f ]] && cp -f "$f" "$corpus/seed-$(basename "$f")"; done
     fi
     echo "fuzz/ci.sh: $t for ${seconds} s" >&2
-    if ! cargo fuzz run --fuzz-dir "$fd" -s none --release --debug-assertions "$t" "$corpus" -- \
+    # shellcheck disable=SC2086
+    if ! cargo fuzz run --fuzz-dir "$fd" -s none ${flags[$fd]} "$t" "$corpus" -- \
         -max_total_time="$seconds" -timeout=10 -rss_limit_mb=4096 -print_final_stats=1 2>"$root/$fd/$t.log"; then
         failed+=("$t")
         tail -40 "$root/$fd/$t.log" >&2
