@@ -6,7 +6,7 @@
 //! sets it), scores every period k with the scenario's reference at t_k = k·P and its
 //! `[metrics]`/`[step_analysis]` on the **measured** angle: the raw potentiometer reading as it
 //! came over Modbus, before the bridge's own (optional) Kalman filter, so the metrics do not
-//! depend on the bridge's filter setting. A failed read uses the bridge's last estimate. The
+//! depend on the bridge's filter setting. A failed read holds the last good reading. The
 //! measured error includes the sensor noise (σ = 0.002 rad in the shipped emulator: it adds
 //! about 4σ to the MAE and σ² to the variance, against the simulation's true-angle metrics).
 //! The emulator knows the true angle; it reports its final state (`sbw emulator --json`) but no
@@ -51,6 +51,8 @@ pub struct Scoring {
     kind: ControllerKind,
     reference: ReferenceGenerator,
     rec: Recorder,
+    /// Last good raw reading.
+    last: Option<f64>,
 }
 
 impl Scoring {
@@ -71,6 +73,7 @@ impl Scoring {
             kind,
             reference,
             rec,
+            last: None,
         })
     }
 
@@ -79,9 +82,15 @@ impl Scoring {
         self.scenario.steps()
     }
 
-    /// One period: the measured angle against δ_d(t_k).
+    /// One period: the measured angle against δ_d(t_k). A failed read holds the last good
+    /// reading (none yet: the period is not scored): a bench has no other measurement.
     pub fn record(&mut self, p: &PeriodRecord) {
-        let angle = p.sample.raw.unwrap_or(p.sample.angle);
+        if let Some(raw) = p.sample.raw {
+            self.last = Some(raw);
+        }
+        let Some(angle) = self.last else {
+            return;
+        };
         let truth = Truth {
             angle,
             measured: angle,

@@ -17,7 +17,11 @@ const SECONDS: f64 = 4.0;
 const MAE_BOUND: f64 = 0.15;
 const RMSE_BOUND: f64 = 0.10;
 
+/// The two realtime loops must not share the machine's two cores with each other.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 fn run(link: Link, json: bool) -> (std::process::ExitStatus, String) {
+    let _one_at_a_time = SERIAL.lock().unwrap_or_else(|p| p.into_inner());
     let dir = tempfile::tempdir().unwrap();
     let rig = unique("hil");
     let scenario = short_hil_sine(dir.path(), SECONDS);
