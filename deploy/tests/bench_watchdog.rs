@@ -78,8 +78,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     )
     .unwrap();
     let _clean = Iox2Cleanup;
-    let mut bc = BusConfig::default();
-    bc.transport = TransportKind::Iceoryx2;
+    let bc = BusConfig {
+        transport: TransportKind::Iceoryx2,
+        ..Default::default()
+    };
     let bus = Bus::new(&bc, 900).unwrap();
     let mut st_bridge = bus
         .subscriber::<NodeStatus>(&Topic::status(&rig, "bridge").unwrap())
