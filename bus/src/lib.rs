@@ -40,8 +40,8 @@ pub use config::{
 };
 pub use error::BusError;
 pub use fault::{
-    ApplySide, FaultClock, FaultCounts, FaultError, FaultHandle, FaultPlan, FaultReport,
-    FaultSpec, FaultTransport, ManualClock, MonotonicClock, TopicFaultCounts,
+    ApplySide, FaultClock, FaultCounts, FaultError, FaultHandle, FaultPlan, FaultReport, FaultSpec,
+    FaultTransport, ManualClock, MonotonicClock, TopicFaultCounts,
 };
 pub use inproc::InprocTransport;
 pub use iox2::{Cleanup, Iceoryx2Transport, Iox2Service, cleanup_dead_nodes, service_exists};

@@ -4,8 +4,8 @@
 pub mod bench_loop;
 pub mod certs;
 pub mod cli;
-pub mod faults;
 pub mod emulator;
+pub mod faults;
 pub mod fuzzy_bridge;
 pub mod hil;
 pub mod launch;

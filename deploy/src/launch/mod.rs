@@ -146,8 +146,7 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
             std::fs::create_dir_all(&out_dir)
                 .with_context(|| format!("creating {}", out_dir.display()))?;
             bus.faults = Some(absolute(&f)?);
-            bus.faults_report =
-                Some(absolute(&out_dir)?.join(format!("{}-faults.json", n.name())));
+            bus.faults_report = Some(absolute(&out_dir)?.join(format!("{}-faults.json", n.name())));
         }
         cfg.bus = bus;
         match n.role {
