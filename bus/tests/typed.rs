@@ -58,7 +58,7 @@ fn only_ok_messages_come_out_and_the_rest_is_counted() {
     p.publish_with_meta(&s, &meta).unwrap(); // OK
     p.publish_with_meta(&s, &meta).unwrap(); // REPEATED
     raw.publish(b"garbage that is not a frame at all").unwrap(); // CORRUPT
-    let mut buf = [0u8; 64];
+    let mut buf = [0u8; sbw_schemas::MAX_FRAME_LEN];
     let n = sbw_schemas::encode(
         &s,
         &FrameMeta {
