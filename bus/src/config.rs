@@ -241,7 +241,8 @@ pub struct ZenohConfig {
     /// Congestion control of every publisher.
     pub congestion_control: CongestionControl,
     /// A Zenoh JSON5 configuration file applied before the fields above (TLS, access control,
-    /// ...); `connect` / `listen` override its endpoints only when non-empty.
+    /// ...); `connect` / `listen` override its endpoints only when non-empty. A relative path in a
+    /// `sbw node` config file is resolved against that file's folder.
     pub config_file: Option<PathBuf>,
 }
 

@@ -229,6 +229,10 @@ impl NodeConfig {
             fix(r);
         }
         sbw_bus::fault::resolve_paths(&mut self.bus, base); // `[bus] faults` plan and report
+        // A Zenoh JSON5 file (TLS, ACL) next to the node config must not depend on the cwd.
+        if let Some(z) = &mut self.bus.zenoh.config_file {
+            fix(z);
+        }
     }
 
     /// Rejects values that cannot work, naming the field and the value.
@@ -308,6 +312,18 @@ mod tests {
         assert_eq!(
             c.recorder.output,
             PathBuf::from("/etc/sbw/out/recording.mcap")
+        );
+        c.bus.zenoh.config_file = Some(PathBuf::from("zenoh/controller.json5"));
+        c.resolve_paths(Path::new("/etc/sbw"));
+        assert_eq!(
+            c.bus.zenoh.config_file,
+            Some(PathBuf::from("/etc/sbw/zenoh/controller.json5"))
+        );
+        // Absolute paths stay as they are.
+        c.resolve_paths(Path::new("/elsewhere"));
+        assert_eq!(
+            c.bus.zenoh.config_file,
+            Some(PathBuf::from("/etc/sbw/zenoh/controller.json5"))
         );
     }
 
