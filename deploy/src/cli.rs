@@ -131,6 +131,13 @@ Examples:\n  sbw faults\n  sbw faults --transport zenoh --filter sensor-loss\n  
     /// Issue the CA, certificates, passwords and Zenoh configs of a secured bench (mTLS,
     /// user/password, access control).
     Certs(crate::certs::CertsArgs),
+    /// Send an operator command (enable, disable, estop, start, stop) to a running rig.
+    #[command(
+        after_help = "Uses the rig and [bus] of a node config file (transport, endpoints, TLS).\n\n\
+Examples:\n  sbw control enable --config /etc/sbw/controller.toml   # arm a bridge started by systemd\n  \
+sbw control estop --config deploy/nodes/controller.toml"
+    )]
+    Control(crate::control::ControlArgs),
     /// Run the bench network's Zenoh router (deploy/zenoh/router.json5 rendered by `sbw certs`).
     Router(crate::certs::RouterArgs),
 }
@@ -172,6 +179,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         Command::Faults(a) => crate::faults::cli(a),
         Command::Certs(a) => crate::certs::command(&a),
         Command::Router(a) => crate::certs::router(&a),
+        Command::Control(a) => crate::control::command(&a),
     }
 }
 

@@ -4,6 +4,7 @@
 pub mod bench_loop;
 pub mod certs;
 pub mod cli;
+pub mod control;
 pub mod emulator;
 pub mod faults;
 pub mod fuzzy_bridge;
