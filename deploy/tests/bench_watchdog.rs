@@ -178,8 +178,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     });
     let t_kill = emu.elapsed_s();
     signal(ctrl_proc.pid(), Signal::KILL);
+    // The write log stamps the disable when the register is written; the drive model takes it
+    // over at its next step: wait for both.
     let dead = until(&emu, "drive disabled after the kill", |s| {
-        s.disabled_since_s.is_some_and(|t| t > t_kill)
+        s.disabled_since_s.is_some_and(|t| t > t_kill) && !s.enabled
     });
     let zero_kill = dead.torque_zero_since_s.expect("torque zero") - t_kill;
     let disable_kill = dead.disabled_since_s.unwrap() - t_kill;
