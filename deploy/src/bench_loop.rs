@@ -395,6 +395,40 @@ fn tempdir() -> Result<PathBuf> {
     Ok(d)
 }
 
+/// Waits (30 s at most) until the echo node started in `children` reports Ready and subscribes to
+/// `out`, then lets Zenoh declarations settle for 100 ms. `what` names the link in errors.
+pub fn wait_for_echo(
+    status: &mut sbw_bus::Subscriber<NodeStatus>,
+    out: &dyn sbw_bus::RawPublisher,
+    children: &mut crate::launch::supervisor::Children,
+    stop: &StopFlag,
+    what: &str,
+) -> Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Some(s) = status.try_recv()? {
+            if s.message.state == NodeState::Ready {
+                break;
+            }
+        }
+        if !children.poll().is_empty() {
+            bail!("the echo node exited before it was ready{what}");
+        }
+        if Instant::now() >= deadline || stop.is_set() {
+            bail!("the echo node was not ready within 30 s{what}");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    while !out.has_subscribers()? {
+        if Instant::now() >= deadline {
+            bail!("the echo node did not subscribe within 30 s{what}");
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    Ok(())
+}
+
 /// Raw ping-pong against an echo node in another process.
 pub fn raw_rtt(
     t: TransportKind,
@@ -433,28 +467,7 @@ pub fn raw_rtt(
     let exe = std::env::current_exe()?;
     let mut children = crate::launch::supervisor::Children::default();
     children.start(&exe, "echo", Role::Echo, &cfg_path)?;
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        if let Some(s) = status.try_recv()? {
-            if s.message.state == NodeState::Ready {
-                break;
-            }
-        }
-        if !children.poll().is_empty() {
-            bail!("the echo node exited before it was ready");
-        }
-        if Instant::now() >= deadline || stop.is_set() {
-            bail!("the echo node was not ready within 30 s");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    while !out.has_subscribers()? {
-        if Instant::now() >= deadline {
-            bail!("the echo node did not subscribe within 30 s");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    std::thread::sleep(Duration::from_millis(100));
+    wait_for_echo(&mut status, &*out, &mut children, stop, "")?;
     let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
     let n = sbw_schemas::encode(
         &SensorSample {

@@ -777,29 +777,8 @@ fn ping_loop(
     stop: &crate::node::StopFlag,
 ) -> Result<Vec<u32>> {
     use sbw_bus::recv_with;
-    use sbw_schemas::{NodeState, SensorSample};
-    let deadline = Instant::now() + Duration::from_secs(30);
-    loop {
-        if let Some(s) = status.try_recv()? {
-            if s.message.state == NodeState::Ready {
-                break;
-            }
-        }
-        if !children.poll().is_empty() {
-            bail!("the echo node exited before it was ready ({ep})");
-        }
-        if Instant::now() >= deadline || stop.is_set() {
-            bail!("the echo node was not ready within 30 s ({ep})");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    while !out.has_subscribers()? {
-        if Instant::now() >= deadline {
-            bail!("the echo node did not subscribe within 30 s ({ep})");
-        }
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    std::thread::sleep(Duration::from_millis(100));
+    use sbw_schemas::SensorSample;
+    crate::bench_loop::wait_for_echo(status, &*out, children, stop, &format!(" ({ep})"))?;
     let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
     let n = sbw_schemas::encode(
         &SensorSample {
