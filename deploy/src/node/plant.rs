@@ -112,6 +112,16 @@ pub struct DivergenceRecord {
     pub reason: String,
 }
 
+impl From<crate::sim::Divergence> for DivergenceRecord {
+    fn from(d: crate::sim::Divergence) -> Self {
+        DivergenceRecord {
+            k: d.k,
+            t: d.t,
+            reason: d.reason,
+        }
+    }
+}
+
 /// What the plant node writes to `plant.result`: everything `sbw run` needs to print the same
 /// table and JSON object as `sbw sim`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -476,11 +486,7 @@ fn lockstep(
         steps: done,
         metrics: rec.report(),
         step_results: rec.step_results(),
-        diverged: diverged.map(|d| DivergenceRecord {
-            k: d.k,
-            t: d.t,
-            reason: d.reason,
-        }),
+        diverged: diverged.map(DivergenceRecord::from),
         wall_s,
         rtt: Timing::of(&mut rtt),
         realtime: None,
@@ -605,11 +611,7 @@ fn realtime(
         steps: done,
         metrics: rec.report(),
         step_results: rec.step_results(),
-        diverged: diverged.map(|d| DivergenceRecord {
-            k: d.k,
-            t: d.t,
-            reason: d.reason,
-        }),
+        diverged: diverged.map(DivergenceRecord::from),
         wall_s,
         rtt: Timing::of(&mut rtt),
         realtime: Some(RealtimeStats {
