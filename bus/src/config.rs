@@ -244,6 +244,13 @@ pub struct ZenohConfig {
     /// ...); `connect` / `listen` override its endpoints only when non-empty. A relative path in a
     /// `sbw node` config file is resolved against that file's folder.
     pub config_file: Option<PathBuf>,
+    /// Wait strategy of this backend's subscribers, overriding `[bus] wait` when the transport
+    /// is Zenoh. Zenoh delivers on its own threads, so a receiver that spins competes with the
+    /// thread that fills its queue: on a 2-core machine `sbw faults` measured a 4 kHz loop late
+    /// in most periods with spinning receivers. The shipped realtime manifests set `"block"`
+    /// here and keep `spin_then_block` for iceoryx2. None: `[bus] wait`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wait: Option<WaitStrategy>,
 }
 
 impl Default for ZenohConfig {
@@ -255,6 +262,7 @@ impl Default for ZenohConfig {
             multicast_scouting: false,
             congestion_control: CongestionControl::Block,
             config_file: None,
+            wait: None,
         }
     }
 }
@@ -322,6 +330,15 @@ impl BusConfig {
     /// Serialises to TOML (for handing a config to a child process).
     pub fn to_toml(&self) -> Result<String, BusError> {
         toml::to_string(self).map_err(|e| BusError::ConfigParse(e.to_string()))
+    }
+
+    /// The wait strategy subscribers use: `[bus.zenoh] wait` over Zenoh when set, else
+    /// `[bus] wait`.
+    pub fn effective_wait(&self) -> WaitStrategy {
+        match (self.transport, self.zenoh.wait) {
+            (TransportKind::Zenoh, Some(w)) => w,
+            _ => self.wait,
+        }
     }
 
     /// Rejects values that cannot work, naming the field and the value.

@@ -106,9 +106,9 @@ impl Bus {
         })
     }
 
-    /// A typed subscriber on `topic` with the configured wait strategy.
+    /// A typed subscriber on `topic` with the configured wait strategy ([`BusConfig::effective_wait`]).
     pub fn subscriber<T: Message>(&self, topic: &Topic) -> Result<Subscriber<T>, BusError> {
-        self.subscriber_with::<T>(topic, self.config.wait)
+        self.subscriber_with::<T>(topic, self.config.effective_wait())
     }
 
     /// A typed subscriber with its own wait strategy.
@@ -140,8 +140,10 @@ impl Bus {
 
     /// A raw subscriber on `topic` (pair it with [`crate::recv_with`]).
     pub fn raw_subscriber(&self, topic: &Topic) -> Result<Box<dyn RawSubscriber>, BusError> {
-        self.transport
-            .subscriber(topic, &self.subscriber_options(self.config.wait))
+        self.transport.subscriber(
+            topic,
+            &self.subscriber_options(self.config.effective_wait()),
+        )
     }
 }
 

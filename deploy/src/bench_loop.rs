@@ -64,9 +64,10 @@ pub struct LoopArgs {
     /// default: the default manifest's `[bus] wait`.
     #[arg(long)]
     pub wait: Option<WaitStrategy>,
-    /// Also measure the latency cost of TLS against plain TCP: raw Zenoh round trips on
-    /// loopback over tcp and over tls with mutual TLS + user/password + access control as
-    /// deployed (certificates made on the fly by `sbw certs`' library; JSON key "tls").
+    /// Also measure the latency cost of TLS against plain TCP: raw Zenoh round trips and the
+    /// lockstep loop (--steps) on loopback over tcp and over tls with mutual TLS +
+    /// user/password + access control as deployed (certificates made on the fly by
+    /// `sbw certs`' library; JSON key "tls").
     #[arg(long)]
     pub tls: bool,
     /// First Zenoh port.
@@ -208,6 +209,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
     // One wait strategy for the loop and the raw round trip it is compared with.
     if let Some(w) = a.wait {
         manifest.bus.wait = w;
+        manifest.bus.zenoh.wait = None;
     }
     let wait = manifest.bus.wait;
     let mut report = LoopReport {
@@ -287,7 +289,12 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
         report.transports.push(figures);
     }
     if a.tls {
-        report.tls = Some(crate::certs::tls_cost(a.samples, a.zenoh_port + 90, &stop)?);
+        report.tls = Some(crate::certs::tls_cost(
+            a.samples,
+            a.steps,
+            a.zenoh_port + 90,
+            &stop,
+        )?);
     }
     let _ = std::fs::remove_dir_all(&dir);
     let mut stdout = std::io::stdout().lock();
@@ -353,6 +360,18 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
                 t.tls_rtt_p99_us,
                 t.cost_p50_us,
                 t.cost_p99_us
+            )?;
+            writeln!(
+                stdout,
+                "zenoh lockstep on loopback, {} steps each: tcp {:.0} steps/s (round trip p50 {:.1} µs p99 {:.1} µs); \
+                 tls {:.0} steps/s (round trip p50 {:.1} µs p99 {:.1} µs)",
+                t.lockstep_steps,
+                t.tcp_steps_per_s,
+                t.tcp_loop_rtt_p50_us,
+                t.tcp_loop_rtt_p99_us,
+                t.tls_steps_per_s,
+                t.tls_loop_rtt_p50_us,
+                t.tls_loop_rtt_p99_us
             )?;
         }
     }
@@ -524,7 +543,7 @@ pub fn echo(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     )?;
     status.set_state(NodeState::Ready, 0)?;
     let mut buf = vec![0u8; cfg.bus.max_message_len];
-    let wait = cfg.bus.wait;
+    let wait = cfg.bus.effective_wait();
     loop {
         match recv_with(
             input.as_mut(),

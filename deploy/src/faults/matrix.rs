@@ -50,6 +50,8 @@ pub struct Defaults {
     pub duration_s: f64,
     /// Control period of every run (s); none: the scenario's.
     pub ts: Option<f64>,
+    /// Control period per transport, over `ts` (a case's own `ts` wins over both).
+    pub transport_ts: TransportTs,
     /// First Zenoh port; run i uses `zenoh_port + 16 i ..`.
     pub zenoh_port: u16,
     /// Wall-time limit of one run (s).
@@ -63,8 +65,31 @@ impl Default for Defaults {
             transports: default_transports(),
             duration_s: 4.0,
             ts: Some(2.5e-4),
+            transport_ts: TransportTs::default(),
             zenoh_port: 17600,
             timeout_s: 90.0,
+        }
+    }
+}
+
+/// `[defaults] transport_ts = { zenoh = 5e-4 }`: a control period per transport.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TransportTs {
+    /// Over iceoryx2 (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub iceoryx2: Option<f64>,
+    /// Over Zenoh (s).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub zenoh: Option<f64>,
+}
+
+impl TransportTs {
+    fn get(&self, t: TransportKind) -> Option<f64> {
+        match t {
+            TransportKind::Iceoryx2 => self.iceoryx2,
+            TransportKind::Zenoh => self.zenoh,
+            TransportKind::Inproc => None,
         }
     }
 }
@@ -258,6 +283,14 @@ impl Matrix {
         Ok(m)
     }
 
+    /// The control period of `case` over `transport`: the case's `ts`, else
+    /// `defaults.transport_ts`, else `defaults.ts` (None: the scenario's).
+    pub fn ts(&self, case: &Case, transport: TransportKind) -> Option<f64> {
+        case.ts
+            .or(self.defaults.transport_ts.get(transport))
+            .or(self.defaults.ts)
+    }
+
     /// Rejects matrices that cannot run, naming the field and the value.
     pub fn validate(&self) -> Result<()> {
         let d = &self.defaults;
@@ -270,6 +303,20 @@ impl Matrix {
                     "defaults.ts = {ts}: longer than duration_s = {}",
                     d.duration_s
                 );
+            }
+        }
+        for (t, v) in [
+            ("iceoryx2", d.transport_ts.iceoryx2),
+            ("zenoh", d.transport_ts.zenoh),
+        ] {
+            if let Some(ts) = v {
+                finite_pos(&format!("defaults.transport_ts.{t}"), ts)?;
+                if ts > d.duration_s {
+                    bail!(
+                        "defaults.transport_ts.{t} = {ts}: longer than duration_s = {}",
+                        d.duration_s
+                    );
+                }
             }
         }
         if d.transports.is_empty() {

@@ -181,13 +181,19 @@ fn free_block(start: u16, n: u16) -> bool {
 }
 
 /// Writes the case's scenario: the manifest's with the matrix's duration and Ts.
-fn write_scenario(src: &Path, m: &Matrix, case: &Case, dst: &Path) -> Result<()> {
+fn write_scenario(
+    src: &Path,
+    m: &Matrix,
+    case: &Case,
+    transport: TransportKind,
+    dst: &Path,
+) -> Result<()> {
     let text =
         std::fs::read_to_string(src).with_context(|| format!("reading {}", src.display()))?;
     let mut t: toml::Table =
         toml::from_str(&text).with_context(|| format!("parsing {}", src.display()))?;
     t.insert("duration".into(), toml::Value::Float(m.defaults.duration_s));
-    if let Some(ts) = case.ts.or(m.defaults.ts) {
+    if let Some(ts) = m.ts(case, transport) {
         t.insert("ts".into(), toml::Value::Float(ts));
     }
     std::fs::write(dst, toml::to_string(&t)?).with_context(|| format!("writing {}", dst.display()))
@@ -290,7 +296,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     }
     m.zenoh_port = port;
     let scenario = dir.join("scenario.toml");
-    write_scenario(&m.scenario, matrix, case, &scenario)?;
+    write_scenario(&m.scenario, matrix, case, ctx.transport, &scenario)?;
     m.scenario = scenario;
     for (node, plan) in &case.faults {
         let n = m
@@ -333,7 +339,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     let rig_config = rig_side(&m).map(|n| n.config.clone()).unwrap_or_default();
     let manifest_path = dir.join("manifest.toml");
     std::fs::write(&manifest_path, toml::to_string(&m)?)?;
-    let ts = case.ts.or(matrix.defaults.ts).unwrap_or(1e-3);
+    let ts = matrix.ts(case, ctx.transport).unwrap_or(1e-3);
     obs.safe_bound_ms = match &case.pass.safe_within {
         Some(SafeWithin::Ms(v)) => Some(*v),
         Some(SafeWithin::Derived(_)) => Some(derived_bound(&rig_config, ts)?),

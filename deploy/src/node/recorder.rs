@@ -542,7 +542,17 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         metadata: meta,
     })?;
 
-    let bus = Bus::new(&cfg.bus, cfg.node_id).context("opening the bus")?;
+    // The recorder never spins, whatever `[bus] wait` says: it is not on the control path, and
+    // a third spinning process on a 2-core machine starves the plant and the controller (seen:
+    // millisecond stalls of a 4 kHz loop). Blocking waits wake on the publisher's event.
+    let mut bus_cfg = cfg.bus.clone();
+    bus_cfg.wait = sbw_bus::WaitStrategy::Block;
+    bus_cfg.zenoh.wait = None;
+    // The recorder is a witness, not a gate: a forward jump of the counter beyond
+    // `max_delta_counter` (a stall or partition longer than the bound) is recorded with its gap
+    // counted as lost, instead of being rejected as WRONG_SEQUENCE as a control law's input is.
+    bus_cfg.e2e.max_delta_counter = (1 << 31) - 1;
+    let bus = Bus::new(&bus_cfg, cfg.node_id).context("opening the bus")?;
     let t = |s| Topic::new(&cfg.rig, s);
     let csv = |s: &str| rc.csv.then(|| csv_path(&rc.output, s));
     let (ts, tc, tr, tt, tl) = (
