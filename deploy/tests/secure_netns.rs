@@ -1,10 +1,20 @@
 //! Issue 9: the secured bench link in two network namespaces joined by a veth pair.
 //!
-//! - `closed_loop_over_mutual_tls`: the rig side (netns A, identity `bridge`, listening on
-//!   `tls/10.x.y.1:port`) and the controller (netns B, identity `controller`) close the loop
-//!   over Zenoh TLS with mutual TLS, user/password authentication and the access control of
-//!   deploy/zenoh/secure-*.json5 as rendered by `sbw certs`; the metrics equal `sbw sim`'s.
-//!   The rig side is the simulated plant (`sbw node plant`): see deploy/README.md for why.
+//! - `closed_loop_over_mutual_tls`: the real rig side in netns A — `sbw emulator` (Modbus TCP
+//!   on A's loopback) and `sbw node bridge` with the bridge's identity, listening on
+//!   `tls/10.232.S.1:7447` — and `sbw node controller` (AIT2FLSC) with the controller's
+//!   identity in netns B close the loop at 1 kHz over Zenoh with mutual TLS, user/password
+//!   authentication and the access control of deploy/zenoh/secure-*.json5 as rendered by
+//!   `sbw certs`, on a 4 s cut of hil-sine. Started as a lab engineer would: the shipped
+//!   node configs (deploy/systemd/bridge-tls.toml, deploy/nodes/controller-tls.toml,
+//!   deploy/systemd/operator-tls.toml) with the test's addresses, the bridge waiting for
+//!   `Control::Start` (with `enable_on_start`), and `sbw control start` issued from netns B with
+//!   the OPERATOR's identity; the controller is stopped by SIGTERM (`systemctl stop`). The
+//!   bridge's result must show every period run, the measured-angle error of a closed loop,
+//!   > 90 % of the periods answered and no corrupt frame.
+//! - `simulated_plant_over_mutual_tls_equals_sbw_sim`: the lockstep simulated plant with the
+//!   bridge's identity instead (deploy/nodes/plant-tls.toml's role): its metrics equal
+//!   `sbw sim`'s exactly, so nothing on the secured path alters a single frame.
 //! - `publishers_without_valid_credentials_are_refused`: publishers without a client
 //!   certificate, with a certificate of another CA, with a wrong or no password, or over plain
 //!   TCP never get a command to the rig side, while the real controller, publishing at the same
@@ -12,15 +22,21 @@
 //! - `authenticated_but_unauthorised_publishers_are_refused`: the recorder's identity, the
 //!   bridge's own identity and a certificate/user mismatch connect (the test checks that their
 //!   Zenoh session has a peer) but the access control drops every command they publish.
+//! - `router_topology_carries_the_authorised_identities_only`: `sbw router` with the
+//!   router.json5 that `sbw certs` rendered (unchanged: it listens on tls/0.0.0.0:7447 inside
+//!   netns A), the rig side and every publisher its clients (router-client.json5): the
+//!   controller's commands reach the rig side through the router; the recorder's and the
+//!   operator's (authenticated, not authorised for commands), and clients without a valid
+//!   certificate or password (never connected) do not.
 //!
-//! The rig-side listener and the publishers are this test binary re-executed inside a
-//! namespace (`ip netns exec NS <this exe> --exact helper --ignored`) with the role in the
-//! environment. Certificates are generated at test time with `sbw::certs::generate`, the
+//! The rig-side listener, the publishers and the port probe are this test binary re-executed
+//! inside a namespace (`ip netns exec NS <this exe> --exact helper --ignored`) with the role in
+//! the environment. Certificates are generated at test time with `sbw::certs::generate`, the
 //! library function behind `sbw certs`. Needs root and `ip netns`: skipped with a message
 //! elsewhere. Namespaces (with the veth pair) and processes are removed by guards, also when
 //! a test fails.
 
-#[path = "run_support.rs"]
+#[path = "bench_support.rs"]
 mod support;
 
 use std::collections::BTreeMap;
@@ -30,7 +46,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use sbw::certs::{Bundle, CertOptions, generate, render, templates};
-use sbw_bus::{Bus, BusConfig, TransportKind, ZenohTransport, recv_with};
+use sbw_bus::{Bus, BusConfig, TransportKind, ZenohMode, ZenohTransport, recv_with};
 use sbw_schemas::{ActuatorCommand, HEADER_LEN, Header, Signal, Topic};
 use support::*;
 
@@ -130,12 +146,16 @@ fn namespaces_or_skip(test: &str) -> Option<Netns> {
 
 const PORT: u16 = 7447;
 
-/// A bundle for `rig` in `dir/name`, the bridge's certificate valid for `bridge_addr`.
+/// A bundle for `rig` in `dir/name`, the bridge's and the router's certificates valid for
+/// `bridge_addr` (both run in netns A).
 fn bundle(dir: &Path, name: &str, rig: &str, bridge_addr: &str) -> Bundle {
     let d = dir.join(name);
     let mut o = CertOptions::new(rig, &d);
     o.days = 2;
-    o.sans = vec![(Some("bridge".into()), bridge_addr.into())];
+    o.sans = vec![
+        (Some("bridge".into()), bridge_addr.into()),
+        (Some("router".into()), bridge_addr.into()),
+    ];
     generate(&d, &o).expect("sbw certs")
 }
 
@@ -174,6 +194,7 @@ const RIG: &str = "SBW_SECURE_RIG";
 const OUT: &str = "SBW_SECURE_OUT";
 const SOURCE: &str = "SBW_SECURE_SOURCE";
 const STOP: &str = "SBW_SECURE_STOP";
+const ADDR: &str = "SBW_SECURE_ADDR";
 
 fn helper_command(
     ns: &Netns,
@@ -207,6 +228,16 @@ fn helper_command(
 fn helper() {
     let role = std::env::var(ROLE).expect("SBW_SECURE_ROLE: run only by the secure_netns tests");
     let env = |k: &str| std::env::var(k).unwrap_or_else(|_| panic!("{k} not set"));
+    // A TCP port probe inside a namespace: exits 0 once ADDR accepts a connection (60 s).
+    if role == "probe" {
+        let addr: std::net::SocketAddr = env(ADDR).parse().unwrap();
+        let end = Instant::now() + Duration::from_secs(60);
+        while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
+            assert!(Instant::now() < end, "{addr} not reachable within 60 s");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        return;
+    }
     let bus_cfg = BusConfig::from_toml(&std::fs::read_to_string(env(BUS)).unwrap()).unwrap();
     let rig = env(RIG);
     let out = PathBuf::from(env(OUT));
@@ -235,17 +266,26 @@ fn helper() {
             let text: String = seen.iter().map(|(s, n)| format!("{s} {n}\n")).collect();
             std::fs::write(&out, text).unwrap();
         }
-        // A publisher: opens its session (which may be refused), waits up to 5 s for a peer,
-        // publishes a command every 5 ms for 3 s, writes "connected published".
+        // A publisher: opens its session (which may be refused: a client whose router refuses
+        // it fails to open, a peer opens alone), waits up to 5 s for a peer or router,
+        // publishes a command every 5 ms for 3 s, writes "connected published opened".
         "pub" => {
             let source: u32 = env(SOURCE).parse().unwrap();
-            let transport = ZenohTransport::new(&bus_cfg).expect("zenoh session");
+            let transport = match ZenohTransport::new(&bus_cfg) {
+                Ok(t) => t,
+                Err(e) => {
+                    eprintln!("pub {source}: session not opened: {e}");
+                    std::fs::write(&out, "false 0 false\n").unwrap();
+                    return;
+                }
+            };
             let session = transport.session().clone();
             let bus = Bus::with_transport(Arc::new(transport), &bus_cfg, source).unwrap();
             let mut publisher = bus.publisher::<ActuatorCommand>(&topic).unwrap();
             let peers = || {
                 use zenoh::Wait as _;
-                session.info().peers_zid().wait().count()
+                let info = session.info();
+                info.peers_zid().wait().count() + info.routers_zid().wait().count()
             };
             let until = Instant::now() + Duration::from_secs(5);
             while peers() == 0 && Instant::now() < until {
@@ -267,7 +307,7 @@ fn helper() {
                 }
                 std::thread::sleep(Duration::from_millis(5));
             }
-            std::fs::write(&out, format!("{connected} {published}\n")).unwrap();
+            std::fs::write(&out, format!("{connected} {published} true\n")).unwrap();
         }
         other => panic!("unknown helper role {other:?}"),
     }
@@ -285,18 +325,28 @@ struct Attempt {
 struct Outcome {
     /// Frames the rig side received per source.
     seen: BTreeMap<u32, u64>,
-    /// Per attempt: (connected, published).
-    publishers: Vec<(bool, u64)>,
+    /// Per attempt: (connected, published, session opened).
+    publishers: Vec<(bool, u64, bool)>,
 }
 
-/// Starts the rig side in A (bridge identity, TLS listener), then every attempt in B at the
-/// same time, and collects what the rig side saw.
-fn run_attempts(ns: &Netns, dir: &Path, rig: &str, b: &Bundle, attempts: &[Attempt]) -> Outcome {
-    let rig_bus = zenoh_bus(
+/// The rig side of the peer-to-peer topology: bridge identity, TLS listener on A's address.
+fn rig_listener_bus(ns: &Netns, b: &Bundle) -> BusConfig {
+    zenoh_bus(
         Some(&b.identity("bridge").unwrap().zenoh_peer),
         &[],
         &[format!("tls/{}:{PORT}", ns.addr_a)],
-    );
+    )
+}
+
+/// Starts the rig side in A with `rig_bus`, then every attempt in B at the same time, and
+/// collects what the rig side saw.
+fn run_attempts(
+    ns: &Netns,
+    dir: &Path,
+    rig: &str,
+    rig_bus: &BusConfig,
+    attempts: &[Attempt],
+) -> Outcome {
     let rig_bus_path = write_text(&dir.join("rig-bus.toml"), &rig_bus.to_toml().unwrap());
     let rig_out = dir.join("rig.txt");
     let stop = dir.join("rig.stop");
@@ -330,7 +380,8 @@ fn run_attempts(ns: &Netns, dir: &Path, rig: &str, b: &Bundle, attempts: &[Attem
         let mut it = text.split_whitespace();
         let connected = it.next() == Some("true");
         let published: u64 = it.next().unwrap().parse().unwrap();
-        publishers.push((connected, published));
+        let opened = it.next() == Some("true");
+        publishers.push((connected, published, opened));
     }
     // Frames in flight when the publishers stopped get half a second to arrive.
     std::thread::sleep(Duration::from_millis(500));
@@ -350,9 +401,9 @@ fn run_attempts(ns: &Netns, dir: &Path, rig: &str, b: &Bundle, attempts: &[Attem
 
 fn check(outcome: &Outcome, attempts: &[Attempt]) {
     eprintln!("rig side saw (source: frames): {:?}", outcome.seen);
-    for (a, (connected, published)) in attempts.iter().zip(&outcome.publishers) {
+    for (a, (connected, published, opened)) in attempts.iter().zip(&outcome.publishers) {
         eprintln!(
-            "  {:<60} source {:>2}: connected {connected}, published {published}, seen by the rig {}",
+            "  {:<60} source {:>2}: session opened {opened}, connected {connected}, published {published}, seen by the rig {}",
             a.what,
             a.source,
             outcome.seen.get(&a.source).copied().unwrap_or(0)
@@ -364,11 +415,21 @@ fn check(outcome: &Outcome, attempts: &[Attempt]) {
         ctrl > 100,
         "the rig side heard only {ctrl} commands of the real controller: the test setup is broken"
     );
-    for (a, (connected, published)) in attempts.iter().zip(&outcome.publishers) {
+    for (a, (connected, published, opened)) in attempts.iter().zip(&outcome.publishers) {
         if a.source == CONTROLLER_SOURCE {
             continue;
         }
-        assert!(*published > 100, "{}: published only {published}", a.what);
+        // A session that opened must have tried (a refused router client cannot open one).
+        assert!(
+            !*opened || *published > 100,
+            "{}: published only {published}",
+            a.what
+        );
+        assert!(
+            *opened || !a.authenticated,
+            "{}: an authenticated session failed to open",
+            a.what
+        );
         assert_eq!(
             *connected, a.authenticated,
             "{}: session connected = {connected}, expected {}",
@@ -470,7 +531,7 @@ fn publishers_without_valid_credentials_are_refused() {
             authenticated: false,
         },
     ];
-    let outcome = run_attempts(&ns, dir, &rig, &b, &attempts);
+    let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
     check(&outcome, &attempts);
     drop(ns);
 }
@@ -531,13 +592,138 @@ fn authenticated_but_unauthorised_publishers_are_refused() {
             authenticated: true,
         },
     ];
-    let outcome = run_attempts(&ns, dir, &rig, &b, &attempts);
+    let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
     check(&outcome, &attempts);
     drop(ns);
 }
 
 // ---------------------------------------------------------------------------------------------
+// Router topology
+
+/// `text` with the client's endless connect retry cut to 3 s: a client that its router refuses
+/// would otherwise retry forever inside `zenoh::open` (right for a deployed node, which systemd
+/// does not restart while it keeps trying; a test must end).
+fn give_up_after_3_s(text: &str) -> String {
+    assert!(
+        text.contains("timeout_ms: -1"),
+        "router-client.json5 changed"
+    );
+    text.replace("timeout_ms: -1", "timeout_ms: 3000")
+}
+
+/// A client of the router at `ep` with `file`.
+fn client_bus(file: &Path, ep: &str) -> BusConfig {
+    let mut b = zenoh_bus(Some(file), &[ep.to_owned()], &[]);
+    b.zenoh.mode = ZenohMode::Client;
+    b
+}
+
+#[test]
+fn router_topology_carries_the_authorised_identities_only() {
+    let Some(ns) = namespaces_or_skip("router_topology_carries_the_authorised_identities_only")
+    else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rig = unique("ser");
+    let b = bundle(dir, "certs", &rig, &ns.addr_a);
+    // The router as shipped: `sbw router` with the router.json5 `sbw certs` rendered, unchanged
+    // (its listener tls/0.0.0.0:7447 is netns A's own).
+    let shipped_router = std::fs::read_to_string(&b.zenoh_router).unwrap();
+    assert!(shipped_router.contains("tls/0.0.0.0:7447"));
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+    let mut r = ns.command(&ns.a, &exe);
+    r.args(["router", "--config"]).arg(&b.zenoh_router);
+    r.env("RUST_LOG", "warn").stdout(Stdio::null());
+    let router = Guard::spawn(r, "sbw router in netns A");
+    let router_addr = format!("{}:{PORT}", ns.addr_a);
+    probe(&ns, &ns.b, &router_addr, dir);
+    let ep = format!("tls/{router_addr}");
+    let client = |id: &str| b.identity(id).unwrap().zenoh_client.clone();
+    let file = |name: &str, text: &str| write_text(&dir.join(name), text);
+    let ctrl_text = std::fs::read_to_string(client("controller")).unwrap();
+    let no_cert = file(
+        "client-no-cert.json5",
+        &give_up_after_3_s(&without_lines(
+            &ctrl_text,
+            &["connect_private_key", "connect_certificate"],
+        )),
+    );
+    let wrong_pw = file(
+        "client-wrong-password.json5",
+        &give_up_after_3_s(
+            &ctrl_text.replace(&b.identity("controller").unwrap().password, "not-it"),
+        ),
+    );
+    let attempts = vec![
+        Attempt {
+            what: "the controller (router client, authorised)",
+            source: CONTROLLER_SOURCE,
+            bus: client_bus(&client("controller"), &ep),
+            authenticated: true,
+        },
+        Attempt {
+            what: "the recorder via the router (may only listen)",
+            source: 31,
+            bus: client_bus(&client("recorder"), &ep),
+            authenticated: true,
+        },
+        Attempt {
+            what: "the operator via the router (control, never torque)",
+            source: 32,
+            bus: client_bus(&client("operator"), &ep),
+            authenticated: true,
+        },
+        Attempt {
+            what: "router client without a client certificate",
+            source: 33,
+            bus: client_bus(&no_cert, &ep),
+            authenticated: false,
+        },
+        Attempt {
+            what: "router client with a wrong password",
+            source: 34,
+            bus: client_bus(&wrong_pw, &ep),
+            authenticated: false,
+        },
+    ];
+    let rig_bus = client_bus(&client("bridge"), &ep);
+    let outcome = run_attempts(&ns, dir, &rig, &rig_bus, &attempts);
+    check(&outcome, &attempts);
+    // The router ran throughout: still up (its exit would have cut every link).
+    let mut router = router;
+    assert!(
+        router.child.as_mut().unwrap().try_wait().unwrap().is_none(),
+        "sbw router exited during the test"
+    );
+    router.signal("TERM");
+    let st = router.wait(Duration::from_secs(30)).status;
+    assert!(
+        st.success(),
+        "sbw router did not stop cleanly on SIGTERM: {st}"
+    );
+    drop(ns);
+}
+
+// ---------------------------------------------------------------------------------------------
 // The closed loop
+
+/// Waits (60 s) until `addr` accepts TCP connections, seen from namespace `which`.
+fn probe(ns: &Netns, which: &str, addr: &str, dir: &Path) {
+    let exe = std::env::current_exe().expect("test executable");
+    let mut c = ns.command(which, &exe);
+    c.args(["--exact", "helper", "--ignored", "--test-threads=1"]);
+    c.env(ROLE, "probe").env(ADDR, addr).current_dir(dir);
+    c.stdout(Stdio::null());
+    let st = Guard::spawn(c, "port probe")
+        .wait(Duration::from_secs(90))
+        .status;
+    assert!(
+        st.success(),
+        "{addr} (netns {which}) never accepted a connection"
+    );
+}
 
 fn node_config(
     name: &str,
@@ -566,14 +752,218 @@ fn node_config(
     format!("{head}\n{extra}")
 }
 
+/// Forwards the child's stderr to ours and signals once a line contains `needle`.
+fn log_line(g: &mut Guard, needle: &'static str) -> std::sync::mpsc::Receiver<()> {
+    use std::io::BufRead as _;
+    let err = g
+        .child
+        .as_mut()
+        .unwrap()
+        .stderr
+        .take()
+        .expect("stderr piped");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(err).lines() {
+            let Ok(line) = line else { break };
+            eprintln!("{line}");
+            if line.contains(needle) {
+                let _ = tx.send(());
+            }
+        }
+    });
+    rx
+}
+
+/// hil-sine cut to this long for the bridge loop (as bench_loop.rs).
+const SECONDS: f64 = 4.0;
+/// The bounds of bench_loop.rs on the measured-angle error over the 4 s (open loop: MAE 0.3,
+/// RMSE 0.21 rad; the closed loop over iceoryx2 measured 0.07 / 0.05 rad).
+const MAE_BOUND: f64 = 0.15;
+const RMSE_BOUND: f64 = 0.10;
+
+/// A shipped node config (`NodeConfig` format) loaded, changed by `edit`, written to `out`.
+fn shipped_node(rel: &str, out: &Path, edit: impl FnOnce(&mut sbw::node::NodeConfig)) -> PathBuf {
+    let mut c =
+        sbw::node::NodeConfig::load(&shipped(rel)).unwrap_or_else(|e| panic!("{rel}: {e:#}"));
+    edit(&mut c);
+    write_text(out, &toml::to_string(&c).unwrap())
+}
+
 #[test]
 fn closed_loop_over_mutual_tls() {
+    use sbw_bridge::modbus::Endpoint;
+    use sbw_bridge::node::{BridgeNodeConfig, BridgeStart};
     let Some(ns) = namespaces_or_skip("closed_loop_over_mutual_tls") else {
         return;
     };
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path();
     let rig = unique("sel");
+    let b = bundle(dir, "certs", &rig, &ns.addr_a);
+    let scenario = short_hil_sine(dir, SECONDS);
+    let ep = format!("tls/{}:{PORT}", ns.addr_a);
+    let result = dir.join("bridge-result.json");
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+    let spawn = |which: &str, args: &[&str], cfg: &Path, what: &str| {
+        let mut c = ns.command(which, &exe);
+        c.args(args).arg("--config").arg(cfg);
+        c.env("RUST_LOG", "warn").stdout(Stdio::null());
+        Guard::spawn(c, what)
+    };
+
+    // Netns A, its own loopback: the emulated drive and angle sensor (Modbus TCP).
+    let modbus_port = free_ports(1);
+    let modbus = format!("127.0.0.1:{modbus_port}");
+    let emulator_cfg = emulator_config(dir, &scenario, &Link::Tcp(modbus_port));
+    let emulator = spawn(
+        &ns.a,
+        &["emulator"],
+        &emulator_cfg,
+        "sbw emulator in netns A",
+    );
+    probe(&ns, &ns.a, &modbus, dir);
+
+    // Netns A: the bridge, from the shipped bench-PC config, listening on A's veth address.
+    let (mut bc, _map) = BridgeNodeConfig::load(&shipped("deploy/systemd/bridge-tls.toml"))
+        .unwrap_or_else(|e| panic!("deploy/systemd/bridge-tls.toml: {e}"));
+    bc.rig = rig.clone();
+    bc.drive.endpoint = Endpoint::Tcp { address: modbus };
+    bc.bus.zenoh.listen = vec![ep.clone()];
+    bc.bus.zenoh.config_file = Some(b.identity("bridge").unwrap().zenoh_peer.clone());
+    // Started by the operator's Control::Start, which also arms the drive: the run is scored
+    // from sample 0 with the drive enabled (with start = "immediately" the periods before the
+    // operator's Enable would be scored with the drive off).
+    bc.start = BridgeStart::OnControl;
+    bc.enable_on_start = true;
+    bc.start_timeout_s = 120.0;
+    bc.scenario = Some(scenario.clone());
+    bc.controller = Some("ait2fls".into());
+    bc.result = Some(result.clone());
+    let bridge_cfg = write_text(&dir.join("bridge.toml"), &toml::to_string(&bc).unwrap());
+    let bridge = spawn(
+        &ns.a,
+        &["node", "bridge"],
+        &bridge_cfg,
+        "sbw node bridge in netns A",
+    );
+    // The bridge's TLS listener is up (seen from the control machine's side).
+    probe(&ns, &ns.b, &format!("{}:{PORT}", ns.addr_a), dir);
+
+    // Netns B: the controller and the operator's console, from the shipped control-machine
+    // configs, dialling the bridge.
+    let ctrl_cfg = shipped_node(
+        "deploy/nodes/controller-tls.toml",
+        &dir.join("controller.toml"),
+        |c| {
+            c.rig = rig.clone();
+            c.scenario = scenario.clone();
+            c.controller_kind = Some(sbw::scenario::ControllerKind::Ait2fls);
+            c.bus.zenoh.connect = vec![ep.clone()];
+            c.bus.zenoh.config_file = Some(b.identity("controller").unwrap().zenoh_peer.clone());
+        },
+    );
+    // The operator starts the loop once the controller says "controller ready" (deploy/README.md:
+    // `journalctl -u sbw-controller`). Earlier, the bridge would arm the drive at the Start and
+    // then wait for the controller's subscription with the command watchdog already running:
+    // more than watchdog_disable_ms (200 ms) of that and the drive is disabled from sample 0.
+    let mut c = ns.command(&ns.b, &exe);
+    c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
+    c.env("RUST_LOG", "warn,sbw=info")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    let mut controller = Guard::spawn(c, "sbw node controller in netns B");
+    let ready = log_line(&mut controller, "controller ready");
+    assert!(
+        ready.recv_timeout(Duration::from_secs(120)).is_ok(),
+        "the controller did not log \"controller ready\" within 120 s"
+    );
+    let operator_cfg = shipped_node(
+        "deploy/systemd/operator-tls.toml",
+        &dir.join("operator.toml"),
+        |c| {
+            c.rig = rig.clone();
+            c.bus.zenoh.connect = vec![ep.clone()];
+            c.bus.zenoh.config_file = Some(b.identity("operator").unwrap().zenoh_peer.clone());
+        },
+    );
+    let mut start = ns.command(&ns.b, &exe);
+    start
+        .args(["control", "start", "--wait-s", "60", "--config"])
+        .arg(&operator_cfg);
+    let (st, _) = run_to_end(
+        start,
+        "sbw control start (operator, netns B)",
+        Duration::from_secs(120),
+    );
+    assert!(st.success(), "sbw control start failed: {st}");
+
+    let out = bridge.wait(Duration::from_secs(300));
+    assert!(out.status.success(), "bridge failed: {:?}", out.status);
+    // The bridge stopped after the scenario's periods; the controller runs until stopped, as
+    // `systemctl stop sbw-controller` does: SIGTERM, exit 0.
+    controller.signal("TERM");
+    let out = controller.wait(Duration::from_secs(60));
+    assert!(out.status.success(), "controller failed: {:?}", out.status);
+    drop(emulator);
+
+    let text = std::fs::read_to_string(&result).expect("bridge result");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let f = |path: &[&str]| {
+        path.iter()
+            .fold(&v, |x, p| &x[*p])
+            .as_f64()
+            .unwrap_or_else(|| panic!("{path:?} missing: {text}"))
+    };
+    let steps = f(&["steps"]);
+    let (mae, rmse) = (
+        f(&["metrics", "overall", "mae"]),
+        f(&["metrics", "overall", "rmse"]),
+    );
+    let commands = f(&["bridge", "commands"]);
+    eprintln!(
+        "bridge + emulator (netns A) and controller (netns B) over mTLS, {SECONDS} s of hil-sine at 1 kHz: \
+         {steps} periods, MAE {mae:.4} rad, RMSE {rmse:.4} rad (measured angle); {commands} commands received, \
+         {} late, {} deadline misses; command round trip over TLS p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; \
+         Modbus read_angle p50 {:.0} µs; final state {}",
+        f(&["bridge", "late_commands"]),
+        f(&["bridge", "deadline_misses"]),
+        f(&["bridge", "command_rtt", "p50_us"]),
+        f(&["bridge", "command_rtt", "p99_us"]),
+        f(&["bridge", "command_rtt", "max_us"]),
+        f(&["bridge", "drive_modbus", "read_angle", "p50_us"]),
+        v["bridge"]["final_state"]
+    );
+    assert_eq!(v["scenario"], "hil-sine");
+    assert_eq!(v["controller"], "ait2fls");
+    assert_eq!(
+        steps,
+        SECONDS / 1e-3,
+        "every period of the scenario: {text}"
+    );
+    assert_eq!(v["interrupted"], false, "{text}");
+    assert!(
+        commands > 0.9 * steps,
+        "the bridge received {commands} commands in {steps} periods: {text}"
+    );
+    assert_eq!(f(&["bridge", "e2e", "corrupt"]), 0.0, "{text}");
+    assert!(mae < MAE_BOUND, "MAE {mae} rad (bound {MAE_BOUND}): {text}");
+    assert!(
+        rmse < RMSE_BOUND,
+        "RMSE {rmse} rad (bound {RMSE_BOUND}): {text}"
+    );
+    assert!(rmse > 0.0 && rmse <= mae);
+    drop(ns);
+}
+
+#[test]
+fn simulated_plant_over_mutual_tls_equals_sbw_sim() {
+    let Some(ns) = namespaces_or_skip("simulated_plant_over_mutual_tls_equals_sbw_sim") else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let rig = unique("sep");
     let b = bundle(dir, "certs", &rig, &ns.addr_a);
     let scenario = short_scenario(dir);
     let sim = sim_json(&scenario);
@@ -635,7 +1025,7 @@ fn closed_loop_over_mutual_tls() {
     let text = std::fs::read_to_string(&result).expect("plant result");
     let r: sbw::node::plant::PlantResult = serde_json::from_str(&text).unwrap();
     eprintln!(
-        "closed loop over mTLS across namespaces: {} steps, {:.0} steps/s, round trip p50 {:.0} µs, p99 {:.0} µs",
+        "lockstep plant over mTLS across namespaces: {} steps, {:.0} steps/s, round trip p50 {:.0} µs, p99 {:.0} µs",
         r.steps,
         r.steps_per_s(),
         r.rtt.p50_us,
