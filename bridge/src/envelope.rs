@@ -222,6 +222,22 @@ impl SafetyEnvelope {
         self.last_torque
     }
 
+    /// When (on the `now_ns` clock of [`Self::step`]) the watchdog's next stage is due if no
+    /// command arrives: zero torque while Running or SafeStop, disable while WatchdogZero; None
+    /// when not armed. The bridge ends its wait for a command there, so the watchdog acts at
+    /// its time rather than at the next period boundary.
+    pub fn watchdog_due_ns(&self) -> Option<u64> {
+        let ms = match self.state {
+            EnvelopeState::Running | EnvelopeState::SafeStop => self.config.watchdog_zero_ms,
+            EnvelopeState::WatchdogZero => self.config.watchdog_disable_ms,
+            _ => return None,
+        };
+        Some(
+            self.watchdog_origin_ns
+                .saturating_add(ms.saturating_mul(1_000_000)),
+        )
+    }
+
     fn armed(&self) -> bool {
         matches!(
             self.state,
@@ -617,6 +633,22 @@ mod tests {
         );
         e.on_control(ControlCommand::Enable, 201 * MS);
         assert!(e.step(202 * MS, Some(0.0)).drive_enable);
+    }
+
+    #[test]
+    fn watchdog_due_names_the_next_stage() {
+        let mut e = armed();
+        let c = SafetyConfig::default();
+        assert_eq!(e.watchdog_due_ns(), Some(c.watchdog_zero_ms * 1_000_000));
+        let due = e.watchdog_due_ns().unwrap();
+        e.step(due - 1, Some(0.0));
+        assert_eq!(e.state(), EnvelopeState::Running);
+        e.step(due, Some(0.0));
+        assert_eq!(e.state(), EnvelopeState::WatchdogZero);
+        assert_eq!(e.watchdog_due_ns(), Some(c.watchdog_disable_ms * 1_000_000));
+        e.step(c.watchdog_disable_ms * 1_000_000, Some(0.0));
+        assert_eq!(e.state(), EnvelopeState::WatchdogDisabled);
+        assert_eq!(e.watchdog_due_ns(), None);
     }
 
     #[test]

@@ -6,7 +6,9 @@
 //! 2. read and condition the angle, publish `SensorSample` k on `sbw/<rig>/sensor`;
 //! 3. wait for the `ActuatorCommand` answering k on `sbw/<rig>/command` until 0.8 P after the
 //!    tick (every OK command that arrives is offered to the envelope; the one answering k ends
-//!    the wait; none: counted late, the last one stays in force under the watchdog);
+//!    the wait; none: counted late, the last one stays in force under the watchdog; the wait
+//!    also ends when the watchdog's next stage falls due, so zero torque is written within the
+//!    watchdog time of the last command's arrival plus one drive write, not one period later);
 //! 4. step the envelope and write the drive;
 //! 5. publish `NodeStatus` every `heartbeat_ms` on `sbw/<rig>/status/<name>`.
 //!
@@ -443,9 +445,14 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         let seq = sensor_pub.publish(&sample, sim_ns)?;
         let sent = Instant::now();
         // 3. the answer.
-        let deadline = tick + period.mul_f64(0.8);
+        let answer_by = tick + period.mul_f64(0.8);
         let mut answered = false;
         while !answered {
+            // Wait no longer than the watchdog's next stage: it then acts on time, not at the
+            // end of the wait (up to one period later).
+            let deadline = rig.envelope().watchdog_due_ns().map_or(answer_by, |ns| {
+                answer_by.min(t_start + Duration::from_nanos(ns))
+            });
             match command_sub.recv_deadline(deadline)? {
                 None => break,
                 Some(c) => {
