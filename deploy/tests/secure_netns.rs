@@ -11,7 +11,9 @@
 //!   `Control::Start` (with `enable_on_start`), and `sbw control start` issued from netns B with
 //!   the OPERATOR's identity; the controller is stopped by SIGTERM (`systemctl stop`). The
 //!   bridge's result must show every period run, the measured-angle error of a closed loop,
-//!   > 90 % of the periods answered and no corrupt frame.
+//!   commands for more than 90 % of the periods and no corrupt frame. A node killed by SIGILL is
+//!   Zenoh 1.10's TLS link racing on its rustls connection (eclipse-zenoh/zenoh#2557; seen in
+//!   4 of 14 runs, deploy/README.md "Known defect"); the test then fails, as it should.
 //! - `simulated_plant_over_mutual_tls_equals_sbw_sim`: the lockstep simulated plant with the
 //!   bridge's identity instead (deploy/nodes/plant-tls.toml's role): its metrics equal
 //!   `sbw sim`'s exactly, so nothing on the secured path alters a single frame.
@@ -752,6 +754,18 @@ fn node_config(
     format!("{head}\n{extra}")
 }
 
+/// What a node killed by SIGILL / SIGSEGV most likely hit.
+fn crash_note(st: std::process::ExitStatus) -> &'static str {
+    use std::os::unix::process::ExitStatusExt as _;
+    match st.signal() {
+        Some(4 | 11) => {
+            " (SIGILL/SIGSEGV: most likely zenoh-link-tls 1.10's data race on the rustls \
+             connection, eclipse-zenoh/zenoh#2557; see deploy/README.md, \"Known defect\")"
+        }
+        _ => "",
+    }
+}
+
 /// Forwards the child's stderr to ours and signals once a line contains `needle`.
 fn log_line(g: &mut Guard, needle: &'static str) -> std::sync::mpsc::Receiver<()> {
     use std::io::BufRead as _;
@@ -899,12 +913,22 @@ fn closed_loop_over_mutual_tls() {
     assert!(st.success(), "sbw control start failed: {st}");
 
     let out = bridge.wait(Duration::from_secs(300));
-    assert!(out.status.success(), "bridge failed: {:?}", out.status);
+    assert!(
+        out.status.success(),
+        "bridge failed: {:?}{}",
+        out.status,
+        crash_note(out.status)
+    );
     // The bridge stopped after the scenario's periods; the controller runs until stopped, as
     // `systemctl stop sbw-controller` does: SIGTERM, exit 0.
     controller.signal("TERM");
     let out = controller.wait(Duration::from_secs(60));
-    assert!(out.status.success(), "controller failed: {:?}", out.status);
+    assert!(
+        out.status.success(),
+        "controller failed: {:?}{}",
+        out.status,
+        crash_note(out.status)
+    );
     drop(emulator);
 
     let text = std::fs::read_to_string(&result).expect("bridge result");
