@@ -29,7 +29,7 @@ fn matrix(dir: &Path, port: u16, duration_s: f64, cases: &str) -> PathBuf {
         .canonicalize()
         .unwrap();
     let text = format!(
-        "[defaults]\nmanifest = \"{}\"\nduration_s = {duration_s}\nts = 2.5e-4\nzenoh_port = {port}\ntimeout_s = 120.0\n\n[[case]]\nname = \"baseline\"\nbaseline = true\n\n{cases}",
+        "[defaults]\nmanifest = \"{}\"\nduration_s = {duration_s}\nts = 5e-4\nzenoh_port = {port}\ntimeout_s = 120.0\n\n[[case]]\nname = \"baseline\"\nbaseline = true\n\n{cases}",
         manifest.display()
     );
     let path = dir.join("matrix.toml");

@@ -64,7 +64,7 @@ impl Default for Defaults {
             manifest: PathBuf::from("../launch/realtime.toml"),
             transports: default_transports(),
             duration_s: 4.0,
-            ts: Some(2.5e-4),
+            ts: Some(5e-4),
             transport_ts: TransportTs::default(),
             zenoh_port: 17600,
             timeout_s: 90.0,
@@ -190,6 +190,25 @@ pub struct Garbage {
     pub seed: u64,
 }
 
+/// A network partition between Linux network namespaces (Zenoh only): `nodes` run in a
+/// namespace of their own, joined to the rest of the graph (this machine's namespace) by a veth
+/// pair whose link goes down at `at_s` for `ms`. Needs root and iproute2.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkPartition {
+    /// Seconds after the plant reported Running.
+    pub at_s: f64,
+    /// How long the link stays down (ms).
+    pub ms: f64,
+    /// The nodes on the far side of the link. Default: the plant.
+    #[serde(default = "plant_only")]
+    pub nodes: Vec<String>,
+}
+
+fn plant_only() -> Vec<String> {
+    vec!["plant".into()]
+}
+
 fn one() -> f64 {
     1.0
 }
@@ -228,6 +247,9 @@ pub struct Case {
     /// Publish garbage on every topic during the run.
     #[serde(default)]
     pub garbage: Option<Garbage>,
+    /// Cut a network link between namespaces during the run (Zenoh).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub link_partition: Option<LinkPartition>,
     /// Pass criteria.
     #[serde(default)]
     pub pass: Pass,
@@ -360,9 +382,36 @@ impl Matrix {
                     f("transports")
                 );
             }
-            if c.baseline && (!c.faults.is_empty() || c.kill.is_some() || c.garbage.is_some()) {
+            if let Some(l) = &c.link_partition {
+                if !(l.at_s.is_finite() && l.at_s >= 0.0) {
+                    bail!(
+                        "{} = {}: must be a finite number >= 0",
+                        f("link_partition.at_s"),
+                        l.at_s
+                    );
+                }
+                finite_pos(&f("link_partition.ms"), l.ms)?;
+                if l.nodes.is_empty() {
+                    bail!(
+                        "{} = []: name the nodes behind the link",
+                        f("link_partition.nodes")
+                    );
+                }
+                if self.transports(c).contains(&TransportKind::Iceoryx2) {
+                    bail!(
+                        "{}: iceoryx2 connects processes through shared memory, which no network namespace separates; set transports = [\"zenoh\"]",
+                        f("link_partition")
+                    );
+                }
+            }
+            if c.baseline
+                && (!c.faults.is_empty()
+                    || c.kill.is_some()
+                    || c.garbage.is_some()
+                    || c.link_partition.is_some())
+            {
                 bail!(
-                    "{}: a baseline case has no faults, kill or garbage",
+                    "{}: a baseline case has no faults, kill, garbage or link partition",
                     f("baseline")
                 );
             }
@@ -464,6 +513,48 @@ mod tests {
         assert!(err.contains("inproc"), "{err}");
         assert!(Matrix::from_toml(&format!("{MIN}colour = 1\n")).is_err());
         assert!(Matrix::from_toml(&format!("{MIN}[case.pass]\nmae = 1\n")).is_err());
+    }
+
+    #[test]
+    fn period_precedence_case_then_transport_then_default() {
+        let m = Matrix::from_toml(&format!(
+            "[defaults]\nts = 2.5e-4\ntransport_ts = {{ zenoh = 5e-4 }}\n{MIN}[[case]]\nname = \"own\"\nts = 1e-3\n"
+        ))
+        .unwrap();
+        let (base, own) = (&m.cases[0], &m.cases[1]);
+        assert_eq!(m.ts(base, TransportKind::Iceoryx2), Some(2.5e-4));
+        assert_eq!(m.ts(base, TransportKind::Zenoh), Some(5e-4));
+        assert_eq!(m.ts(own, TransportKind::Zenoh), Some(1e-3));
+        let err = Matrix::from_toml(&format!(
+            "[defaults]\ntransport_ts = {{ zenoh = -1 }}\n{MIN}"
+        ))
+        .unwrap_err()
+        .to_string();
+        assert!(err.contains("defaults.transport_ts.zenoh = -1"), "{err}");
+    }
+
+    #[test]
+    fn link_partitions_are_zenoh_only_and_checked() {
+        let e = |t: &str| Matrix::from_toml(t).unwrap_err().to_string();
+        let err = e(&format!(
+            "{MIN}[[case]]\nname = \"p\"\nlink_partition = {{ at_s = 1, ms = 500 }}\n"
+        ));
+        assert!(
+            err.contains("case[1] (p).link_partition: iceoryx2"),
+            "{err}"
+        );
+        let err = e(&format!(
+            "{MIN}[[case]]\nname = \"p\"\ntransports = [\"zenoh\"]\nlink_partition = {{ at_s = 1, ms = 0 }}\n"
+        ));
+        assert!(err.contains("link_partition.ms = 0"), "{err}");
+        let m = Matrix::from_toml(&format!(
+            "{MIN}[[case]]\nname = \"p\"\ntransports = [\"zenoh\"]\nlink_partition = {{ at_s = 1, ms = 500 }}\n"
+        ))
+        .unwrap();
+        assert_eq!(
+            m.cases[1].link_partition.as_ref().map(|l| l.nodes.clone()),
+            Some(vec!["plant".to_owned()])
+        );
     }
 
     #[test]

@@ -192,6 +192,9 @@ fn observed_line(r: &CaseResult) -> String {
     if let Some(c) = o.recorder.get("sensor") {
         let _ = write!(s, "; rec sensor {} (gaps {})", c.recorded, c.missing);
     }
+    if let Some(p) = &o.partitioned {
+        let _ = write!(s, "; link cut: {p}");
+    }
     if let Some(k) = &o.killed {
         let _ = write!(s, "; killed {k}");
     }

@@ -79,6 +79,8 @@ pub struct Observed {
     pub foreign_sources: Vec<u32>,
     /// Node killed, and when (s after the plant ran).
     pub killed: Option<String>,
+    /// The namespace link cut, and when (s after the plant ran).
+    pub partitioned: Option<String>,
     /// Nodes started more than once.
     pub restarted: Vec<String>,
     /// `panicked at` lines in the stderr of the run.
@@ -159,6 +161,87 @@ impl Drop for RunGuard {
                 let _ = c.wait();
             }
         }
+    }
+}
+
+/// `ip ARGS...`, its stderr in the error.
+fn ip(args: &[&str]) -> Result<()> {
+    let out = Command::new("ip")
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .context("running `ip` (iproute2)")?;
+    if out.status.success() {
+        Ok(())
+    } else {
+        bail!(
+            "`ip {}` failed: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr).trim()
+        )
+    }
+}
+
+/// A network namespace joined to this one by a veth pair: this side `near` (10.234.S.1/24),
+/// the namespace's side (10.234.S.2/24). Deleted on drop (the veth pair with it).
+#[derive(Debug)]
+struct LinkNetns {
+    name: String,
+    /// The veth end inside the namespace (the one a partition takes down).
+    far_dev: String,
+    near: String,
+    far: String,
+}
+
+impl LinkNetns {
+    fn create(index: usize) -> Result<LinkNetns> {
+        let tag = format!("{}x{index}", std::process::id() % 100_000);
+        let subnet = (std::process::id() as usize * 13 + index * 7) % 250 + 1;
+        let ns = LinkNetns {
+            name: format!("sbwf{tag}"),
+            far_dev: format!("vfn{tag}"),
+            near: format!("10.234.{subnet}.1"),
+            far: format!("10.234.{subnet}.2"),
+        };
+        let near_dev = format!("vfr{tag}");
+        let (near_cidr, far_cidr) = (format!("{}/24", ns.near), format!("{}/24", ns.far));
+        let steps: [&[&str]; 8] = [
+            &["netns", "add", &ns.name],
+            &[
+                "link",
+                "add",
+                &near_dev,
+                "type",
+                "veth",
+                "peer",
+                "name",
+                &ns.far_dev,
+            ],
+            &["link", "set", &ns.far_dev, "netns", &ns.name],
+            &["addr", "add", &near_cidr, "dev", &near_dev],
+            &["-n", &ns.name, "addr", "add", &far_cidr, "dev", &ns.far_dev],
+            &["link", "set", &near_dev, "up"],
+            &["-n", &ns.name, "link", "set", &ns.far_dev, "up"],
+            &["-n", &ns.name, "link", "set", "lo", "up"],
+        ];
+        for step in steps {
+            // On failure `ns` drops here and removes what was made.
+            ip(step).context("making the network namespace of link_partition (needs root)")?;
+        }
+        Ok(ns)
+    }
+
+    /// Link down (true) or up again.
+    fn cut(&self, down: bool) -> Result<()> {
+        let state = if down { "down" } else { "up" };
+        ip(&["-n", &self.name, "link", "set", &self.far_dev, state])
+    }
+}
+
+impl Drop for LinkNetns {
+    fn drop(&mut self) {
+        // Deleting the namespace deletes the veth end in it and with it the pair.
+        let _ = ip(&["netns", "del", &self.name]);
     }
 }
 
@@ -322,6 +405,33 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
         n.config = std::fs::canonicalize(&n.config)
             .with_context(|| format!("{}: not found", n.config.display()))?;
     }
+    // A link partition: its nodes in a namespace of their own, the rest listening on this
+    // side's address of the veth pair (reachable from both sides).
+    let link = match &case.link_partition {
+        Some(l) => {
+            for node in &l.nodes {
+                if !m.nodes.iter().any(|n| n.name() == node) {
+                    bail!(
+                        "case {}: link_partition.nodes: no node {node:?} in {}",
+                        case.name,
+                        base.display()
+                    );
+                }
+            }
+            let ns = LinkNetns::create(ctx.index)?;
+            m.zenoh_host = ns.near.clone();
+            for n in m
+                .nodes
+                .iter_mut()
+                .filter(|n| l.nodes.iter().any(|x| x == n.name()))
+            {
+                n.netns = Some(ns.name.clone());
+                n.host = Some(ns.far.clone());
+            }
+            Some((ns, l.clone()))
+        }
+        None => None,
+    };
     if let Some(k) = &case.kill {
         if !m.nodes.iter().any(|n| n.name() == k.node) {
             bail!(
@@ -353,8 +463,10 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     bus_cfg.faults_report = None;
     bus_cfg.zenoh.multicast_scouting = false;
     bus_cfg.zenoh.listen = Vec::new();
-    bus_cfg.zenoh.connect = (0..m.nodes.len())
-        .map(|i| format!("tcp/127.0.0.1:{}", usize::from(port) + i))
+    bus_cfg.zenoh.connect = m
+        .bus_nodes(false, port)
+        .into_iter()
+        .map(|(_, e)| e)
         .collect();
     let bus = Bus::new(&bus_cfg, FAULTS_NODE_ID).context("opening the bus of sbw faults")?;
     let mut plant_status = bus.subscriber::<NodeStatus>(&Topic::status(&rig, &rig_node)?)?;
@@ -402,6 +514,9 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     let deadline = started + Duration::from_secs_f64(matrix.defaults.timeout_s);
     let mut running_at: Option<Instant> = None;
     let mut kill_done = case.kill.is_none();
+    // Link partition: (down since) once cut, done once restored.
+    let mut cut_since: Option<Instant> = None;
+    let mut link_done = link.is_none();
     let mut garbage_done = case.garbage.is_none();
     let mut seen: BTreeMap<u32, String> = BTreeMap::new();
     let mut pids_of: BTreeMap<String, BTreeSet<u32>> = BTreeMap::new();
@@ -458,6 +573,34 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
                         }
                     }
                     kill_done = true;
+                }
+            }
+            if let (false, Some((ns, l))) = (link_done, &link) {
+                match cut_since {
+                    None if t0.elapsed().as_secs_f64() >= l.at_s => {
+                        let at = t0.elapsed().as_secs_f64();
+                        match ns.cut(true) {
+                            Ok(()) => cut_since = Some(Instant::now()),
+                            Err(e) => {
+                                failures.push(format!("link_partition: {e:#}"));
+                                link_done = true;
+                            }
+                        }
+                        obs.partitioned = Some(format!("{} down at {at:.2} s", l.nodes.join(",")));
+                    }
+                    Some(since) if since.elapsed().as_secs_f64() * 1e3 >= l.ms => {
+                        if let Err(e) = ns.cut(false) {
+                            failures.push(format!("link_partition: restoring the link: {e:#}"));
+                        }
+                        if let Some(p) = &mut obs.partitioned {
+                            p.push_str(&format!(
+                                " for {:.0} ms",
+                                since.elapsed().as_secs_f64() * 1e3
+                            ));
+                        }
+                        link_done = true;
+                    }
+                    _ => {}
                 }
             }
             if let (false, Some(g)) = (garbage_done, &case.garbage) {

@@ -7,7 +7,8 @@
 //! # controller = "ait2fls"                  # default: the scenario's controller.default
 //! mode = "lockstep"                          # "lockstep" | "realtime"
 //! transport = "iceoryx2"                     # `sbw run --transport` overrides
-//! zenoh_port = 7447                          # zenoh: node i listens on tcp/127.0.0.1:(port + i)
+//! zenoh_port = 7447                          # zenoh: node i listens on tcp/<host>:(port + i)
+//! # zenoh_host = "127.0.0.1"                 # default listen address; [[node]] host overrides
 //! [bus]                                      # sbw_bus::BusConfig given to every node
 //! wait = "block"
 //! [[node]]
@@ -15,6 +16,8 @@
 //! config = "../nodes/plant.toml"             # the node's own settings; the launcher sets rig,
 //!                                            # scenario, controller, bus and the start policy
 //! restart = "never"                          # "never" | "on_failure"
+//! # netns = "benchA"                          # run inside a network namespace (root)
+//! # host = "10.0.0.2"                         # this node's Zenoh listen address
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -59,6 +62,13 @@ pub struct ManifestNode {
     /// layer's counters go to `<out>/<name>-faults.json` when the node exits (`sbw faults`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faults: Option<PathBuf>,
+    /// Run this node inside a Linux network namespace (`ip netns exec NAME`; needs root and
+    /// iproute2). The namespace must exist and reach the other nodes' `host` addresses.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub netns: Option<String>,
+    /// Zenoh: the address this node listens on (default: the manifest's `zenoh_host`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub host: Option<String>,
 }
 
 fn default_max_restarts() -> u32 {
@@ -74,6 +84,10 @@ impl ManifestNode {
 
 fn default_zenoh_port() -> u16 {
     7447
+}
+
+fn default_zenoh_host() -> String {
+    "127.0.0.1".into()
 }
 
 fn default_timeout() -> f64 {
@@ -105,9 +119,12 @@ pub struct Manifest {
     pub mode: PlantMode,
     /// Transport of every node.
     pub transport: TransportKind,
-    /// Zenoh: first loopback port; node i listens on port + i.
+    /// Zenoh: first port; node i listens on port + i.
     #[serde(default = "default_zenoh_port")]
     pub zenoh_port: u16,
+    /// Zenoh: the address nodes listen on (a node's `host` overrides). Default 127.0.0.1.
+    #[serde(default = "default_zenoh_host")]
+    pub zenoh_host: String,
     /// Give up when the nodes are not all Ready within this time (s).
     #[serde(default = "default_timeout")]
     pub start_timeout_s: f64,
@@ -124,6 +141,20 @@ pub struct Manifest {
 }
 
 impl Manifest {
+    /// The bus nodes a launch starts (emulators have no bus; `no_recorder` leaves recorders
+    /// out), in start order, with their Zenoh listen endpoint `tcp/<host>:<port + i>`.
+    pub fn bus_nodes(&self, no_recorder: bool, port: u16) -> Vec<(&ManifestNode, String)> {
+        self.nodes
+            .iter()
+            .filter(|n| !(no_recorder && n.role == Role::Recorder) && n.role != Role::Emulator)
+            .enumerate()
+            .map(|(i, n)| {
+                let host = n.host.as_deref().unwrap_or(&self.zenoh_host);
+                (n, format!("tcp/{host}:{}", usize::from(port) + i))
+            })
+            .collect()
+    }
+
     /// Reads, resolves paths against the manifest's directory, validates.
     pub fn load(path: &Path) -> Result<Self> {
         let text =
@@ -178,6 +209,36 @@ impl Manifest {
         for n in &self.nodes {
             sbw_schemas::validate_name("node.name", n.name())
                 .map_err(|e| anyhow::anyhow!("node.name = {:?}: {e}", n.name()))?;
+        }
+        for (what, h) in std::iter::once(("zenoh_host", self.zenoh_host.as_str())).chain(
+            self.nodes
+                .iter()
+                .filter_map(|n| n.host.as_deref().map(|h| ("node.host", h))),
+        ) {
+            if h.parse::<std::net::IpAddr>().is_err() {
+                bail!("{what} = {h:?}: not an IP address");
+            }
+        }
+        for n in &self.nodes {
+            if let Some(ns) = &n.netns {
+                let ok = !ns.is_empty()
+                    && ns.len() <= 64
+                    && ns
+                        .chars()
+                        .all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c));
+                if !ok {
+                    bail!(
+                        "node {}: netns = {ns:?}: expected a namespace name (letters, digits, - _ .)",
+                        n.name()
+                    );
+                }
+                if n.role == Role::Emulator {
+                    bail!(
+                        "node {}: netns: an emulator has no bus; run it where its bridge reaches it",
+                        n.name()
+                    );
+                }
+            }
         }
         if usize::from(self.zenoh_port) + self.nodes.len() > usize::from(u16::MAX) {
             bail!(
@@ -251,5 +312,44 @@ mod tests {
                 .contains("stop_timeout_s = -1")
         );
         assert!(toml::from_str::<Manifest>(&format!("{base}colour = 2\nnode = []\n")).is_err());
+    }
+
+    #[test]
+    fn hosts_and_namespaces_place_the_endpoints() {
+        let base = "name = \"x\"\nrig = \"r\"\nscenario = \"s.toml\"\ntransport = \"zenoh\"\nzenoh_host = \"10.1.0.1\"\n";
+        let nodes = "[[node]]\nrole = \"emulator\"\nconfig = \"e.toml\"\n[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\nnetns = \"rigA\"\nhost = \"10.1.0.2\"\n[[node]]\nrole = \"controller\"\nconfig = \"c.toml\"\n[[node]]\nrole = \"recorder\"\nconfig = \"r.toml\"\n";
+        let m: Manifest = toml::from_str(&format!("{base}{nodes}")).unwrap();
+        m.validate().unwrap();
+        let eps: Vec<(String, String)> = m
+            .bus_nodes(true, 7000)
+            .into_iter()
+            .map(|(n, e)| (n.name().to_owned(), e))
+            .collect();
+        assert_eq!(
+            eps,
+            [
+                ("plant".to_owned(), "tcp/10.1.0.2:7000".to_owned()),
+                ("controller".to_owned(), "tcp/10.1.0.1:7001".to_owned()),
+            ]
+        );
+        let err = |text: String| {
+            toml::from_str::<Manifest>(&text)
+                .unwrap()
+                .validate()
+                .unwrap_err()
+                .to_string()
+        };
+        let e = err(format!("{base}{nodes}").replace("10.1.0.2", "bench-pc"));
+        assert!(
+            e.contains("node.host = \"bench-pc\": not an IP address"),
+            "{e}"
+        );
+        let e = err(format!("{base}{nodes}").replace("rigA", "rig A"));
+        assert!(e.contains("netns = \"rig A\""), "{e}");
+        let e = err(format!("{base}{nodes}").replace(
+            "config = \"e.toml\"\n",
+            "config = \"e.toml\"\nnetns = \"n\"\n",
+        ));
+        assert!(e.contains("an emulator has no bus"), "{e}");
     }
 }

@@ -110,13 +110,10 @@ fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Plan> {
     let scenario = crate::scenario::Scenario::load(&scenario_path)?;
     let port = o.zenoh_port.unwrap_or(m.zenoh_port);
     let mode = o.mode.unwrap_or(m.mode);
-    let nodes: Vec<&ManifestNode> = m
-        .nodes
-        .iter()
-        .filter(|n| !(o.no_recorder && n.role == Role::Recorder) && n.role != Role::Emulator)
-        .collect();
+    let bus_nodes = m.bus_nodes(o.no_recorder, port);
+    let nodes: Vec<&ManifestNode> = bus_nodes.iter().map(|(n, _)| *n).collect();
     let names: Vec<String> = nodes.iter().map(|n| n.name().to_owned()).collect();
-    let endpoint = |i: usize| format!("tcp/127.0.0.1:{}", usize::from(port) + i);
+    let endpoint = |i: usize| bus_nodes[i].1.clone();
     let out_dir = o
         .out
         .clone()
@@ -274,7 +271,7 @@ pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Out
     }
     let mut children = Children::default();
     for (n, _, path) in &plan.nodes {
-        children.start(&exe, n.name(), n.role, path)?;
+        children.start_in(&exe, n.name(), n.role, path, n.netns.as_deref())?;
     }
     let plant_ix = plan
         .nodes

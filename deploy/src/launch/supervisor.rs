@@ -29,6 +29,8 @@ pub struct Proc {
     pub status: Option<ExitStatus>,
     /// Times it was restarted.
     pub restarts: u32,
+    /// The network namespace it runs in.
+    pub netns: Option<String>,
 }
 
 /// The children of a launch, killed on drop.
@@ -38,10 +40,18 @@ pub struct Children {
     pub procs: Vec<Proc>,
 }
 
-/// Starts `sbw node ROLE --config FILE` with the current executable.
-pub fn spawn_node(exe: &Path, role: Role, config: &Path) -> Result<Child> {
-    Command::new(exe)
-        .arg("node")
+/// Starts `sbw node ROLE --config FILE` with the current executable, inside network namespace
+/// `netns` when given (`ip netns exec NS`, which execs: the child is still the node itself).
+pub fn spawn_node(exe: &Path, role: Role, config: &Path, netns: Option<&str>) -> Result<Child> {
+    let mut c = match netns {
+        Some(ns) => {
+            let mut c = Command::new("ip");
+            c.args(["netns", "exec", ns]).arg(exe);
+            c
+        }
+        None => Command::new(exe),
+    };
+    c.arg("node")
         .arg(role.name())
         .arg("--config")
         .arg(config)
@@ -51,7 +61,14 @@ pub fn spawn_node(exe: &Path, role: Role, config: &Path) -> Result<Child> {
         .stdout(Stdio::null())
         .stderr(Stdio::inherit())
         .spawn()
-        .with_context(|| format!("starting {} node {}", exe.display(), role.name()))
+        .with_context(|| match netns {
+            Some(ns) => format!(
+                "starting {} node {} in network namespace {ns} (needs root and iproute2's `ip`)",
+                exe.display(),
+                role.name()
+            ),
+            None => format!("starting {} node {}", exe.display(), role.name()),
+        })
 }
 
 /// Sends `sig` to a child (ignoring one that is already gone).
@@ -64,7 +81,19 @@ pub fn signal(child: &Child, sig: Signal) {
 impl Children {
     /// Starts a node and keeps it.
     pub fn start(&mut self, exe: &Path, name: &str, role: Role, config: &Path) -> Result<()> {
-        let child = spawn_node(exe, role, config)?;
+        self.start_in(exe, name, role, config, None)
+    }
+
+    /// Starts a node inside network namespace `netns` (None: this process's) and keeps it.
+    pub fn start_in(
+        &mut self,
+        exe: &Path,
+        name: &str,
+        role: Role,
+        config: &Path,
+        netns: Option<&str>,
+    ) -> Result<()> {
+        let child = spawn_node(exe, role, config, netns)?;
         tracing::info!(node = name, pid = child.id(), "started");
         self.procs.push(Proc {
             name: name.to_owned(),
@@ -73,6 +102,7 @@ impl Children {
             child: Some(child),
             status: None,
             restarts: 0,
+            netns: netns.map(str::to_owned),
         });
         Ok(())
     }
@@ -101,7 +131,7 @@ impl Children {
     /// Restarts child `i` with the same config.
     pub fn restart(&mut self, exe: &Path, i: usize) -> Result<()> {
         let p = &mut self.procs[i];
-        p.child = Some(spawn_node(exe, p.role, &p.config)?);
+        p.child = Some(spawn_node(exe, p.role, &p.config, p.netns.as_deref())?);
         p.status = None;
         p.restarts += 1;
         tracing::warn!(node = %p.name, restarts = p.restarts, "restarted");

@@ -65,6 +65,12 @@ pub struct PlantNodeConfig {
     /// Realtime command-timeout policy: the command in force is held while it is at most this
     /// old (s); then the plant applies zero torque (counted in `NodeStatus.timeouts`).
     pub command_hold_s: f64,
+    /// Realtime: a Run command answering a sample more than this many periods older than the
+    /// latest published one is refused (counted `late`); SafeStop and Disable always apply.
+    /// After a network partition a transport may deliver a backlog of commands computed from
+    /// samples hundreds of periods old: applying them would steer on a stale state. Default 5,
+    /// as the bridge's `bench.safety.max_command_lag`.
+    pub max_command_lag: u32,
     /// Pause between "everybody is ready" and the first sample (ms): Zenoh propagates
     /// subscriber declarations asynchronously, so a Ready status can overtake them.
     pub settle_ms: u64,
@@ -88,6 +94,7 @@ impl Default for PlantNodeConfig {
             start_timeout_s: 60.0,
             command_timeout_s: 10.0,
             command_hold_s: 0.02,
+            max_command_lag: 5,
             settle_ms: 100,
             result: None,
             max_steps: None,
@@ -262,6 +269,11 @@ impl NodeConfig {
                 p.command_hold_s
             );
         }
+        if p.max_command_lag == 0 {
+            bail!(
+                "plant.max_command_lag = 0: must be at least 1 (a command answers the sample before the one being published)"
+            );
+        }
         if !(1..=(1 << 24)).contains(&self.recorder.buffer) {
             bail!(
                 "recorder.buffer = {}: must be in 1..=16777216",
@@ -333,6 +345,10 @@ mod tests {
             toml::from_str(&format!("{MIN}[plant]\ncommand_timeout_s = nan\n")).unwrap();
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("plant.command_timeout_s = NaN"), "{e}");
+        let c: NodeConfig =
+            toml::from_str(&format!("{MIN}[plant]\nmax_command_lag = 0\n")).unwrap();
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("plant.max_command_lag = 0"), "{e}");
         let c: NodeConfig = toml::from_str(&MIN.replace("r1", "a/b")).unwrap();
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("rig = \"a/b\""), "{e}");

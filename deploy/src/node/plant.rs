@@ -12,8 +12,12 @@
 //! - **realtime**: sample k is published at t0 + k·Ts on the monotonic clock; the command that
 //!   answers it must arrive before t0 + (k+1)·Ts, else the period counts as a deadline miss and
 //!   the latest valid command is held (zero-order hold). A command that arrives after its period
-//!   counts as `late` and becomes the command in force. The plant itself waking later than one
-//!   full period counts as an overrun. Wake-up jitter (actual − ideal publish time) is measured.
+//!   counts as `late` and becomes the command in force, unless it is a Run command answering a
+//!   sample more than `plant.max_command_lag` periods back (refused, counted `late`: a backlog
+//!   delivered after a partition). The plant itself waking later than one full period counts as
+//!   an overrun, and its schedule slips (t0 moves by the lateness): a simulator that was
+//!   descheduled must not hand the controller periods it had no chance to answer. Wake-up jitter
+//!   (actual − ideal publish time) is measured.
 //!
 //! After the last step the state at t_N is sampled (and published, so a recording holds every
 //! sample the metrics used) and recorded once more, as `sbw sim` does.
@@ -534,17 +538,23 @@ fn realtime(
     let mut done = n;
     let mut interrupted = false;
     let mut unused = false;
-    let t0 = Instant::now() + Duration::from_millis(1);
+    let mut t0 = Instant::now() + Duration::from_millis(1);
     let start = Instant::now();
     for k in 0..n {
-        let tick = t0 + period.mul_f64(k as f64);
-        let next = tick + period;
+        let mut tick = t0 + period.mul_f64(k as f64);
         sleep_until(tick, spin);
         let woke = Instant::now();
         let lag = woke.saturating_duration_since(tick);
         if lag > period {
             overruns += 1;
+            // The simulator itself fell behind (descheduled). Running the missed periods back
+            // to back would leave them without commands, an open loop that a real plant, which
+            // never stalls, would not see. The schedule slips instead: simulated time is paced
+            // by us, so this period starts now and its command gets a whole period.
+            t0 += lag;
+            tick = woke;
         }
+        let next = tick + period;
         if jitter.len() < cap {
             jitter.push(lag.as_nanos().min(u128::from(u32::MAX)) as u32);
         }
@@ -555,6 +565,14 @@ fn realtime(
             .command
             .recv_deadline(next.checked_sub(spin).unwrap_or(next))?
         {
+            // A Run command answering a sample too far back is refused (a backlog after a
+            // partition); safe modes always apply.
+            if c.message.mode == CommandMode::Run
+                && seq.wrapping_sub(c.message.answers) > cfg.plant.max_command_lag
+            {
+                late += 1;
+                continue;
+            }
             held = torque_of(&c.message);
             command_at = Some(Instant::now());
             if c.message.answers == seq {
