@@ -73,8 +73,10 @@ fn json_shape_sensor_loss_and_a_case_that_must_fail() {
     let dir = tempfile::tempdir().unwrap();
     let cases = format!(
         "[[case]]\nname = \"sensor-loss-5pct\"\nfaults = {{ plant = \"{}\" }}\npass = {{ mae_ratio_max = 1.5 }}\n\n\
+         [[case]]\nname = \"sensor-stuck\"\nfaults = {{ plant = \"{}\" }}\npass = {{ degraded = [\"controller\"] }}\n\n\
          [[case]]\nname = \"impossible\"\nexpect = \"an MAE no controller reaches: must fail\"\npass = {{ mae_max = 1e-12 }}\n",
-        plan("sensor-loss-5pct.toml")
+        plan("sensor-loss-5pct.toml"),
+        plan("sensor-stuck.toml")
     );
     let m = matrix(dir.path(), 27610, 3.0, &cases);
     let out_dir = dir.path().join("out");
@@ -88,7 +90,7 @@ fn json_shape_sensor_loss_and_a_case_that_must_fail() {
         out_dir.to_str().unwrap(),
     ]);
     let cases = v["cases"].as_array().expect("cases array");
-    assert_eq!(cases.len(), 3, "{v}");
+    assert_eq!(cases.len(), 4, "{v}");
     assert_eq!(v.as_object().unwrap().len(), 1, "exactly one key: {v}");
     for c in cases {
         for key in [
@@ -113,6 +115,9 @@ fn json_shape_sensor_loss_and_a_case_that_must_fail() {
     assert!(dropped > 0, "{loss}");
     let ratio = loss["observed"]["mae_ratio"].as_f64().unwrap();
     assert!(ratio > 0.0 && ratio <= 1.5, "{ratio}");
+    // A frozen angle behind a valid CRC: the controller's plausibility monitor reacts
+    // (Degraded, SafeStop) and the run completes instead of diverging.
+    assert_pass(&v, "sensor-stuck", "iceoryx2");
     let imp = case(&v, "impossible", "iceoryx2");
     assert_eq!(imp["pass"], false, "{imp}");
     assert!(

@@ -126,6 +126,13 @@ pub struct ControllerNodeConfig {
     /// command (zero torque) and reports SafeState; after one it reports Degraded (0: never
     /// react; the launcher sets 0 for lockstep runs: a paused lockstep plant is not a fault).
     pub safe_after_missed: u32,
+    /// Frozen-sensor plausibility monitor: after this many consecutive samples whose angle is
+    /// bit-for-bit the same, the sensor is taken as stuck (a frozen value behind a valid CRC,
+    /// which no end-to-end check can see): SafeStop commands, no control step, state Degraded,
+    /// until the reading moves again. A moving or noisy sensor never repeats its reading exactly
+    /// for long; a wheel at rest with a noiseless, quantised sensor can, so keep N well above
+    /// the samples a standstill lasts in your scenario. 0 (default): off.
+    pub frozen_after: u32,
     /// Publish ControllerTelemetry for every step.
     pub telemetry: bool,
 }
@@ -135,6 +142,7 @@ impl Default for ControllerNodeConfig {
         Self {
             reference: ReferenceSource::Internal,
             safe_after_missed: 3,
+            frozen_after: 0,
             telemetry: true,
         }
     }

@@ -13,6 +13,9 @@
 //! - a sample older than the last one used (reordered, late) is dropped: its command could only
 //!   be applied after a newer one;
 //! - a sample whose status is `Fault` gets a SafeStop command (torque 0) and no control step;
+//!   so does every sample while the angle has not changed by a single bit for
+//!   `controller.frozen_after` samples (a stuck sensor behind a valid CRC; state Degraded until
+//!   the reading moves; off by default, 200 in controller-realtime.toml);
 //! - missing samples ([`SampleWatchdog`], realtime rigs; `safe_after_missed` = N, 0 = off):
 //!   one period without a sample beyond the expected one → state **Degraded** (status
 //!   published); N periods without a sample → a SafeStop command (torque 0, answering the last
@@ -80,6 +83,8 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let mut last_seq = 0u32;
     let mut latest_ref: Option<Reference> = None;
     let (mut gaps, mut stale) = (0u64, 0u64);
+    let (mut last_bits, mut same_reading, mut frozen) = (None::<u64>, 0u32, false);
+    let mut frozen_episodes = 0u64;
     let mut steps = 0u64;
     loop {
         let mut until = Instant::now() + slice;
@@ -100,9 +105,38 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
             last_k = Some(k);
             last_seq = s.header.sequence;
             if watchdog.sample(now) != WatchState::Running {
-                status.set_state(NodeState::Running, s.header.sim_time_ns)?;
+                let back = if frozen {
+                    NodeState::Degraded
+                } else {
+                    NodeState::Running
+                };
+                status.set_state(back, s.header.sim_time_ns)?;
             }
-            if s.message.status == SensorStatus::Fault {
+            // The frozen-sensor monitor (`controller.frozen_after`).
+            let bits = s.message.steering_angle.to_bits();
+            same_reading = if last_bits == Some(bits) {
+                same_reading.saturating_add(1)
+            } else {
+                1
+            };
+            last_bits = Some(bits);
+            let frozen_now =
+                cfg.controller.frozen_after > 0 && same_reading >= cfg.controller.frozen_after;
+            if frozen_now != frozen {
+                frozen = frozen_now;
+                if frozen {
+                    frozen_episodes += 1;
+                    tracing::warn!(
+                        samples = same_reading,
+                        angle = s.message.steering_angle,
+                        "the angle reading is frozen: SafeStop until it moves"
+                    );
+                    status.set_state(NodeState::Degraded, s.header.sim_time_ns)?;
+                } else {
+                    status.set_state(NodeState::Running, s.header.sim_time_ns)?;
+                }
+            }
+            if s.message.status == SensorStatus::Fault || frozen {
                 command.publish(
                     &ActuatorCommand {
                         torque: 0.0,
@@ -220,6 +254,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         steps,
         gaps,
         stale,
+        frozen_episodes,
         timeouts = watchdog.timeouts(),
         "controller stopped"
     );
