@@ -13,7 +13,7 @@
 //!   bridge's result must show every period run, the measured-angle error of a closed loop,
 //!   commands for more than 90 % of the periods and no corrupt frame. A node killed by SIGILL is
 //!   Zenoh 1.10's TLS link racing on its rustls connection (eclipse-zenoh/zenoh#2557; seen in
-//!   4 of 14 runs, deploy/README.md "Known defect"); the test then fails, as it should.
+//!   7 of 29 runs, deploy/README.md "Known defect"); the test then fails, as it should.
 //! - `simulated_plant_over_mutual_tls_equals_sbw_sim`: the lockstep simulated plant with the
 //!   bridge's identity instead (deploy/nodes/plant-tls.toml's role): its metrics equal
 //!   `sbw sim`'s exactly, so nothing on the secured path alters a single frame.
