@@ -953,6 +953,22 @@ mod tests {
     }
 
     #[test]
+    fn every_template_that_dials_sends_its_certificate() {
+        // zenoh-link-tls dials without the client certificate unless enable_mtls is set, and a
+        // listener with mutual TLS then refuses the link (router-client.json5 once lacked it).
+        for (name, t) in [
+            ("secure-bridge", templates::BRIDGE),
+            ("secure-controller", templates::CONTROLLER),
+            ("secure-peer", templates::PEER),
+            ("router", templates::ROUTER),
+            ("router-client", templates::ROUTER_CLIENT),
+        ] {
+            assert!(t.contains("connect_certificate"), "{name}");
+            assert!(t.contains("enable_mtls: true"), "{name}.json5: enable_mtls");
+        }
+    }
+
+    #[test]
     fn render_fills_every_placeholder() {
         let out = render(
             templates::BRIDGE,
