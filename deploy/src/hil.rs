@@ -477,6 +477,14 @@ pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
                     100.0 * rel(ours[i], p[i])
                 );
             }
+            // Table 5 is over [0, 180] s; a cut run still has the adaptive transient in it.
+            let covered = o.samples as f64 * 1e-3;
+            if covered < 0.99 * TABLE5_SPAN_S {
+                let _ = writeln!(
+                    s,
+                    "note: this run scored {covered:.1} s of the {TABLE5_SPAN_S:.0} s Table 5 is over: not comparable (the first seconds hold the adaptive transient)"
+                );
+            }
         }
         "hil-step" => {
             let _ = writeln!(
@@ -516,8 +524,30 @@ pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
         }
         _ => return None,
     }
+    let missing = if name == "hil-step" {
+        paper::TABLE6
+            .iter()
+            .filter(|row| {
+                !r.step_results
+                    .iter()
+                    .any(|x| (x.switch_s - row.switch_s).abs() < 1e-9)
+            })
+            .count()
+    } else {
+        0
+    };
+    if missing > 0 {
+        let _ = writeln!(
+            s,
+            "note: {missing} of the {} switches of Table 6 are past the end of this run (\"-\"): run the whole scenario to compare",
+            paper::TABLE6.len()
+        );
+    }
     Some(s)
 }
+
+/// The span Table 5's metrics cover (s): hil-sine's whole run.
+const TABLE5_SPAN_S: f64 = 180.0;
 
 #[cfg(test)]
 mod tests {

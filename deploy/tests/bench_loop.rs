@@ -91,5 +91,7 @@ fn closed_loop_over_modbus_rtu_on_a_pty_table() {
     // The bridge's figures and the Table 5 comparison follow the table.
     assert!(out.contains("Modbus read_angle"), "{out}");
     assert!(out.contains("Table 5"), "{out}");
+    // A 4 s cut is said not to be comparable with the 180 s of Table 5.
+    assert!(out.contains("not comparable"), "{out}");
     assert!(out.contains("realtime 1000 Hz"), "{out}");
 }
