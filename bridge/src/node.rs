@@ -360,6 +360,7 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
     let mine = |c: &Control| c.target.is_none_or(|t| t == config.node_id);
     // Wait for Start.
     let mut stopped = false;
+    let mut enable_at_start = false;
     if config.start == BridgeStart::OnControl {
         let give_up = Instant::now() + Duration::from_secs_f64(config.start_timeout_s);
         'wait: loop {
@@ -381,9 +382,10 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
                 }
                 match c.message.command {
                     ControlCommand::Start => {
-                        if config.enable_on_start {
-                            rig.on_control(ControlCommand::Enable, clock());
-                        }
+                        // `enable_on_start` arms the drive right before sample 0 (below): armed
+                        // here, a wait for the controller's subscription longer than the
+                        // watchdog would disable it before the loop began.
+                        enable_at_start = config.enable_on_start;
                         break 'wait;
                     }
                     ControlCommand::Stop => {
@@ -402,6 +404,9 @@ fn run_loop<D: crate::hw::Drive, S: crate::hw::AngleSensor>(
         if !sensor_pub.wait_for_subscribers(until)? {
             return Err(NodeError::StartTimeout(config.start_timeout_s));
         }
+    }
+    if enable_at_start && !stopped {
+        rig.on_control(ControlCommand::Enable, clock());
     }
     let period = Duration::from_secs_f64(config.bench.safety.period_s);
     let cap = config
