@@ -124,7 +124,10 @@ fn plant_and_controller_in_two_namespaces_over_zenoh_tcp() {
             &rig,
             &scenario,
             &format!("connect = [\"{plant_ep}\"]"),
-            "",
+            // Lockstep, as the launcher configures it: no SampleWatchdog (a paused lockstep
+            // plant is not a fault). With the default (3 periods) a loaded machine made the
+            // metrics differ from `sbw sim` in the 8th decimal, 2 runs in ~14.
+            "[controller]\nsafe_after_missed = 0\n",
         ),
     )
     .unwrap();
