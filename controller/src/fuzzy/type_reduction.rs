@@ -565,9 +565,13 @@ pub fn brute_force(b: &[f64], lower: &[f64], upper: &[f64]) -> Option<(f64, f64)
     }
     let mut idx: Vec<usize> = (0..b.len()).collect();
     idx.sort_by(|&x, &y| b[x].total_cmp(&b[y]));
+    // The weighted averages do not change under a common positive scale of the weights;
+    // scaling by the largest upper strength keeps subnormal strengths (a Gaussian far from its
+    // mean: 1e-321) from losing their digits in w·b / w.
+    let scale = upper.iter().fold(0.0f64, |a, &w| a.max(w));
     let sb: Vec<f64> = idx.iter().map(|&i| b[i]).collect();
-    let lo: Vec<f64> = idx.iter().map(|&i| lower[i]).collect();
-    let hi: Vec<f64> = idx.iter().map(|&i| upper[i]).collect();
+    let lo: Vec<f64> = idx.iter().map(|&i| lower[i] / scale).collect();
+    let hi: Vec<f64> = idx.iter().map(|&i| upper[i] / scale).collect();
     let (mut y_l, mut y_r) = (f64::INFINITY, f64::NEG_INFINITY);
     for k in 0..=b.len() {
         let (n, d) = split_sums(&sb, &hi, &lo, k);
@@ -682,6 +686,15 @@ mod tests {
         fn reducers_equal_brute_force((b, lo, hi) in rule_base()) {
             check_all(&b, &lo, &hi)?;
         }
+    }
+
+    #[test]
+    fn brute_force_keeps_subnormal_strengths_exact() {
+        // Found by tests/fuzzy_tsk.rs: one rule fired at [7.67e-321, 1.85e-251] gave
+        // y_l = -435.69974 for b = -435.69954 (the subnormal weight lost its digits).
+        let b = [-435.6995431766354];
+        let y = brute_force(&b, &[7.67e-321], &[1.852_851_048_443_829_4e-251]);
+        assert_eq!(y, Some((b[0], b[0])));
     }
 
     #[test]
