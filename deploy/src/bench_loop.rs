@@ -487,6 +487,35 @@ pub fn raw_rtt(
     let mut children = crate::launch::supervisor::Children::default();
     children.start(&exe, "echo", Role::Echo, &cfg_path)?;
     wait_for_echo(&mut status, &*out, &mut children, stop, "")?;
+    let mut rtt = time_round_trips(
+        out.as_mut(),
+        back.as_mut(),
+        bus.config().effective_wait(),
+        samples,
+        stop,
+        &t.to_string(),
+    )?;
+    control.publish(
+        &sbw_schemas::Control {
+            command: sbw_schemas::ControlCommand::Stop,
+            target: None,
+        },
+        0,
+    )?;
+    children.shut_down(Duration::from_secs(5));
+    Ok(Timing::of(&mut rtt))
+}
+
+/// `samples` round trips of a SensorSample frame through an echo (after `samples / 10`, at
+/// least 100, for warm-up): out → echo → back, each waited for up to 2 s. Round trips in ns.
+pub(crate) fn time_round_trips(
+    out: &mut dyn sbw_bus::RawPublisher,
+    back: &mut dyn sbw_bus::RawSubscriber,
+    wait: WaitStrategy,
+    samples: u64,
+    stop: &StopFlag,
+    what: &str,
+) -> Result<Vec<u32>> {
     let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
     let n = sbw_schemas::encode(
         &SensorSample {
@@ -499,31 +528,21 @@ pub fn raw_rtt(
     let mut buf = vec![0u8; 512];
     let warmup = (samples / 10).max(100);
     let mut rtt = Vec::with_capacity(samples as usize);
-    let wait = bus.config().wait;
     for i in 0..warmup + samples {
         if stop.is_set() {
             break;
         }
         let t0 = Instant::now();
         out.publish(&frame[..n])?;
-        match recv_with(back.as_mut(), &mut buf, wait, t0 + Duration::from_secs(2))? {
-            Some(_) => {
-                if i >= warmup {
-                    rtt.push(t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
-                }
+        match recv_with(back, &mut buf, wait, t0 + Duration::from_secs(2))? {
+            Some(_) if i >= warmup => {
+                rtt.push(t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
             }
-            None => bail!("{t}: no echo within 2 s (round trip {i})"),
+            Some(_) => {}
+            None => bail!("{what}: no echo within 2 s (round trip {i})"),
         }
     }
-    control.publish(
-        &sbw_schemas::Control {
-            command: sbw_schemas::ControlCommand::Stop,
-            target: None,
-        },
-        0,
-    )?;
-    children.shut_down(Duration::from_secs(5));
-    Ok(Timing::of(&mut rtt))
+    Ok(rtt)
 }
 
 /// The echo node: every frame of `sbw/<rig>/sensor` republished unchanged on

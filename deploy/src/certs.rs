@@ -906,37 +906,8 @@ fn ping_loop(
     samples: u64,
     stop: &crate::node::StopFlag,
 ) -> Result<Vec<u32>> {
-    use sbw_bus::recv_with;
-    use sbw_schemas::SensorSample;
     crate::bench_loop::wait_for_echo(status, &*out, children, stop, &format!(" ({ep})"))?;
-    let mut frame = vec![0u8; sbw_schemas::MAX_FRAME_LEN];
-    let n = sbw_schemas::encode(
-        &SensorSample {
-            steering_angle: 0.1,
-            ..SensorSample::default()
-        },
-        &sbw_schemas::FrameMeta::default(),
-        &mut frame,
-    )?;
-    let mut buf = vec![0u8; 512];
-    let warmup = (samples / 10).max(100);
-    let mut rtt = Vec::with_capacity(samples as usize);
-    let wait = bus.config().wait;
-    for i in 0..warmup + samples {
-        if stop.is_set() {
-            break;
-        }
-        let t0 = Instant::now();
-        out.publish(&frame[..n])?;
-        match recv_with(back, &mut buf, wait, t0 + Duration::from_secs(2))? {
-            Some(_) if i >= warmup => {
-                rtt.push(t0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32);
-            }
-            Some(_) => {}
-            None => bail!("{ep}: no echo within 2 s (round trip {i})"),
-        }
-    }
-    Ok(rtt)
+    crate::bench_loop::time_round_trips(out, back, bus.config().effective_wait(), samples, stop, ep)
 }
 
 #[cfg(test)]
