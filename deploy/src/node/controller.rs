@@ -83,8 +83,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let mut last_seq = 0u32;
     let mut latest_ref: Option<Reference> = None;
     let (mut gaps, mut stale) = (0u64, 0u64);
-    let (mut last_bits, mut same_reading, mut frozen) = (None::<u64>, 0u32, false);
-    let mut frozen_episodes = 0u64;
+    let mut frozen_sensor = FrozenSensor::new(cfg.controller.frozen_after);
     let mut steps = 0u64;
     loop {
         let mut until = Instant::now() + slice;
@@ -105,7 +104,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
             last_k = Some(k);
             last_seq = s.header.sequence;
             if watchdog.sample(now) != WatchState::Running {
-                let back = if frozen {
+                let back = if frozen_sensor.is_frozen() {
                     NodeState::Degraded
                 } else {
                     NodeState::Running
@@ -113,21 +112,9 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
                 status.set_state(back, s.header.sim_time_ns)?;
             }
             // The frozen-sensor monitor (`controller.frozen_after`).
-            let bits = s.message.steering_angle.to_bits();
-            same_reading = if last_bits == Some(bits) {
-                same_reading.saturating_add(1)
-            } else {
-                1
-            };
-            last_bits = Some(bits);
-            let frozen_now =
-                cfg.controller.frozen_after > 0 && same_reading >= cfg.controller.frozen_after;
-            if frozen_now != frozen {
-                frozen = frozen_now;
+            if let Some(frozen) = frozen_sensor.observe(s.message.steering_angle) {
                 if frozen {
-                    frozen_episodes += 1;
                     tracing::warn!(
-                        samples = same_reading,
                         angle = s.message.steering_angle,
                         "the angle reading is frozen: SafeStop until it moves"
                     );
@@ -136,7 +123,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
                     status.set_state(NodeState::Running, s.header.sim_time_ns)?;
                 }
             }
-            if s.message.status == SensorStatus::Fault || frozen {
+            if s.message.status == SensorStatus::Fault || frozen_sensor.is_frozen() {
                 command.publish(
                     &ActuatorCommand {
                         torque: 0.0,
@@ -254,7 +241,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
         steps,
         gaps,
         stale,
-        frozen_episodes,
+        frozen_episodes = frozen_sensor.episodes(),
         timeouts = watchdog.timeouts(),
         "controller stopped"
     );
@@ -284,6 +271,58 @@ pub enum WatchAction {
         /// First SafeStop of this outage.
         first: bool,
     },
+}
+
+/// The frozen-sensor plausibility monitor (`controller.frozen_after` = N, 0 = off): the angle
+/// is taken as stuck once N consecutive readings are the same bit for bit, until it changes.
+#[derive(Clone, Debug)]
+pub struct FrozenSensor {
+    n: u32,
+    last: Option<u64>,
+    same: u32,
+    frozen: bool,
+    episodes: u64,
+}
+
+impl FrozenSensor {
+    /// A monitor for N identical readings (0: never frozen).
+    pub fn new(n: u32) -> Self {
+        Self {
+            n,
+            last: None,
+            same: 0,
+            frozen: false,
+            episodes: 0,
+        }
+    }
+
+    /// One reading; `Some(frozen)` when the verdict changed with it.
+    pub fn observe(&mut self, angle: f64) -> Option<bool> {
+        let bits = angle.to_bits();
+        self.same = if self.last == Some(bits) {
+            self.same.saturating_add(1)
+        } else {
+            1
+        };
+        self.last = Some(bits);
+        let frozen = self.n > 0 && self.same >= self.n;
+        if frozen == self.frozen {
+            return None;
+        }
+        self.frozen = frozen;
+        self.episodes += u64::from(frozen);
+        Some(frozen)
+    }
+
+    /// Whether the reading is frozen now.
+    pub fn is_frozen(&self) -> bool {
+        self.frozen
+    }
+
+    /// Times the reading froze so far.
+    pub fn episodes(&self) -> u64 {
+        self.episodes
+    }
 }
 
 /// The missing-sample reaction of the controller (issue 8), a pure state machine on the
@@ -397,6 +436,21 @@ mod tests {
     use proptest::prelude::*;
 
     const TS: Duration = Duration::from_millis(1);
+
+    #[test]
+    fn frozen_sensor_after_n_identical_readings_until_it_moves() {
+        let mut f = FrozenSensor::new(3);
+        assert_eq!(f.observe(0.1), None);
+        assert_eq!(f.observe(0.1), None);
+        assert_eq!(f.observe(0.1), Some(true));
+        assert_eq!(f.observe(0.1), None);
+        // One bit of change is movement.
+        assert_eq!(f.observe(f64::from_bits(0.1f64.to_bits() + 1)), Some(false));
+        assert_eq!(f.observe(0.2), None);
+        assert_eq!(f.episodes(), 1);
+        let mut off = FrozenSensor::new(0);
+        assert!((0..1000).all(|_| off.observe(0.0).is_none()));
+    }
 
     #[test]
     fn degraded_then_safe_state_then_recovery() {
