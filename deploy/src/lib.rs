@@ -10,6 +10,7 @@ pub mod faults;
 pub mod fuzzy_bridge;
 pub mod hil;
 pub mod launch;
+pub mod netns;
 pub mod node;
 pub mod output;
 pub mod paper;

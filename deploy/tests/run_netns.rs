@@ -9,60 +9,32 @@
 mod support;
 
 use std::process::{Command, Stdio};
+
+use sbw::netns::{End, VethLink};
 use std::time::Duration;
 
 use support::*;
 
-/// Two namespaces and a veth pair; deleted on drop.
+/// Two namespaces (a, b) and a veth pair; deleted on drop.
 struct Netns {
     a: String,
     b: String,
-}
-
-fn ip(args: &[&str]) -> bool {
-    Command::new("ip")
-        .args(args)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
+    _link: VethLink,
 }
 
 impl Netns {
     fn create(tag: &str, subnet: u8) -> Result<Netns, String> {
-        let n = Netns {
-            a: format!("sbwA{tag}"),
-            b: format!("sbwB{tag}"),
+        let end = |side: &str, host: u8| End {
+            netns: Some(format!("sbw{}{tag}", side.to_uppercase())),
+            dev: format!("v{side}{tag}"),
+            addr: format!("10.231.{subnet}.{host}"),
         };
-        let (va, vb) = (format!("va{tag}"), format!("vb{tag}"));
-        let addr_a = format!("10.231.{subnet}.1/24");
-        let addr_b = format!("10.231.{subnet}.2/24");
-        let steps: Vec<Vec<&str>> = vec![
-            vec!["netns", "add", &n.a],
-            vec!["netns", "add", &n.b],
-            vec!["link", "add", &va, "type", "veth", "peer", "name", &vb],
-            vec!["link", "set", &va, "netns", &n.a],
-            vec!["link", "set", &vb, "netns", &n.b],
-            vec!["-n", &n.a, "addr", "add", &addr_a, "dev", &va],
-            vec!["-n", &n.b, "addr", "add", &addr_b, "dev", &vb],
-            vec!["-n", &n.a, "link", "set", &va, "up"],
-            vec!["-n", &n.b, "link", "set", &vb, "up"],
-            vec!["-n", &n.a, "link", "set", "lo", "up"],
-            vec!["-n", &n.b, "link", "set", "lo", "up"],
-        ];
-        for s in &steps {
-            if !ip(s) {
-                return Err(format!("`ip {}` failed", s.join(" ")));
-            }
-        }
-        Ok(n)
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        ip(&["netns", "del", &self.a]);
-        ip(&["netns", "del", &self.b]);
+        let link = VethLink::create(end("a", 1), end("b", 2)).map_err(|e| format!("{e:#}"))?;
+        Ok(Netns {
+            a: link.a.netns.clone().unwrap_or_default(),
+            b: link.b.netns.clone().unwrap_or_default(),
+            _link: link,
+        })
     }
 }
 

@@ -48,6 +48,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use sbw::certs::{Bundle, CertOptions, generate, render, templates};
+use sbw::netns::{End, VethLink};
 use sbw_bus::{Bus, BusConfig, TransportKind, ZenohMode, ZenohTransport, recv_with};
 use sbw_schemas::{ActuatorCommand, HEADER_LEN, Header, Signal, Topic};
 use support::*;
@@ -60,23 +61,7 @@ struct Netns {
     a: String,
     b: String,
     addr_a: String,
-}
-
-fn ip(args: &[&str]) -> Result<(), String> {
-    let out = Command::new("ip")
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .map_err(|e| format!("running ip: {e}"))?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        Err(format!(
-            "`ip {}` failed: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&out.stderr).trim()
-        ))
-    }
+    _link: VethLink,
 }
 
 impl Netns {
@@ -86,32 +71,19 @@ impl Netns {
         let n = N.fetch_add(1, Ordering::Relaxed);
         let tag = format!("{}{n}", std::process::id() % 100_000);
         let subnet = (std::process::id().wrapping_mul(7).wrapping_add(n * 31)) % 250 + 1;
-        let ns = Netns {
-            a: format!("sbwSA{tag}"),
-            b: format!("sbwSB{tag}"),
-            addr_a: format!("10.232.{subnet}.1"),
+        let end = |side: &str, host: u8| End {
+            netns: Some(format!("sbwS{}{tag}", side.to_uppercase())),
+            dev: format!("vs{side}{tag}"),
+            addr: format!("10.232.{subnet}.{host}"),
         };
-        let (va, vb) = (format!("vsa{tag}"), format!("vsb{tag}"));
-        let cidr_a = format!("{}/24", ns.addr_a);
-        let cidr_b = format!("10.232.{subnet}.2/24");
-        let steps: Vec<Vec<&str>> = vec![
-            vec!["netns", "add", &ns.a],
-            vec!["netns", "add", &ns.b],
-            vec!["link", "add", &va, "type", "veth", "peer", "name", &vb],
-            vec!["link", "set", &va, "netns", &ns.a],
-            vec!["link", "set", &vb, "netns", &ns.b],
-            vec!["-n", &ns.a, "addr", "add", &cidr_a, "dev", &va],
-            vec!["-n", &ns.b, "addr", "add", &cidr_b, "dev", &vb],
-            vec!["-n", &ns.a, "link", "set", &va, "up"],
-            vec!["-n", &ns.b, "link", "set", &vb, "up"],
-            vec!["-n", &ns.a, "link", "set", "lo", "up"],
-            vec!["-n", &ns.b, "link", "set", "lo", "up"],
-        ];
-        for s in &steps {
-            // On failure the guard (ns) drops here and removes what was made.
-            ip(s)?;
-        }
-        Ok(ns)
+        // On failure the link guard removes what was made.
+        let link = VethLink::create(end("a", 1), end("b", 2)).map_err(|e| format!("{e:#}"))?;
+        Ok(Netns {
+            a: link.a.netns.clone().unwrap_or_default(),
+            b: link.b.netns.clone().unwrap_or_default(),
+            addr_a: link.a.addr.clone(),
+            _link: link,
+        })
     }
 
     /// `ip netns exec NS program args...`
@@ -120,13 +92,6 @@ impl Netns {
         c.args(["netns", "exec", which]).arg(program);
         c.stdin(Stdio::null());
         c
-    }
-}
-
-impl Drop for Netns {
-    fn drop(&mut self) {
-        let _ = ip(&["netns", "del", &self.a]);
-        let _ = ip(&["netns", "del", &self.b]);
     }
 }
 

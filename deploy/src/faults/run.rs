@@ -22,6 +22,7 @@ use serde::Serialize;
 use super::matrix::{Case, ExitExpect, Matrix, SafeWithin};
 use super::observe::{Continuity, Recording, alive, children_of};
 use crate::launch::{LAUNCHER_NODE_ID, Manifest};
+use crate::netns::{End, VethLink};
 use crate::node::Role;
 
 /// Source id of `sbw faults` on the bus (status watcher and garbage publisher).
@@ -164,85 +165,24 @@ impl Drop for RunGuard {
     }
 }
 
-/// `ip ARGS...`, its stderr in the error.
-fn ip(args: &[&str]) -> Result<()> {
-    let out = Command::new("ip")
-        .args(args)
-        .stdin(Stdio::null())
-        .output()
-        .context("running `ip` (iproute2)")?;
-    if out.status.success() {
-        Ok(())
-    } else {
-        bail!(
-            "`ip {}` failed: {}",
-            args.join(" "),
-            String::from_utf8_lossy(&out.stderr).trim()
-        )
-    }
-}
-
-/// A network namespace joined to this one by a veth pair: this side `near` (10.234.S.1/24),
-/// the namespace's side (10.234.S.2/24). Deleted on drop (the veth pair with it).
-#[derive(Debug)]
-struct LinkNetns {
-    name: String,
-    /// The veth end inside the namespace (the one a partition takes down).
-    far_dev: String,
-    near: String,
-    far: String,
-}
-
-impl LinkNetns {
-    fn create(index: usize) -> Result<LinkNetns> {
-        let tag = format!("{}x{index}", std::process::id() % 100_000);
-        let subnet = (std::process::id() as usize * 13 + index * 7) % 250 + 1;
-        let ns = LinkNetns {
-            name: format!("sbwf{tag}"),
-            far_dev: format!("vfn{tag}"),
-            near: format!("10.234.{subnet}.1"),
-            far: format!("10.234.{subnet}.2"),
-        };
-        let near_dev = format!("vfr{tag}");
-        let (near_cidr, far_cidr) = (format!("{}/24", ns.near), format!("{}/24", ns.far));
-        let steps: [&[&str]; 8] = [
-            &["netns", "add", &ns.name],
-            &[
-                "link",
-                "add",
-                &near_dev,
-                "type",
-                "veth",
-                "peer",
-                "name",
-                &ns.far_dev,
-            ],
-            &["link", "set", &ns.far_dev, "netns", &ns.name],
-            &["addr", "add", &near_cidr, "dev", &near_dev],
-            &["-n", &ns.name, "addr", "add", &far_cidr, "dev", &ns.far_dev],
-            &["link", "set", &near_dev, "up"],
-            &["-n", &ns.name, "link", "set", &ns.far_dev, "up"],
-            &["-n", &ns.name, "link", "set", "lo", "up"],
-        ];
-        for step in steps {
-            // On failure `ns` drops here and removes what was made.
-            ip(step).context("making the network namespace of link_partition (needs root)")?;
-        }
-        Ok(ns)
-    }
-
-    /// Link down (true) or up again.
-    fn cut(&self, down: bool) -> Result<()> {
-        let state = if down { "down" } else { "up" };
-        ip(&["-n", &self.name, "link", "set", &self.far_dev, state])
-    }
-}
-
-impl Drop for LinkNetns {
-    fn drop(&mut self) {
-        // Deleting the namespace deletes the veth end in it and with it the pair.
-        let _ = ip(&["netns", "del", &self.name]);
-    }
+/// The network namespace of a link partition, joined to this one by a veth pair: this side
+/// 10.234.S.1, the namespace's 10.234.S.2 (the end a partition takes down).
+fn link_netns(index: usize) -> Result<VethLink> {
+    let tag = format!("{}x{index}", std::process::id() % 100_000);
+    let subnet = (std::process::id() as usize * 13 + index * 7) % 250 + 1;
+    VethLink::create(
+        End {
+            netns: None,
+            dev: format!("vfr{tag}"),
+            addr: format!("10.234.{subnet}.1"),
+        },
+        End {
+            netns: Some(format!("sbwf{tag}")),
+            dev: format!("vfn{tag}"),
+            addr: format!("10.234.{subnet}.2"),
+        },
+    )
+    .context("making the network namespace of link_partition (needs root)")
 }
 
 /// SplitMix64: garbage bytes, reproducible from the case's seed (no crypto needed).
@@ -418,15 +358,15 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
                     );
                 }
             }
-            let ns = LinkNetns::create(ctx.index)?;
-            m.zenoh_host = ns.near.clone();
+            let ns = link_netns(ctx.index)?;
+            m.zenoh_host = ns.a.addr.clone();
             for n in m
                 .nodes
                 .iter_mut()
                 .filter(|n| l.nodes.iter().any(|x| x == n.name()))
             {
-                n.netns = Some(ns.name.clone());
-                n.host = Some(ns.far.clone());
+                n.netns = ns.b.netns.clone();
+                n.host = Some(ns.b.addr.clone());
             }
             Some((ns, l.clone()))
         }
@@ -579,7 +519,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
                 match cut_since {
                     None if t0.elapsed().as_secs_f64() >= l.at_s => {
                         let at = t0.elapsed().as_secs_f64();
-                        match ns.cut(true) {
+                        match ns.set_b_up(false) {
                             Ok(()) => cut_since = Some(Instant::now()),
                             Err(e) => {
                                 failures.push(format!("link_partition: {e:#}"));
@@ -589,7 +529,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
                         obs.partitioned = Some(format!("{} down at {at:.2} s", l.nodes.join(",")));
                     }
                     Some(since) if since.elapsed().as_secs_f64() * 1e3 >= l.ms => {
-                        if let Err(e) = ns.cut(false) {
+                        if let Err(e) = ns.set_b_up(true) {
                             failures.push(format!("link_partition: restoring the link: {e:#}"));
                         }
                         if let Some(p) = &mut obs.partitioned {
