@@ -10,11 +10,8 @@ pub mod error;
 pub mod hw;
 pub mod kalman;
 pub mod modbus;
-#[cfg(feature = "node")]
-pub mod node;
 pub mod regmap;
 pub mod rig;
-pub mod stats;
 
 pub use envelope::{
     CommandRejection, EnvelopeOutput, EnvelopeState, InterventionCounters, SafetyConfig,

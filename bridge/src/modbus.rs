@@ -18,7 +18,7 @@ use tokio_modbus::{ExceptionCode, Slave};
 use crate::error::ConfigError;
 use crate::hw::{AngleSensor, Drive, DriveStatus, HwError};
 use crate::regmap::{FlagField, NumberField, RegisterKind, RegisterMap};
-use crate::stats::{LatencyStats, LatencySummary};
+use sbw_stats::{LatencyStats, Timing};
 
 /// Serial parity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -165,13 +165,13 @@ impl Op {
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct ModbusStats {
     /// Angle reads.
-    pub read_angle: LatencySummary,
+    pub read_angle: Timing,
     /// Torque writes.
-    pub write_torque: LatencySummary,
+    pub write_torque: Timing,
     /// Status reads (may be several transactions each).
-    pub read_status: LatencySummary,
+    pub read_status: Timing,
     /// Enable/disable/reset writes.
-    pub write_enable: LatencySummary,
+    pub write_enable: Timing,
     /// Exceptions received.
     pub exceptions: u64,
     /// Timeouts.

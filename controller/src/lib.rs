@@ -113,3 +113,24 @@ pub trait Controller: Send + std::fmt::Debug {
         &[]
     }
 }
+
+/// A boxed controller is a controller, so wrappers such as [`kalman::Filtered`] can hold a
+/// law chosen at run time.
+impl Controller for Box<dyn Controller> {
+    fn name(&self) -> &'static str {
+        (**self).name()
+    }
+    fn period(&self) -> f64 {
+        (**self).period()
+    }
+    #[inline]
+    fn step(&mut self, input: &ControlInput) -> ControlOutput {
+        (**self).step(input)
+    }
+    fn reset(&mut self) {
+        (**self).reset();
+    }
+    fn theta(&self) -> &[f64] {
+        (**self).theta()
+    }
+}

@@ -3,8 +3,8 @@
 //! before the friction change, better after). The dev profile optimises our crates, so these
 //! 180-200 s simulations run in a few seconds even in a debug build.
 
-use sbw::progress::Progress;
-use sbw::reproduce::{TOLERANCE, analyse, run_experiments};
+use sbw_studies::progress::Progress;
+use sbw_studies::reproduce::{TOLERANCE, analyse, run_experiments};
 
 #[test]
 fn tables_2_and_3_within_tolerance_and_ait2fls_better_in_every_window() {

@@ -7,7 +7,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    if let Ok(c) = toml::from_str::<sbw_bridge::node::BridgeNodeConfig>(text) {
+    if let Ok(c) = toml::from_str::<sbw_nodes::bridge::BridgeNodeConfig>(text) {
         let _ = c.validate();
     }
 });

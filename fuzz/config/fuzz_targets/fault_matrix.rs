@@ -7,5 +7,5 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let _ = sbw::faults::Matrix::from_toml(text);
+    let _ = sbw_faults::Matrix::from_toml(text);
 });

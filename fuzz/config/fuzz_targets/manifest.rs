@@ -7,7 +7,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    if let Ok(m) = toml::from_str::<sbw::launch::Manifest>(text) {
+    if let Ok(m) = toml::from_str::<sbw_launch::Manifest>(text) {
         let _ = m.validate();
     }
 });

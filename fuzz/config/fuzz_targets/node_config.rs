@@ -7,7 +7,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    if let Ok(mut c) = toml::from_str::<sbw::node::NodeConfig>(text) {
+    if let Ok(mut c) = toml::from_str::<sbw_nodes::NodeConfig>(text) {
         c.resolve_paths(std::path::Path::new("/fuzz"));
         let _ = c.validate();
     }

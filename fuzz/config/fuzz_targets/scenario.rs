@@ -7,7 +7,7 @@ fuzz_target!(|data: &[u8]| {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    if let Ok(s) = sbw::scenario::Scenario::from_toml_str(text, "fuzz.toml") {
+    if let Ok(s) = sbw_sim::Scenario::from_toml_str(text, "fuzz.toml") {
         let _ = s.steps();
     }
 });
