@@ -572,7 +572,7 @@ mod tests {
 
     #[test]
     fn shipped_matrix_loads_and_its_plans_exist() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/matrix.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/faults/matrix.toml");
         let m = Matrix::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
         for c in &m.cases {
             for (node, plan) in &c.faults {

@@ -257,7 +257,7 @@ mod tests {
 
     #[test]
     fn shipped_manifests_load() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/launch");
         let mut n = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
             let p = entry.unwrap().path();

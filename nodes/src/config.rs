@@ -369,7 +369,7 @@ mod tests {
 
     #[test]
     fn shipped_node_files_load() {
-        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("nodes");
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/nodes");
         let mut n = 0;
         for entry in std::fs::read_dir(&dir).unwrap() {
             let p = entry.unwrap().path();

@@ -9,7 +9,8 @@ use sbw_bus::{Bus, BusConfig, TransportKind};
 use sbw_schemas::{Control, ControlCommand, Signal, Topic};
 
 fn node_config(dir: &Path, rig: &str) -> std::path::PathBuf {
-    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/paper-env1.toml");
+    let scenario =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios/paper-env1.toml");
     let path = dir.join("controller.toml");
     std::fs::write(
         &path,

@@ -17,7 +17,7 @@ fn repo() -> PathBuf {
 
 fn plan(name: &str) -> String {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("faults")
+        .join("../deploy/faults")
         .join(name);
     p.canonicalize().unwrap().display().to_string()
 }
@@ -25,7 +25,7 @@ fn plan(name: &str) -> String {
 /// A matrix over the shipped realtime manifest, `duration_s` per run.
 fn matrix(dir: &Path, port: u16, duration_s: f64, cases: &str) -> PathBuf {
     let manifest = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("launch/realtime.toml")
+        .join("../deploy/launch/realtime.toml")
         .canonicalize()
         .unwrap();
     let text = format!(

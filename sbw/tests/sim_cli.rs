@@ -13,7 +13,7 @@ fn sbw(args: &[&str]) -> Output {
 }
 
 fn scenarios() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/scenarios")
 }
 
 fn stdout(o: &Output) -> String {
