@@ -301,6 +301,8 @@ pub fn raw_rtt(
         repo_file("deploy/scenarios/paper-env1.toml").display()
     ))?;
     echo_cfg.bus = echo_bus;
+    // This process (source 8) is its rig side: its samples are echoed, its Stop ends the echo.
+    echo_cfg.sources.sensor = vec![8];
     let cfg_path = dir.join(format!("{rig}-echo.toml"));
     std::fs::write(&cfg_path, toml::to_string(&echo_cfg)?)?;
     let mut ping_bus = BusConfig {

@@ -212,6 +212,7 @@ fn lockstep_over(
     ctrl.bus = zenoh_bus(ctrl_file, ep, true);
     // Lockstep: a paused plant is no fault (no SafeStop, which would answer no sample).
     ctrl.controller.safe_after_missed = 0;
+    (plant.sources.command, ctrl.sources.sensor) = (vec![2], vec![1]);
     let plant_path = tmp.join(format!("plant-{tag}.toml"));
     let ctrl_path = tmp.join(format!("controller-{tag}.toml"));
     std::fs::write(&plant_path, toml::to_string(&plant)?)
@@ -270,6 +271,8 @@ fn ping_pong(
         crate::repo_file("deploy/scenarios/paper-env1.toml").display()
     ))?;
     echo_cfg.bus = zbus(echo_file, true);
+    // This process (source 8) is its rig side: its samples are echoed, its Stop ends the echo.
+    echo_cfg.sources.sensor = vec![8];
     let cfg_path = tmp.join(format!("echo-{}.toml", ep.replace(['/', ':', '.'], "_")));
     std::fs::write(&cfg_path, toml::to_string(&echo_cfg)?)?;
     let bus = Bus::new(&zbus(ping_file, false), 8)?;

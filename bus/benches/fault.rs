@@ -20,6 +20,7 @@ fn ports(t: &dyn Transport) -> (Box<dyn RawPublisher>, Box<dyn RawSubscriber>) {
                 max_message_len: 256,
                 queue_depth: 64,
                 wait: WaitStrategy::Spin,
+                lossless: false,
             },
         )
         .expect("subscriber");
@@ -29,6 +30,7 @@ fn ports(t: &dyn Transport) -> (Box<dyn RawPublisher>, Box<dyn RawSubscriber>) {
             &PublisherOptions {
                 max_message_len: 256,
                 control_path: true,
+                never_block: false,
             },
         )
         .expect("publisher");

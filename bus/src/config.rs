@@ -282,6 +282,12 @@ pub struct BusConfig {
     pub max_message_len: usize,
     /// End-to-end check limits of every subscriber.
     pub e2e: E2eConfig,
+    /// This node is part of a loop on the clock: none of its publishers ever waits for a slow
+    /// subscriber (every publish happens on the control thread). A frame that does not fit a
+    /// subscriber's queue is dropped for it (Zenoh `Drop` congestion control; no
+    /// `iceoryx2.lossless` retry) and the receiver counts the gap. Default false (lockstep: a
+    /// recorder that keeps up with the loop loses nothing, and a slow one slows the loop down).
+    pub realtime: bool,
     /// In-process backend.
     pub inproc: InprocConfig,
     /// iceoryx2 backend.
@@ -306,6 +312,7 @@ impl Default for BusConfig {
             queue_depth: 64,
             max_message_len: 512,
             e2e: E2eConfig::default(),
+            realtime: false,
             inproc: InprocConfig::default(),
             iceoryx2: Iceoryx2Config::default(),
             zenoh: ZenohConfig::default(),

@@ -274,11 +274,13 @@ mod tests {
             PublisherOptions {
                 max_message_len: 8,
                 control_path: true,
+                never_block: false,
             },
             SubscriberOptions {
                 max_message_len: 8,
                 queue_depth: depth,
                 wait: WaitStrategy::Block,
+                lossless: false,
             },
         )
     }

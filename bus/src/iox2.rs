@@ -255,8 +255,13 @@ impl Transport for Iceoryx2Transport {
             .allocation_strategy(AllocationStrategy::Static);
         if self.lossless(topic) {
             // Retry into a full buffer, but not for ever: a killed subscriber's buffer stays
-            // full until its resources are cleaned, and the publisher must not hang on it.
-            let limit = Duration::from_millis(self.config.lossless_retry_ms);
+            // full until its resources are cleaned, and the publisher must not hang on it. A
+            // realtime control path does not wait at all: the frame is dropped for that
+            // subscriber and counted.
+            let limit = match options.never_block {
+                true => Duration::ZERO,
+                false => Duration::from_millis(self.config.lossless_retry_ms),
+            };
             let count = gave_up.clone();
             builder = builder
                 .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)

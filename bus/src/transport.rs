@@ -18,6 +18,10 @@ pub struct PublisherOptions {
     pub max_message_len: usize,
     /// Control-path topic: highest priority, no batching (Zenoh `RealTime` + express).
     pub control_path: bool,
+    /// Never wait for a slow subscriber: a frame that does not fit is dropped for it (Zenoh
+    /// `Drop` congestion control; no iceoryx2 backpressure retry). Set on every publisher of a
+    /// realtime node ([`crate::BusConfig::realtime`]).
+    pub never_block: bool,
 }
 
 /// Options of a raw subscriber.
@@ -29,6 +33,9 @@ pub struct SubscriberOptions {
     pub queue_depth: usize,
     /// How the owner will wait: [`WaitStrategy::Spin`] lets a backend skip its wake-up machinery.
     pub wait: WaitStrategy,
+    /// Keep every frame: a full queue holds the delivery instead of dropping the oldest frame
+    /// (Zenoh: a FIFO handler; iceoryx2: `iceoryx2.lossless` decides, per service).
+    pub lossless: bool,
 }
 
 /// A factory of raw ports. One per process and backend, shared as `Arc<dyn Transport>`.

@@ -4,7 +4,9 @@ use std::marker::PhantomData;
 use std::sync::Arc;
 use std::time::Instant;
 
-use sbw_schemas::{Checked, E2eChecker, E2eCounters, FrameMeta, Header, Message, Topic, encode};
+use sbw_schemas::{
+    Checked, E2eChecker, E2eCounters, FrameMeta, Header, Message, SourcePin, Topic, encode,
+};
 
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport, monotonic_ns,
@@ -75,9 +77,11 @@ impl Bus {
     }
 
     fn publisher_options(&self, topic: &Topic) -> PublisherOptions {
+        let control_path = topic.signal().is_control_path();
         PublisherOptions {
             max_message_len: self.config.max_message_len,
-            control_path: topic.signal().is_control_path(),
+            control_path,
+            never_block: self.config.realtime,
         }
     }
 
@@ -86,6 +90,7 @@ impl Bus {
             max_message_len: self.config.max_message_len,
             queue_depth: self.config.queue_depth,
             wait,
+            lossless: false,
         }
     }
 
@@ -117,10 +122,32 @@ impl Bus {
         topic: &Topic,
         wait: WaitStrategy,
     ) -> Result<Subscriber<T>, BusError> {
+        self.typed_subscriber(topic, self.subscriber_options(wait))
+    }
+
+    /// A typed subscriber that keeps every frame: a full queue holds the delivery (and, with
+    /// blocking publishers, the publishers) instead of dropping the oldest frame. For
+    /// recorders; the control path uses [`Bus::subscriber`].
+    pub fn lossless_subscriber<T: Message>(
+        &self,
+        topic: &Topic,
+        wait: WaitStrategy,
+    ) -> Result<Subscriber<T>, BusError> {
+        let options = SubscriberOptions {
+            lossless: true,
+            ..self.subscriber_options(wait)
+        };
+        self.typed_subscriber(topic, options)
+    }
+
+    fn typed_subscriber<T: Message>(
+        &self,
+        topic: &Topic,
+        options: SubscriberOptions,
+    ) -> Result<Subscriber<T>, BusError> {
         check_signal::<T>(topic)?;
-        let raw = self
-            .transport
-            .subscriber(topic, &self.subscriber_options(wait))?;
+        let wait = options.wait;
+        let raw = self.transport.subscriber(topic, &options)?;
         Ok(Subscriber {
             raw,
             buf: vec![0; self.config.max_message_len],
@@ -314,6 +341,17 @@ impl<T: Message> Subscriber<T> {
                 }
             }
         }
+    }
+
+    /// Admits the frames of `pin`'s sources only; the others are counted FOREIGN and never
+    /// handed out as messages.
+    pub fn pin(&mut self, pin: SourcePin) {
+        self.checker.pin(pin);
+    }
+
+    /// The sources admitted.
+    pub fn pinned(&self) -> &SourcePin {
+        self.checker.pinned()
     }
 
     /// Classification counts so far (for NodeStatus).

@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use sbw_schemas::Topic;
-use zenoh::handlers::{RingChannel, RingChannelHandler};
+use zenoh::handlers::{FifoChannel, FifoChannelHandler, RingChannel, RingChannelHandler};
 use zenoh::pubsub::{Publisher, Subscriber};
 use zenoh::qos::Priority;
 use zenoh::sample::Sample;
@@ -115,7 +115,11 @@ impl Transport for ZenohTransport {
         let publisher = self
             .session
             .declare_publisher(topic.as_str().to_owned())
-            .congestion_control(self.congestion)
+            .congestion_control(if options.never_block {
+                zenoh::qos::CongestionControl::Drop
+            } else {
+                self.congestion
+            })
             .priority(priority)
             .express(express)
             .wait()
@@ -133,14 +137,22 @@ impl Transport for ZenohTransport {
         topic: &Topic,
         options: &SubscriberOptions,
     ) -> Result<Box<dyn RawSubscriber>, BusError> {
-        let subscriber = self
-            .session
-            .declare_subscriber(topic.as_str().to_owned())
-            .with(RingChannel::new(options.queue_depth.max(1)))
-            .wait()
-            .map_err(|e| BusError::backend(NAME, topic.as_str(), "declare subscriber", e))?;
+        let declare = self.session.declare_subscriber(topic.as_str().to_owned());
+        let depth = options.queue_depth.max(1);
+        let fail = |e| BusError::backend(NAME, topic.as_str(), "declare subscriber", e);
+        if options.lossless {
+            // A full queue holds Zenoh's receive path (and, with `Block` congestion control,
+            // the publishers) instead of dropping the oldest frame.
+            let subscriber = declare.with(FifoChannel::new(depth)).wait().map_err(fail)?;
+            return Ok(Box::new(ZSubscriber {
+                subscriber: Handler::Fifo(subscriber),
+                _session: self.session.clone(),
+                topic: topic.as_str().to_owned(),
+            }));
+        }
+        let subscriber = declare.with(RingChannel::new(depth)).wait().map_err(fail)?;
         Ok(Box::new(ZSubscriber {
-            subscriber,
+            subscriber: Handler::Ring(subscriber),
             _session: self.session.clone(),
             topic: topic.as_str().to_owned(),
         }))
@@ -181,9 +193,32 @@ impl RawPublisher for ZPublisher {
     }
 }
 
+/// A subscriber's queue: the newest frames (drop oldest) or every frame (lossless).
+#[derive(Debug)]
+enum Handler {
+    Ring(Subscriber<RingChannelHandler<Sample>>),
+    Fifo(Subscriber<FifoChannelHandler<Sample>>),
+}
+
+impl Handler {
+    fn try_recv(&self) -> zenoh::Result<Option<Sample>> {
+        match self {
+            Handler::Ring(s) => s.try_recv(),
+            Handler::Fifo(s) => s.try_recv(),
+        }
+    }
+
+    fn recv_deadline(&self, deadline: Instant) -> zenoh::Result<Option<Sample>> {
+        match self {
+            Handler::Ring(s) => s.recv_deadline(deadline),
+            Handler::Fifo(s) => s.recv_deadline(deadline),
+        }
+    }
+}
+
 #[derive(Debug)]
 struct ZSubscriber {
-    subscriber: Subscriber<RingChannelHandler<Sample>>,
+    subscriber: Handler,
     _session: Session,
     topic: String,
 }

@@ -68,6 +68,7 @@ fn ports(plan: &str, clock: &ManualClock) -> (Box<dyn RawPublisher>, Box<dyn Raw
                 max_message_len: 512,
                 queue_depth: 64,
                 wait: WaitStrategy::Block,
+                lossless: false,
             },
         )
         .unwrap();
@@ -77,6 +78,7 @@ fn ports(plan: &str, clock: &ManualClock) -> (Box<dyn RawPublisher>, Box<dyn Raw
             &PublisherOptions {
                 max_message_len: 512,
                 control_path: true,
+                never_block: false,
             },
         )
         .unwrap();

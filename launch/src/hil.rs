@@ -8,16 +8,15 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail};
-use sbw_nodes::PlantMode;
 use sbw_nodes::bridge::BridgeNodeConfig;
+use sbw_nodes::{NodeConfig, PlantMode};
 use sbw_runtime::StartPolicy;
-use sbw_sim::ControllerKind;
 
-/// A stand-in [`sbw_nodes::NodeConfig`] for a bridge node in the launcher's plan: the
+/// A stand-in [`NodeConfig`] for a bridge node in the launcher's plan: the
 /// launcher fills in name, rig, node id and bus as for every node, then
 /// [`plan_bridge`] writes the bridge's own config.
-pub fn placeholder_node_config() -> sbw_nodes::NodeConfig {
-    sbw_nodes::NodeConfig {
+pub fn placeholder_node_config() -> NodeConfig {
+    NodeConfig {
         name: "bridge".into(),
         rig: "bench".into(),
         node_id: 0,
@@ -25,45 +24,36 @@ pub fn placeholder_node_config() -> sbw_nodes::NodeConfig {
         controller_kind: None,
         heartbeat_ms: 100,
         bus: sbw_bus::BusConfig::default(),
+        sources: Default::default(),
         plant: Default::default(),
         controller: Default::default(),
         recorder: Default::default(),
     }
 }
 
-/// The launcher's completion of a bridge config: rig, name, bus, scenario, result; paths made
-/// absolute. Written to `out`. A bridge runs on the clock: `mode` must be realtime.
-#[allow(clippy::too_many_arguments)]
-pub fn plan_bridge(
-    mode: PlantMode,
-    config: &Path,
-    name: &str,
-    rig: &str,
-    node_id: u32,
-    scenario: &Path,
-    controller: Option<ControllerKind>,
-    bus: sbw_bus::BusConfig,
-    result: &Path,
-    max_steps: Option<u64>,
-    out: &Path,
-) -> Result<()> {
+/// The launcher's completion of a bridge config: the header, scenario, controller, mode,
+/// result file and step limit the launcher gave `node`; paths made absolute. Written to `out`.
+/// A bridge runs on the clock: the mode must be realtime.
+pub fn plan_bridge(node: &NodeConfig, config: &Path, out: &Path) -> Result<()> {
+    let mode = node.plant.mode;
     if mode != PlantMode::Realtime {
         bail!("mode = {mode:?}: a bridge runs on the clock of its bench; use mode = \"realtime\"");
     }
     let (mut cfg, _map) =
         BridgeNodeConfig::load(config).map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;
-    cfg.name = name.to_owned();
-    cfg.rig = rig.to_owned();
-    cfg.node_id = node_id;
-    cfg.bus = bus;
+    cfg.name = node.name.clone();
+    cfg.rig = node.rig.clone();
+    cfg.node_id = node.node_id;
+    cfg.bus = node.bus.clone();
+    cfg.sources = node.sources.clone();
     cfg.start = StartPolicy::Control;
     cfg.register_map = std::fs::canonicalize(&cfg.register_map)
         .with_context(|| format!("{}: register_map", config.display()))?;
-    cfg.scenario = Some(scenario.to_owned());
-    cfg.controller = controller.map(|k| k.name().to_owned());
-    cfg.result = Some(result.to_owned());
-    if max_steps.is_some() {
-        cfg.max_steps = max_steps;
+    cfg.scenario = Some(node.scenario.clone());
+    cfg.controller = node.controller_kind.map(|k| k.name().to_owned());
+    cfg.result = node.plant.result.clone();
+    if node.plant.max_steps.is_some() {
+        cfg.max_steps = node.plant.max_steps;
     }
     cfg.validate()
         .map_err(|e| anyhow::anyhow!("{}: {e}", config.display()))?;

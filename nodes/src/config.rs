@@ -21,8 +21,8 @@ use anyhow::{Context, Result, bail};
 use sbw_bus::BusConfig;
 use serde::{Deserialize, Serialize};
 
-use sbw_runtime::NodeHeader;
 pub use sbw_runtime::StartPolicy;
+use sbw_runtime::{NodeHeader, Sources};
 use sbw_sim::{ControllerKind, Scenario};
 
 /// How the rig side advances.
@@ -127,6 +127,10 @@ pub struct ControllerNodeConfig {
     pub frozen_after: u32,
     /// Publish ControllerTelemetry for every step.
     pub telemetry: bool,
+    /// Output check: a torque beyond this magnitude (N·m) is a law that blew up, not a command
+    /// (the rig saturates at its own limit; set this well above it): SafeStop and Fault, as for
+    /// a non-finite torque. None (default): only non-finite torques fail the check.
+    pub max_torque: Option<f64>,
 }
 
 impl Default for ControllerNodeConfig {
@@ -136,6 +140,7 @@ impl Default for ControllerNodeConfig {
             safe_after_missed: 3,
             frozen_after: 0,
             telemetry: true,
+            max_torque: None,
         }
     }
 }
@@ -158,6 +163,9 @@ pub struct RecorderNodeConfig {
     /// Frames the reader thread may queue ahead of the writer (JSON, MCAP, CSV). Beyond it the
     /// reader waits (and with `bus.iceoryx2.lossless` topics so do the publishers).
     pub buffer: usize,
+    /// Where to write what the recording holds and lost per topic (JSON, read by `sbw run`);
+    /// none: not written.
+    pub report: Option<PathBuf>,
 }
 
 impl Default for RecorderNodeConfig {
@@ -169,6 +177,7 @@ impl Default for RecorderNodeConfig {
             linger_ms: 300,
             compress: true,
             buffer: 65_536,
+            report: None,
         }
     }
 }
@@ -198,6 +207,9 @@ pub struct NodeConfig {
     /// The bus.
     #[serde(default)]
     pub bus: BusConfig,
+    /// Who may publish on this node's control-path topics (source pinning).
+    #[serde(default)]
+    pub sources: Sources,
     /// Plant node settings.
     #[serde(default)]
     pub plant: PlantNodeConfig,
@@ -233,6 +245,9 @@ impl NodeConfig {
         fix(&mut self.scenario);
         fix(&mut self.recorder.output);
         if let Some(r) = &mut self.plant.result {
+            fix(r);
+        }
+        if let Some(r) = &mut self.recorder.report {
             fix(r);
         }
         sbw_bus::fault::resolve_paths(&mut self.bus, base); // `[bus] faults` plan and report
@@ -280,6 +295,11 @@ impl NodeConfig {
                 self.recorder.buffer
             );
         }
+        if let Some(m) = self.controller.max_torque
+            && !(m.is_finite() && m > 0.0)
+        {
+            bail!("controller.max_torque = {m}: must be a finite number > 0");
+        }
         if p.max_steps == Some(0) {
             bail!("plant.max_steps = 0: must be at least 1");
         }
@@ -298,6 +318,7 @@ impl NodeConfig {
             node_id: self.node_id,
             heartbeat_ms: self.heartbeat_ms,
             bus: self.bus.clone(),
+            sources: self.sources.clone(),
         }
     }
 

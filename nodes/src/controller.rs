@@ -1,8 +1,8 @@
 //! The controller node: answers every SensorSample with an ActuatorCommand (and a
-//! ControllerTelemetry), through [`LoopCore::control`] with the values `sbw sim` passes.
+//! ControllerTelemetry), through `ControlCore::control` with the values `sbw sim` passes.
 //!
 //! Sample k is identified by the header sequence counter of the SensorSample (extended to 64
-//! bits); its time is t_k = k·Ts ([`LoopCore::time_of`], the one formula both sides use) and
+//! bits); its time is t_k = k·Ts (`ControlCore::time_of`, the one formula both sides use) and
 //! the command carries `answers = sequence`. The reference is the controller's own generator
 //! sampled at t_k, or the latest ReferenceSample of the reference topic (zero-order hold).
 //!
@@ -10,8 +10,15 @@
 //! - a gap in the sequence (lost samples) is counted; the control law then steps once with the
 //!   new sample at its own t_k: the sampled observer and adaptive laws advance one period per
 //!   step and are not re-integrated over the gap (they see a larger error, which they correct);
-//! - a sample older than the last one used (reordered, late) is dropped: its command could only
-//!   be applied after a newer one;
+//! - a sample whose sequence counter is not ahead of the last one used, yet passed the
+//!   end-to-end checks, comes from a **restarted rig side** (the E2E check rejects reordered and
+//!   replayed frames and admits a new incarnation of the pinned source only): the index starts
+//!   again from its counter, so the controller answers the new process at once (counted in
+//!   `restarts`); its law keeps its state, as after an outage;
+//! - **its own output is checked**: a non-finite torque, or one beyond `controller.max_torque`,
+//!   is a law that blew up, not a command: the controller sends a SafeStop instead, reports
+//!   **Fault** and answers every further sample with a SafeStop (the fault latches until the
+//!   process restarts);
 //! - a sample whose status is `Fault` gets a SafeStop command (torque 0) and no control step;
 //!   so does every sample while the angle has not changed by a single bit for
 //!   `controller.frozen_after` samples (a stuck sensor behind a valid CRC; state Degraded until
@@ -63,8 +70,11 @@ pub struct ControllerNode {
     last_seq: u32,
     latest_ref: Option<Reference>,
     gaps: u64,
-    stale: u64,
+    restarts: u64,
     steps: u64,
+    max_torque: Option<f64>,
+    /// The law's output was not a torque: SafeStop from now on.
+    faulted: bool,
 }
 
 /// What the node reports when it stops.
@@ -74,8 +84,10 @@ pub struct ControllerReport {
     pub steps: u64,
     /// Samples lost (sequence gaps).
     pub gaps: u64,
-    /// Samples older than the last one used (dropped).
-    pub stale: u64,
+    /// Restarts of the rig side seen (a new incarnation of the sensor's publisher).
+    pub restarts: u64,
+    /// Whether the law's output failed the output check (non-finite or beyond the limit).
+    pub faulted: bool,
     /// Times the sensor reading froze.
     pub frozen_episodes: u64,
     /// SafeStop commands sent by the missing-sample watchdog.
@@ -90,7 +102,7 @@ impl ControllerNode {
         let core = ControlCore::new(&scenario, kind)
             .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message))?;
         let h = cfg.header();
-        let sensor = bus.subscriber::<SensorSample>(&h.topic(Signal::Sensor)?)?;
+        let sensor = h.subscriber::<SensorSample>(bus)?;
         let reference = match cfg.controller.reference {
             ReferenceSource::Topic => Some(bus.subscriber(&h.topic(Signal::Reference)?)?),
             ReferenceSource::Internal => None,
@@ -114,8 +126,10 @@ impl ControllerNode {
             last_seq: 0,
             latest_ref: None,
             gaps: 0,
-            stale: 0,
+            restarts: 0,
             steps: 0,
+            max_torque: cfg.controller.max_torque,
+            faulted: false,
         })
     }
 
@@ -137,24 +151,22 @@ impl ControllerNode {
         ctx: &mut Ctx<'_>,
     ) -> Result<(), NodeError> {
         let now = Instant::now();
-        let k = extend_sequence(self.last_k, s.header.sequence);
+        let k = self.index_of(s.header.sequence);
         if let Some(prev) = self.last_k {
-            if k <= prev || k - prev > u64::from(u32::MAX / 2) {
-                self.stale += 1; // older than the sample already answered
-                return Ok(());
-            }
-            self.gaps += k - prev - 1;
+            self.gaps += k.saturating_sub(prev + 1);
         }
         self.last_k = Some(k);
         self.last_seq = s.header.sequence;
-        if self.watchdog.sample(now) != WatchState::Running {
+        if self.watchdog.sample(now) != WatchState::Running && !self.faulted {
             ctx.set_state(if self.frozen.is_frozen() {
                 NodeState::Degraded
             } else {
                 NodeState::Running
             });
         }
-        if let Some(frozen) = self.frozen.observe(s.message.steering_angle) {
+        if let Some(frozen) = self.frozen.observe(s.message.steering_angle)
+            && !self.faulted
+        {
             if frozen {
                 tracing::warn!(
                     angle = s.message.steering_angle,
@@ -167,14 +179,36 @@ impl ControllerNode {
                 NodeState::Running
             });
         }
-        if s.message.status == SensorStatus::Fault || self.frozen.is_frozen() {
+        if s.message.status == SensorStatus::Fault || self.frozen.is_frozen() || self.faulted {
             return self.safe_stop(s.header.sequence, s.header.sim_time_ns);
         }
-        self.control(k, s)
+        self.control(k, s, ctx)
+    }
+
+    /// The sample index of an OK sample with counter `sequence`. A counter that is not ahead of
+    /// the last one belongs to a restarted rig side (the E2E check admits nothing else): its
+    /// index starts again from the counter.
+    fn index_of(&mut self, sequence: u32) -> u64 {
+        let delta = sequence.wrapping_sub(self.last_seq);
+        if self.last_k.is_some() && (delta == 0 || delta >= 1 << 31) {
+            self.restarts += 1;
+            tracing::info!(
+                from = self.last_seq,
+                to = sequence,
+                "the rig side restarted: answering its new samples"
+            );
+            self.last_k = None;
+        }
+        extend_sequence(self.last_k, sequence)
     }
 
     /// The law on sample k, its command and telemetry.
-    fn control(&mut self, k: u64, s: &Received<SensorSample>) -> Result<(), NodeError> {
+    fn control(
+        &mut self,
+        k: u64,
+        s: &Received<SensorSample>,
+        ctx: &mut Ctx<'_>,
+    ) -> Result<(), NodeError> {
         let m = Measurement {
             k,
             t: self.core.time_of(k),
@@ -198,6 +232,15 @@ impl ControllerNode {
         let c0 = Instant::now();
         let out = self.core.control(&m, &r);
         let compute = c0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
+        if let Err(why) = check_output(out.tau_sm, self.max_torque) {
+            tracing::error!(
+                torque = out.tau_sm,
+                "the control law failed ({why}): SafeStop from now on, state Fault"
+            );
+            self.faulted = true;
+            ctx.set_state(NodeState::Fault);
+            return self.safe_stop(s.header.sequence, s.header.sim_time_ns);
+        }
         let cmd = ActuatorCommand {
             torque: out.tau_sm,
             mode: CommandMode::Run,
@@ -229,11 +272,15 @@ impl ControllerNode {
 
     /// No sample came: what the missing-sample watchdog says.
     fn on_silence(&mut self, ctx: &mut Ctx<'_>) -> Result<(), NodeError> {
-        match self.watchdog.poll(Instant::now()) {
+        let action = self.watchdog.poll(Instant::now());
+        if let WatchAction::SafeStop { .. } = action {
+            self.safe_stop(self.last_seq, 0)?;
+        }
+        match action {
+            _ if self.faulted => {} // the Fault stays what is reported
             WatchAction::None => {}
             WatchAction::Degraded => ctx.set_state(NodeState::Degraded),
             WatchAction::SafeStop { first } => {
-                self.safe_stop(self.last_seq, 0)?;
                 if first {
                     ctx.set_state(NodeState::SafeState);
                 }
@@ -265,7 +312,6 @@ impl Node for ControllerNode {
         status.published =
             self.command.published() + self.telemetry.as_ref().map_or(0, Publisher::published);
         status.deadline_misses = self.watchdog.missed_periods();
-        status.late = self.stale;
         status.timeouts = self.watchdog.timeouts();
     }
 
@@ -273,12 +319,27 @@ impl Node for ControllerNode {
         let report = ControllerReport {
             steps: self.steps,
             gaps: self.gaps,
-            stale: self.stale,
+            restarts: self.restarts,
+            faulted: self.faulted,
             frozen_episodes: self.frozen.episodes(),
             timeouts: self.watchdog.timeouts(),
         };
         tracing::info!(?report, "controller stopped");
         Ok(report)
+    }
+}
+
+/// Why a law's output is not a torque to send: non-finite, or beyond `max` in magnitude.
+pub fn check_output(tau: f64, max: Option<f64>) -> Result<(), String> {
+    if !tau.is_finite() {
+        return Err(format!("non-finite torque {tau}"));
+    }
+    match max {
+        Some(m) if tau.abs() > m => Err(format!(
+            "|τ_sm| = {:.3} N·m beyond controller.max_torque = {m}",
+            tau.abs()
+        )),
+        _ => Ok(()),
     }
 }
 

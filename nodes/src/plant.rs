@@ -222,7 +222,10 @@ fn loop_config(p: &PlantNodeConfig, ts: f64, steps: u64) -> RigLoopConfig {
 pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let scenario = cfg.load_scenario()?;
     let kind = cfg.kind(&scenario);
-    let mut runtime = Runtime::open(&cfg.header(), NodeRole::Plant, stop.clone())?;
+    let mut header = cfg.header();
+    // On the clock, the control path never waits for a slow subscriber.
+    header.bus.realtime |= cfg.plant.mode == PlantMode::Realtime;
+    let mut runtime = Runtime::open(&header, NodeRole::Plant, stop.clone())?;
     let plant = SimulatedPlant::new(&scenario, kind, &cfg.plant)?;
     let config = loop_config(&cfg.plant, scenario.ts, scenario.steps());
     let mut node = RigLoop::open(plant, config, runtime.bus(), runtime.header())?;

@@ -11,7 +11,7 @@ use sbw_bridge::rig::RigConfig;
 use sbw_bridge::{KalmanConfig, SafetyConfig};
 use sbw_bus::{Bus, BusConfig};
 use sbw_nodes::bridge::{BridgeNodeConfig, BridgeReport, run};
-use sbw_runtime::{StartPolicy, StopFlag};
+use sbw_runtime::{Sources, StartPolicy, StopFlag};
 use sbw_schemas::{
     ActuatorCommand, CommandMode, Control, ControlCommand, NodeState, NodeStatus, SensorSample,
     Signal, Topic,
@@ -57,6 +57,12 @@ fn setup(domain: &str) -> (EmulatorHandle, BridgeNodeConfig, RegisterMap, BusCon
         node_id: 10,
         heartbeat_ms: 50,
         start: StartPolicy::Control,
+        // The test's controller (source 1) is the operator too.
+        sources: Sources {
+            command: vec![1],
+            control: vec![1],
+            ..Sources::default()
+        },
         enable_on_start: true,
         start_timeout_s: 30.0,
         max_steps: None,

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use std::time::Duration;
 
 use sbw_bus::BusConfig;
-use sbw_schemas::{Signal, Topic};
+use sbw_schemas::{MAX_PINNED, Signal, SourcePin, Topic};
 
 use crate::error::NodeError;
 
@@ -23,6 +23,84 @@ pub struct NodeHeader {
     pub heartbeat_ms: u64,
     /// The bus.
     pub bus: BusConfig,
+    /// Who may publish on the control path to this node.
+    pub sources: Sources,
+}
+
+/// The source id of the launcher (`sbw run`) on the bus.
+pub const LAUNCHER_SOURCE: u32 = 1000;
+/// The source id `sbw control` publishes with by default (an operator).
+pub const OPERATOR_SOURCE: u32 = 250;
+
+/// Source pinning of a node's control-path subscribers: the `[sources]` table of its config.
+///
+/// ```toml
+/// [sources]
+/// sensor = [1]          # the rig side
+/// command = [2]         # the controller
+/// control = [7]         # besides the launcher (1000), `sbw control` (250) and the rig side
+/// ```
+///
+/// An empty `sensor` or `command` list locks onto the first source heard (configure them on a
+/// bench). The control topic admits the launcher, the operator, the rig side of `sensor` (it
+/// stops a run at its end) and the sources of `control`.
+#[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Sources {
+    /// Publishers of `sbw/<rig>/sensor` (the rig side).
+    pub sensor: Vec<u32>,
+    /// Publishers of `sbw/<rig>/command` (the controller).
+    pub command: Vec<u32>,
+    /// Publishers of `sbw/<rig>/control` besides the launcher, the operator and the rig side.
+    pub control: Vec<u32>,
+}
+
+impl Sources {
+    /// The pin of a subscriber of `signal`: the list given, or the first source heard; the
+    /// control topic admits the launcher and the operator too. Other topics are not pinned.
+    pub fn pin(&self, signal: Signal) -> SourcePin {
+        let ids: Vec<u32> = match signal {
+            Signal::Sensor => self.sensor.clone(),
+            Signal::Command => self.command.clone(),
+            Signal::Control => [LAUNCHER_SOURCE, OPERATOR_SOURCE]
+                .iter()
+                .chain(&self.sensor)
+                .chain(&self.control)
+                .copied()
+                .collect(),
+            _ => return SourcePin::ANY,
+        };
+        if ids.is_empty() {
+            return SourcePin::first();
+        }
+        let mut ids = ids;
+        ids.sort_unstable();
+        ids.dedup();
+        ids.truncate(MAX_PINNED);
+        SourcePin::only(&ids).unwrap_or(SourcePin::first())
+    }
+
+    /// Rejects lists longer than the pin can hold.
+    pub fn validate(&self) -> Result<(), NodeError> {
+        for (field, list, room) in [
+            ("sources.sensor", &self.sensor, MAX_PINNED),
+            ("sources.command", &self.command, MAX_PINNED),
+            (
+                "sources.control",
+                &self.control,
+                MAX_PINNED - 2 - self.sensor.len().min(6),
+            ),
+        ] {
+            if list.len() > room {
+                return Err(NodeError::config(
+                    field,
+                    format!("{list:?}"),
+                    format!("at most {room} source ids"),
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Largest heartbeat period (ms): a status slower than a minute tells a supervisor nothing.
@@ -45,7 +123,17 @@ impl NodeHeader {
         self.bus
             .validate()
             .map_err(|e| NodeError::config("bus", "…", e))?;
-        Ok(())
+        self.sources.validate()
+    }
+
+    /// A subscriber of `signal` on `bus`, pinned to this node's sources on the control path.
+    pub fn subscriber<T: sbw_schemas::Message>(
+        &self,
+        bus: &sbw_bus::Bus,
+    ) -> Result<sbw_bus::Subscriber<T>, NodeError> {
+        let mut sub = bus.subscriber::<T>(&self.topic(T::SIGNAL)?)?;
+        sub.pin(self.sources.pin(T::SIGNAL));
+        Ok(sub)
     }
 
     /// The topic `sbw/<rig>/<signal>`.

@@ -18,7 +18,7 @@ pub mod signals;
 pub mod status;
 
 pub use error::NodeError;
-pub use header::{NodeHeader, Start, StartPolicy};
+pub use header::{LAUNCHER_SOURCE, NodeHeader, OPERATOR_SOURCE, Sources, Start, StartPolicy};
 pub use node::{Ctx, Exit, Flow, Node, POLL, Runtime, addressed};
 pub use rig::{LoopSummary, Pacing, RigLoop, RigLoopConfig, RigSide};
 pub use sbw_stats::{LatencyStats, Timing};

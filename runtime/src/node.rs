@@ -21,7 +21,7 @@
 use std::time::{Duration, Instant};
 
 use sbw_bus::{Bus, Subscriber};
-use sbw_schemas::{Control, ControlCommand, NodeRole, NodeState, NodeStatus, Signal, Topic};
+use sbw_schemas::{Control, ControlCommand, NodeRole, NodeState, NodeStatus, Topic};
 
 use crate::error::NodeError;
 use crate::header::{NodeHeader, Start, StartPolicy};
@@ -143,6 +143,9 @@ pub struct Runtime {
     status: StatusReporter,
     control: Subscriber<Control>,
     stop: StopFlag,
+    /// FOREIGN frames counted at the last status, and when their count last grew.
+    foreign: u64,
+    foreign_at: Option<Instant>,
 }
 
 impl Runtime {
@@ -150,7 +153,7 @@ impl Runtime {
     pub fn open(header: &NodeHeader, role: NodeRole, stop: StopFlag) -> Result<Self, NodeError> {
         header.validate()?;
         let bus = Bus::new(&header.bus, header.node_id)?;
-        let control = bus.subscriber::<Control>(&header.topic(Signal::Control)?)?;
+        let control = header.subscriber::<Control>(&bus)?;
         let status =
             StatusReporter::new(&bus, &header.rig, &header.name, role, header.heartbeat())?;
         Ok(Self {
@@ -159,6 +162,8 @@ impl Runtime {
             status,
             control,
             stop,
+            foreign: 0,
+            foreign_at: None,
         })
     }
 
@@ -257,13 +262,48 @@ impl Runtime {
         sim_time_ns: u64,
     ) -> Result<(), NodeError> {
         let now = Instant::now();
-        if state != self.status.state() || self.status.due(now) {
+        let shown = self.shown(state);
+        if shown != self.status.state() || self.status.due(now) {
             node.status(self.status.status_mut());
             self.add_control_counters();
-            self.status.status_mut().state = state;
+            self.watch_foreign(now);
+            self.status.status_mut().state = self.shown(state);
             self.status.publish(now, sim_time_ns)?;
         }
         Ok(())
+    }
+
+    /// The state to report: a running node that refuses frames of a second publisher on its
+    /// control path reports Degraded while they keep coming.
+    fn shown(&self, state: NodeState) -> NodeState {
+        match (state, self.foreign_at) {
+            (NodeState::Running, Some(_)) => NodeState::Degraded,
+            _ => state,
+        }
+    }
+
+    /// Notes FOREIGN frames since the last status (a second live publisher on a control-path
+    /// topic): a log line when they start and when they stop.
+    fn watch_foreign(&mut self, now: Instant) {
+        let foreign = self.status.status().e2e.foreign;
+        if foreign > self.foreign {
+            if self.foreign_at.is_none() {
+                tracing::warn!(
+                    node = %self.header.name,
+                    refused = foreign - self.foreign,
+                    "frames from a source this node is not pinned to (a second publisher on a \
+                     control-path topic, or one masquerading as a peer): refused; Degraded"
+                );
+            }
+            self.foreign = foreign;
+            self.foreign_at = Some(now);
+        } else if self
+            .foreign_at
+            .is_some_and(|at| now.saturating_duration_since(at) > 2 * self.header.heartbeat())
+        {
+            tracing::info!(node = %self.header.name, "no more foreign frames");
+            self.foreign_at = None;
+        }
     }
 
     fn add_control_counters(&mut self) {

@@ -188,7 +188,7 @@ impl<R: RigSide> RigLoop<R> {
         bus: &sbw_bus::Bus,
         header: &crate::NodeHeader,
     ) -> Result<Self, NodeError> {
-        let command = bus.subscriber::<ActuatorCommand>(&header.topic(Signal::Command)?)?;
+        let command = header.subscriber::<ActuatorCommand>(bus)?;
         let sensor = bus.publisher::<SensorSample>(&header.topic(Signal::Sensor)?)?;
         let control = match config.stop_rig_at_end {
             true => Some(bus.publisher::<Control>(&header.topic(Signal::Control)?)?),

@@ -82,7 +82,8 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
         transport: TransportKind::Iceoryx2,
         ..Default::default()
     };
-    let bus = Bus::new(&bc, 900).unwrap();
+    // This test plays the launcher: the bridge admits its source on the control topic.
+    let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
     let mut st_bridge = bus
         .subscriber::<NodeStatus>(&Topic::status(&rig, "bridge").unwrap())
         .unwrap();

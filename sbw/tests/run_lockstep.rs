@@ -41,6 +41,17 @@ fn sbw_run(
     let (st, report) = run_to_end(r, "sbw report", LONG);
     assert!(st.success(), "sbw report failed: {st}");
     let run = metrics_json(&stdout);
+    // The run's recording object: written per topic, nothing lost.
+    let recording = recording_json(&stdout);
+    assert_eq!(recording["complete"], true, "{recording}");
+    for topic in ["sensor", "command", "telemetry"] {
+        let t = &recording["topics"][topic];
+        assert_eq!(t["lost"], 0, "{topic}: {recording}");
+        assert!(
+            t["written"].as_u64().unwrap_or(0) > 0,
+            "{topic}: {recording}"
+        );
+    }
     assert_eq!(
         metrics_json(&report),
         run,

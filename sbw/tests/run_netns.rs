@@ -47,7 +47,7 @@ fn node_config(
     extra: &str,
 ) -> String {
     format!(
-        "name = \"{name}\"\nrig = \"{rig}\"\nnode_id = {id}\nscenario = \"{}\"\n[bus]\ntransport = \"zenoh\"\n[bus.zenoh]\nmulticast_scouting = false\n{zenoh}\n{extra}",
+        "name = \"{name}\"\nrig = \"{rig}\"\nnode_id = {id}\nscenario = \"{}\"\n[sources]\nsensor = [1]\ncommand = [2]\n[bus]\ntransport = \"zenoh\"\n[bus.zenoh]\nmulticast_scouting = false\n{zenoh}\n{extra}",
         scenario.display()
     )
 }

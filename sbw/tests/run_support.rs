@@ -123,12 +123,21 @@ pub fn short_scenario(dir: &Path) -> PathBuf {
     sbw_bench::short_scenario(dir, 1e-4, 20_000).expect("short scenario")
 }
 
-/// The `--json` object without `wall_s`.
+/// The `--json` object without `wall_s` (and without `sbw run`'s `recording`).
 pub fn metrics_json(stdout: &str) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_str(stdout.trim())
         .unwrap_or_else(|e| panic!("not one JSON object ({e}): {stdout:?}"));
-    v.as_object_mut().expect("object").remove("wall_s");
+    let o = v.as_object_mut().expect("object");
+    o.remove("wall_s");
+    o.remove("recording");
     v
+}
+
+/// The `recording` object of `sbw run --json`.
+pub fn recording_json(stdout: &str) -> serde_json::Value {
+    let v: serde_json::Value = serde_json::from_str(stdout.trim())
+        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {stdout:?}"));
+    v["recording"].clone()
 }
 
 /// `sbw sim SCENARIO --json` without wall_s.

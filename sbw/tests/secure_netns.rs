@@ -716,7 +716,9 @@ fn node_config(
         bus,
     })
     .unwrap();
-    format!("{head}\n{extra}")
+    // The rig side is the plant (1) or the bridge (10), the controller is 2.
+    let sources = "[sources]\nsensor = [1, 10]\ncommand = [2]\n";
+    format!("{head}\n{sources}{extra}")
 }
 
 /// What a node killed by SIGILL / SIGSEGV most likely hit.

@@ -15,7 +15,7 @@ Use it with the Zenoh Python binding, for example:
 
 import struct
 
-SCHEMA_VERSION = 2
+SCHEMA_VERSION = 3
 HEADER = struct.Struct("<BBHIIQQI")  # 32 bytes
 assert HEADER.size == 32
 THETA_CAPACITY = 16
@@ -109,6 +109,7 @@ MESSAGES = {
         ("e2e_stale", "u64"),
         ("e2e_wrong_version", "u64"),
         ("e2e_lost", "u64"),
+        ("e2e_foreign", "u64"),
         ("deadline_misses", "u64"),
         ("late", "u64"),
         ("timeouts", "u64"),
@@ -256,7 +257,7 @@ GOLDEN = [
     ("status", "NodeStatus",
      dict(role=1, state=2, heartbeat=7, uptime_ms=1234, published=5000, e2e_ok=4999,
           e2e_repeated=0, e2e_wrong_sequence=0, e2e_corrupt=3, e2e_stale=0,
-          e2e_wrong_version=0, e2e_lost=1, deadline_misses=0, late=2, timeouts=4,
+          e2e_wrong_version=0, e2e_lost=1, e2e_foreign=2, deadline_misses=0, late=2, timeouts=4,
           iv_torque_limited=0, iv_slew_limited=1, iv_soft_limit_blocked=2, iv_no_angle=0,
           iv_watchdog_zero=4, iv_watchdog_disable=5, iv_estops=0, iv_drive_faults=7,
           iv_enable_refused=8, iv_rejected_non_finite=0, iv_rejected_stale=10,

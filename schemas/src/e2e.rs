@@ -11,6 +11,11 @@
 //!    otherwise → WRONG_SEQUENCE;
 //! 6. age `now − mono_time_ns` > `max_age_ns` → STALE.
 //!
+//! Before the sequence check, a checker pinned to its peers ([`SourcePin`]) classifies an
+//! intact frame of any other source as FOREIGN: a second publisher on a control-path topic, or
+//! one masquerading as a peer with a valid header, CRC and data id, never reaches a law. Such a
+//! frame touches no per-source state.
+//!
 //! Deviations from profile 4, chosen for a control loop and documented in WIRE.md:
 //! - A counter that goes *backwards* (Δ ≥ 2³¹ in wrapping arithmetic: a reordered or replayed
 //!   frame) is WRONG_SEQUENCE and does **not** move the state, so a late duplicate can never be
@@ -48,6 +53,8 @@ pub enum E2eStatus {
     Stale,
     /// Intact but of another schema version.
     WrongVersion,
+    /// Intact, but from a source the receiver is not pinned to.
+    Foreign,
 }
 
 impl E2eStatus {
@@ -60,6 +67,7 @@ impl E2eStatus {
             E2eStatus::Corrupt => "CORRUPT",
             E2eStatus::Stale => "STALE",
             E2eStatus::WrongVersion => "WRONG_VERSION",
+            E2eStatus::Foreign => "FOREIGN",
         }
     }
 }
@@ -133,6 +141,75 @@ impl E2eConfig {
             return Err(E2eConfigError::MaxAge);
         }
         Ok(())
+    }
+}
+
+/// Most sources a [`SourcePin`] lists.
+pub const MAX_PINNED: usize = 8;
+
+/// A pin list longer than [`MAX_PINNED`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+#[error("{len} pinned sources: at most {MAX_PINNED}")]
+pub struct PinError {
+    /// How many were given.
+    pub len: usize,
+}
+
+/// Which sources a checker admits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SourcePin {
+    ids: [u32; MAX_PINNED],
+    len: u8,
+    lock_first: bool,
+}
+
+impl SourcePin {
+    /// Every source (no pinning).
+    pub const ANY: SourcePin = SourcePin {
+        ids: [0; MAX_PINNED],
+        len: 0,
+        lock_first: false,
+    };
+
+    /// Exactly these sources (at most [`MAX_PINNED`]; an empty list admits none).
+    pub fn only(ids: &[u32]) -> Result<SourcePin, PinError> {
+        if ids.len() > MAX_PINNED {
+            return Err(PinError { len: ids.len() });
+        }
+        let mut pin = SourcePin::ANY;
+        pin.ids[..ids.len()].copy_from_slice(ids);
+        pin.len = ids.len() as u8;
+        pin.lock_first = false;
+        Ok(pin)
+    }
+
+    /// The source of the first intact frame, then only that one.
+    pub const fn first() -> SourcePin {
+        SourcePin {
+            ids: [0; MAX_PINNED],
+            len: 0,
+            lock_first: true,
+        }
+    }
+
+    /// Whether this pin admits every source.
+    pub fn is_any(&self) -> bool {
+        self.len == 0 && !self.lock_first
+    }
+
+    /// The sources admitted so far (empty: any, or not locked yet).
+    pub fn sources(&self) -> &[u32] {
+        &self.ids[..usize::from(self.len)]
+    }
+
+    /// Whether a frame of `source` is admitted (locking onto it when waiting for the first).
+    fn admits(&mut self, source: u32) -> bool {
+        if self.lock_first && self.len == 0 {
+            self.ids[0] = source;
+            self.len = 1;
+            return true;
+        }
+        self.is_any() || self.sources().contains(&source)
     }
 }
 
@@ -210,6 +287,7 @@ impl<T> Checked<T> {
 pub struct E2eChecker {
     signal: Signal,
     config: E2eConfig,
+    pin: SourcePin,
     sources: [SourceState; MAX_SOURCES],
     tick: u64,
     counters: E2eCounters,
@@ -227,6 +305,7 @@ impl E2eChecker {
         E2eChecker {
             signal,
             config,
+            pin: SourcePin::ANY,
             sources: [SourceState::default(); MAX_SOURCES],
             tick: 0,
             counters: E2eCounters::default(),
@@ -243,6 +322,16 @@ impl E2eChecker {
         &self.counters
     }
 
+    /// Admits frames of the sources of `pin` only; the others are FOREIGN.
+    pub fn pin(&mut self, pin: SourcePin) {
+        self.pin = pin;
+    }
+
+    /// The sources admitted.
+    pub fn pinned(&self) -> &SourcePin {
+        &self.pin
+    }
+
     /// Forgets every source (counts are kept).
     pub fn reset_sources(&mut self) {
         self.sources = [SourceState::default(); MAX_SOURCES];
@@ -256,6 +345,9 @@ impl E2eChecker {
             Ok(v) => v,
             Err(e) => return self.reject(&e, bytes),
         };
+        if !self.pin.admits(header.source) {
+            return self.foreign(header);
+        }
         let message = match decode_body::<M>(body) {
             Ok(m) => m,
             Err(e) => return self.reject(&e, bytes),
@@ -276,12 +368,25 @@ impl E2eChecker {
             Ok((h, _)) => h,
             Err(e) => return self.reject(&e, bytes),
         };
+        if !self.pin.admits(header.source) {
+            return self.foreign(header);
+        }
         let (status, lost) = self.sequence_and_age(&header, now_mono_ns);
         Checked {
             status,
             lost,
             header: Some(header),
             message: Some(()),
+        }
+    }
+
+    fn foreign<T>(&mut self, header: Header) -> Checked<T> {
+        self.count(E2eStatus::Foreign, 0);
+        Checked {
+            status: E2eStatus::Foreign,
+            lost: 0,
+            header: Some(header),
+            message: None,
         }
     }
 
@@ -315,6 +420,7 @@ impl E2eChecker {
             E2eStatus::Corrupt => &mut c.corrupt,
             E2eStatus::Stale => &mut c.stale,
             E2eStatus::WrongVersion => &mut c.wrong_version,
+            E2eStatus::Foreign => &mut c.foreign,
         };
         *slot = slot.saturating_add(1);
         c.lost = c.lost.saturating_add(u64::from(lost));

@@ -25,7 +25,10 @@ mod messages;
 mod theta;
 mod topic;
 
-pub use e2e::{Checked, E2eChecker, E2eConfig, E2eConfigError, E2eStatus, MAX_SOURCES};
+pub use e2e::{
+    Checked, E2eChecker, E2eConfig, E2eConfigError, E2eStatus, MAX_PINNED, MAX_SOURCES, PinError,
+    SourcePin,
+};
 pub use frame::{
     CRC_OFFSET, DecodeError, E2E_CRC, EncodeError, FrameMeta, HEADER_LEN, Header, MAX_FRAME_LEN,
     check_frame, decode, decode_body, encode, frame_crc, split_frame,
@@ -44,5 +47,5 @@ pub use topic::{
 
 /// Version of the body layouts. Bump it whenever any message's fields change.
 /// History: 1 first layout; 2 added `SensorSample::friction_torque`, `NodeStatus::timeouts` and
-/// `NodeStatus::interventions`.
-pub const SCHEMA_VERSION: u8 = 2;
+/// `NodeStatus::interventions`; 3 added `E2eCounters::foreign` (source pinning).
+pub const SCHEMA_VERSION: u8 = 3;

@@ -237,6 +237,9 @@ pub struct E2eCounters {
     pub wrong_version: u64,
     /// Messages missing between two OK ones (sum of counter gaps).
     pub lost: u64,
+    /// FOREIGN: intact frames from a source the receiver is not pinned to (a second publisher
+    /// on the topic, or one masquerading as a peer).
+    pub foreign: u64,
 }
 
 impl E2eCounters {
@@ -249,6 +252,7 @@ impl E2eCounters {
         self.stale = self.stale.saturating_add(other.stale);
         self.wrong_version = self.wrong_version.saturating_add(other.wrong_version);
         self.lost = self.lost.saturating_add(other.lost);
+        self.foreign = self.foreign.saturating_add(other.foreign);
     }
 
     /// Every message that was rejected (all but OK).
@@ -258,10 +262,11 @@ impl E2eCounters {
             .saturating_add(self.corrupt)
             .saturating_add(self.stale)
             .saturating_add(self.wrong_version)
+            .saturating_add(self.foreign)
     }
 }
 
-/// Interventions of a rig-side safety envelope (the bridge's, issue 7): limit counters count
+/// Interventions of a rig-side safety envelope (the bridge's): limit counters count
 /// periods in which a rule changed the output, event counters count transitions. Zero for nodes
 /// without an envelope.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -346,7 +351,7 @@ pub struct NodeStatus {
 impl Message for NodeStatus {
     const SIGNAL: Signal = Signal::Status;
     const MAX_BODY_LEN: usize =
-        ENUM + ENUM + U32 + U64 + U64 + 7 * U64 + U64 + U64 + U64 + 13 * U64;
+        ENUM + ENUM + U32 + U64 + U64 + 8 * U64 + U64 + U64 + U64 + 13 * U64;
 }
 
 /// Commands on `sbw/<rig>/control`.

@@ -87,7 +87,7 @@ fn status() -> impl Strategy<Value = NodeStatus> {
         0..6u8,
         0..8u8,
         any::<u32>(),
-        prop::collection::vec(any::<u64>(), 11),
+        prop::collection::vec(any::<u64>(), 12),
     )
         .prop_map(|(r, s, hb, c)| NodeStatus {
             role: [
@@ -119,6 +119,7 @@ fn status() -> impl Strategy<Value = NodeStatus> {
                 stale: c[6],
                 wrong_version: c[7],
                 lost: c[8],
+                foreign: c[11],
             },
             deadline_misses: c[9],
             late: c[10],
@@ -174,6 +175,7 @@ fn worst_case_sizes_fit_max_body_len() {
             stale: u64::MAX,
             wrong_version: u64::MAX,
             lost: u64::MAX,
+            foreign: u64::MAX,
         },
         deadline_misses: u64::MAX,
         late: u64::MAX,
@@ -438,6 +440,54 @@ fn sources_are_independent_and_evicted_lru() {
         c.check::<NodeStatus>(&frame(&st, &meta(99, 0)), 0).status,
         REP
     );
+}
+
+#[test]
+fn a_pinned_checker_refuses_other_sources_as_foreign() {
+    let sample = |source, seq| frame(&SensorSample::default(), &meta(source, seq));
+    let mut c = E2eChecker::new(Signal::Sensor, E2eConfig::default());
+    c.pin(SourcePin::only(&[7, 9]).unwrap());
+    assert_eq!(c.check::<SensorSample>(&sample(7, 0), 0).status, OK);
+    let foreign = c.check::<SensorSample>(&sample(8, 1), 0);
+    assert_eq!(foreign.status, E2eStatus::Foreign);
+    assert!(
+        foreign.message.is_none(),
+        "a foreign message is never handed out"
+    );
+    assert_eq!(foreign.header.map(|h| h.source), Some(8));
+    // The pinned sources keep their sequence state, untouched by the foreign frame.
+    assert_eq!(c.check::<SensorSample>(&sample(7, 1), 0).status, OK);
+    assert_eq!(c.check::<SensorSample>(&sample(9, 5), 0).status, OK);
+    // A corrupt frame stays CORRUPT whatever its source says.
+    let mut bad = sample(8, 2);
+    bad[40] ^= 1;
+    assert_eq!(c.check::<SensorSample>(&bad, 0).status, E2eStatus::Corrupt);
+    assert_eq!((c.counters().ok, c.counters().foreign), (3, 1));
+    assert_eq!(c.counters().rejected(), 2);
+    assert!(SourcePin::only(&[0; MAX_PINNED + 1]).is_err());
+}
+
+#[test]
+fn a_checker_locked_on_first_admits_that_source_only() {
+    let sample = |source, seq| frame(&SensorSample::default(), &meta(source, seq));
+    let mut c = E2eChecker::new(Signal::Sensor, E2eConfig::default());
+    c.pin(SourcePin::first());
+    assert!(c.pinned().sources().is_empty());
+    assert_eq!(c.check::<SensorSample>(&sample(3, 0), 0).status, OK);
+    assert_eq!(c.pinned().sources(), &[3]);
+    assert_eq!(
+        c.check::<SensorSample>(&sample(4, 1), 0).status,
+        E2eStatus::Foreign
+    );
+    // A restart of the pinned peer (counter back at 0, later in time) is still admitted.
+    let restarted = FrameMeta {
+        source: 3,
+        sequence: 0,
+        sim_time_ns: 0,
+        mono_time_ns: 1 << 40,
+    };
+    let s = frame(&SensorSample::default(), &restarted);
+    assert_eq!(c.check::<SensorSample>(&s, 0).status, OK);
 }
 
 #[test]

@@ -8,7 +8,7 @@ use sbw_bridge::modbus::{ModbusConfig, ModbusStats};
 use sbw_bridge::regmap::RegisterMap;
 use sbw_bridge::rig::{HwCounters, RigConfig};
 use sbw_bus::BusConfig;
-use sbw_runtime::{NodeError, NodeHeader, StartPolicy};
+use sbw_runtime::{NodeError, NodeHeader, Sources, StartPolicy};
 use sbw_stats::Timing;
 use serde::{Deserialize, Serialize};
 
@@ -54,6 +54,9 @@ pub struct BridgeNodeConfig {
     /// The bus.
     #[serde(default)]
     pub bus: BusConfig,
+    /// Who may publish on this node's control-path topics (source pinning).
+    #[serde(default)]
+    pub sources: Sources,
     /// Where to write the report (JSON; relative to this file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub result: Option<PathBuf>,
@@ -142,6 +145,7 @@ impl BridgeNodeConfig {
             node_id: self.node_id,
             heartbeat_ms: self.heartbeat_ms,
             bus: self.bus.clone(),
+            sources: self.sources.clone(),
         }
     }
 }

@@ -258,7 +258,10 @@ fn run_rig<D: Drive, S: AngleSensor>(
     stop: &StopFlag,
     scoring: Option<Scoring>,
 ) -> Result<BridgeRun, NodeError> {
-    let mut runtime = Runtime::open(&config.header(), NodeRole::Bridge, stop.clone())?;
+    let mut header = config.header();
+    // A bench runs on the clock: its control path never waits for a slow subscriber.
+    header.bus.realtime = true;
+    let mut runtime = Runtime::open(&header, NodeRole::Bridge, stop.clone())?;
     let side = BridgeRig {
         rig,
         origin: Instant::now(),

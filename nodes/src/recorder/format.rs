@@ -162,7 +162,7 @@ impl Recordable for Control {
 
 impl Recordable for NodeStatus {
     const SCHEMA_NAME: &'static str = "sbw.NodeStatus";
-    const PROPERTIES: &'static str = r#""role":{"enum":["Plant","Controller","Recorder","Bridge","Launcher","Other"]},"state":{"enum":["Starting","Ready","Running","Degraded","SafeState","Stopping","Stopped","Fault"]},"heartbeat":{"type":"integer"},"uptime_ms":{"type":"integer"},"published":{"type":"integer"},"e2e":{"type":"object","properties":{"ok":{"type":"integer"},"repeated":{"type":"integer"},"wrong_sequence":{"type":"integer"},"corrupt":{"type":"integer"},"stale":{"type":"integer"},"wrong_version":{"type":"integer"},"lost":{"type":"integer"}}},"deadline_misses":{"type":"integer"},"late":{"type":"integer"},"timeouts":{"type":"integer"},"interventions":{"type":"object","properties":{"torque_limited":{"type":"integer"},"slew_limited":{"type":"integer"},"soft_limit_blocked":{"type":"integer"},"no_angle":{"type":"integer"},"watchdog_zero":{"type":"integer"},"watchdog_disable":{"type":"integer"},"estops":{"type":"integer"},"drive_faults":{"type":"integer"},"enable_refused":{"type":"integer"},"rejected_non_finite":{"type":"integer"},"rejected_stale":{"type":"integer"},"ignored_not_armed":{"type":"integer"},"controller_safe_requests":{"type":"integer"}}}"#;
+    const PROPERTIES: &'static str = r#""role":{"enum":["Plant","Controller","Recorder","Bridge","Launcher","Other"]},"state":{"enum":["Starting","Ready","Running","Degraded","SafeState","Stopping","Stopped","Fault"]},"heartbeat":{"type":"integer"},"uptime_ms":{"type":"integer"},"published":{"type":"integer"},"e2e":{"type":"object","properties":{"ok":{"type":"integer"},"repeated":{"type":"integer"},"wrong_sequence":{"type":"integer"},"corrupt":{"type":"integer"},"stale":{"type":"integer"},"wrong_version":{"type":"integer"},"lost":{"type":"integer"},"foreign":{"type":"integer"}}},"deadline_misses":{"type":"integer"},"late":{"type":"integer"},"timeouts":{"type":"integer"},"interventions":{"type":"object","properties":{"torque_limited":{"type":"integer"},"slew_limited":{"type":"integer"},"soft_limit_blocked":{"type":"integer"},"no_angle":{"type":"integer"},"watchdog_zero":{"type":"integer"},"watchdog_disable":{"type":"integer"},"estops":{"type":"integer"},"drive_faults":{"type":"integer"},"enable_refused":{"type":"integer"},"rejected_non_finite":{"type":"integer"},"rejected_stale":{"type":"integer"},"ignored_not_armed":{"type":"integer"},"controller_safe_requests":{"type":"integer"}}}"#;
     const CSV_COLUMNS: &'static str = "role,state,heartbeat,uptime_ms,published,e2e_ok,e2e_rejected,e2e_lost,deadline_misses,late,timeouts,interventions";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(
@@ -190,6 +190,54 @@ pub fn csv_path(mcap: &Path, signal: &str) -> PathBuf {
         .file_stem()
         .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
     mcap.with_file_name(format!("{stem}-{signal}.csv"))
+}
+
+/// What a recording holds and what it lost, per topic (the recorder's `report` file, the
+/// `recording` object of `sbw run --json`).
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct RecordingSummary {
+    /// The MCAP file.
+    pub file: PathBuf,
+    /// The recorder closed the file normally (it did not fail).
+    pub complete: bool,
+    /// Per topic (sensor, command, reference, telemetry, control).
+    pub topics: std::collections::BTreeMap<String, TopicSummary>,
+}
+
+/// One topic of a [`RecordingSummary`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TopicSummary {
+    /// Frames written.
+    pub written: u64,
+    /// Frames missing between written ones (sequence gaps): lost on the way.
+    pub lost: u64,
+    /// Frames refused by the end-to-end checks (damaged, repeated, out of order, stale).
+    pub rejected: u64,
+    /// Frames of a source the loop's nodes do not admit (a second publisher), not recorded.
+    pub foreign: u64,
+}
+
+impl RecordingSummary {
+    /// Frames lost on every topic together.
+    pub fn lost(&self) -> u64 {
+        self.topics.values().map(|t| t.lost).sum()
+    }
+
+    /// "N frames lost (sensor a, command b)": one line for a person.
+    pub fn loss_line(&self) -> String {
+        let parts: Vec<String> = self
+            .topics
+            .iter()
+            .filter(|(_, t)| t.lost > 0)
+            .map(|(n, t)| format!("{n} {}", t.lost))
+            .collect();
+        format!(
+            "{} frames lost on the bus before they reached the recorder ({}): a full queue of a \
+             realtime publisher or a subscriber buffer overflow",
+            self.lost(),
+            parts.join(", ")
+        )
+    }
 }
 
 /// Key of the metadata record.

@@ -32,7 +32,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use sbw_bus::{Bus, Subscriber, monotonic_ns};
-use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Start, StopFlag};
+use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Sources, Start, StopFlag};
 use sbw_schemas::{
     ActuatorCommand, Control, ControlCommand, ControllerTelemetry, E2eCounters, Header, Message,
     NodeRole, NodeStatus, ReferenceSample, SensorSample, Signal, Topic,
@@ -40,7 +40,9 @@ use sbw_schemas::{
 
 pub mod format;
 
-pub use format::{Envelope, HeaderJson, METADATA_NAME, Recordable, csv_path};
+pub use format::{
+    Envelope, HeaderJson, METADATA_NAME, Recordable, RecordingSummary, TopicSummary, csv_path,
+};
 
 use crate::NodeConfig;
 
@@ -158,9 +160,12 @@ enum Frame {
     Control(Framed<Control>),
     /// Status of node `.0` (index into `recorder.nodes`).
     Status(usize, Framed<NodeStatus>),
-    /// E2E counts over the data topics so far.
-    Counters(E2eCounters),
+    /// E2E counts of the data and control topics so far, in [`TOPICS`] order.
+    Counters([E2eCounters; 5]),
 }
+
+/// The data and control topics, in the order of their counters.
+const TOPICS: [&str; 5] = ["sensor", "command", "reference", "telemetry", "control"];
 
 /// The subscribers, owned by the reader thread.
 #[derive(Debug)]
@@ -199,14 +204,14 @@ fn pump<T: Message>(
 }
 
 impl Readers {
-    fn counters(&self) -> E2eCounters {
-        let mut e2e = E2eCounters::default();
-        e2e.add(self.sensor.counters());
-        e2e.add(self.command.counters());
-        e2e.add(self.telemetry.counters());
-        e2e.add(self.reference.counters());
-        e2e.add(self.control.counters());
-        e2e
+    fn counters(&self) -> [E2eCounters; 5] {
+        [
+            *self.sensor.counters(),
+            *self.command.counters(),
+            *self.reference.counters(),
+            *self.telemetry.counters(),
+            *self.control.counters(),
+        ]
     }
 
     fn pass(&mut self, tx: &SyncSender<Frame>) -> Result<u64> {
@@ -225,7 +230,7 @@ impl Readers {
     /// until `quit`; then one last pass.
     fn run(mut self, tx: SyncSender<Frame>, quit: &AtomicBool) -> Result<()> {
         let mut reported = Instant::now();
-        let mut last = E2eCounters::default();
+        let mut last = [E2eCounters::default(); 5];
         while !quit.load(Ordering::Relaxed) {
             let n = self.pass(&tx)?;
             if n == 0 {
@@ -267,7 +272,7 @@ struct Channels {
     telemetry: Channel,
     control: Channel,
     statuses: Vec<Channel>,
-    e2e: E2eCounters,
+    e2e: [E2eCounters; 5],
 }
 
 impl Channels {
@@ -299,6 +304,45 @@ impl Channels {
         Ok(true)
     }
 
+    /// The E2E counts of every data and control topic, summed.
+    fn e2e_total(&self) -> E2eCounters {
+        let mut sum = E2eCounters::default();
+        for c in &self.e2e {
+            sum.add(c);
+        }
+        sum
+    }
+
+    /// What was written and lost per topic.
+    fn summary(&self, file: &std::path::Path, complete: bool) -> RecordingSummary {
+        let written = [
+            self.sensor.recorded,
+            self.command.recorded,
+            self.reference.recorded,
+            self.telemetry.recorded,
+            self.control.recorded,
+        ];
+        let topics = TOPICS
+            .iter()
+            .zip(written)
+            .zip(&self.e2e)
+            .map(|((name, written), e)| {
+                let t = TopicSummary {
+                    written,
+                    lost: e.lost,
+                    rejected: e.rejected() - e.foreign,
+                    foreign: e.foreign,
+                };
+                ((*name).to_owned(), t)
+            })
+            .collect();
+        RecordingSummary {
+            file: file.to_owned(),
+            complete,
+            topics,
+        }
+    }
+
     fn recorded(&self) -> u64 {
         self.sensor.recorded
             + self.command.recorded
@@ -324,15 +368,6 @@ impl Channels {
     }
 }
 
-/// What the recorder wrote.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct RecordingReport {
-    /// Frames written (data and control topics).
-    pub recorded: u64,
-    /// End-to-end counts of the data and control topics.
-    pub e2e: E2eCounters,
-}
-
 /// The recorder node: the writer's side (this thread) and the reader thread it feeds on.
 pub struct RecorderNode {
     writer: Option<mcap::Writer<BufWriter<File>>>,
@@ -345,6 +380,7 @@ pub struct RecorderNode {
     last_frame: Instant,
     linger: Duration,
     output: PathBuf,
+    report: Option<PathBuf>,
 }
 
 impl std::fmt::Debug for RecorderNode {
@@ -381,16 +417,21 @@ impl RecorderNode {
         for n in &rc.nodes {
             status_topics.push(Topic::status(&cfg.rig, n)?);
         }
+        // Every topic keeps every frame (a full queue holds the delivery rather than dropping
+        // the oldest frame: in lockstep nothing is lost, whatever else is on the bus), and the
+        // loop's topics are pinned to its nodes, as every control-path subscriber is: the
+        // recording holds the loop, not what a second publisher put beside it (counted).
+        let s = &cfg.sources;
         let readers = Readers {
-            sensor: bus.subscriber(&ts)?,
-            command: bus.subscriber(&tc)?,
-            reference: bus.subscriber(&tr)?,
-            telemetry: bus.subscriber(&tt)?,
-            control: bus.subscriber(&tl)?,
+            sensor: witness(bus, &ts, s)?,
+            command: witness(bus, &tc, s)?,
+            reference: witness(bus, &tr, s)?,
+            telemetry: witness(bus, &tt, s)?,
+            control: witness(bus, &tl, s)?,
             statuses: status_topics
                 .iter()
-                .map(|t| bus.subscriber::<NodeStatus>(t))
-                .collect::<Result<_, _>>()?,
+                .map(|t| witness(bus, t, s))
+                .collect::<Result<_>>()?,
         };
         let w = &mut writer;
         let channels = Channels {
@@ -405,7 +446,7 @@ impl RecorderNode {
                 .zip(&status_topics)
                 .map(|(n, t)| Channel::open::<NodeStatus>(w, t, csv(&format!("status-{n}"))))
                 .collect::<Result<_>>()?,
-            e2e: E2eCounters::default(),
+            e2e: [E2eCounters::default(); 5],
         };
         let (tx, rx) = sync_channel::<Frame>(rc.buffer);
         let quit = Arc::new(AtomicBool::new(false));
@@ -426,6 +467,7 @@ impl RecorderNode {
             last_frame: Instant::now(),
             linger: Duration::from_millis(rc.linger_ms),
             output: rc.output.clone(),
+            report: rc.report.clone(),
         })
     }
 
@@ -500,6 +542,13 @@ impl RecorderNode {
     }
 }
 
+/// A recorder's subscriber: lossless, and pinned on the control path.
+fn witness<T: Message>(bus: &Bus, topic: &Topic, sources: &Sources) -> Result<Subscriber<T>> {
+    let mut s = bus.lossless_subscriber::<T>(topic, sbw_bus::WaitStrategy::Block)?;
+    s.pin(sources.pin(topic.signal()));
+    Ok(s)
+}
+
 /// The MCAP file of `cfg` with its metadata record.
 fn create_file(cfg: &NodeConfig) -> Result<mcap::Writer<BufWriter<File>>> {
     let rc = &cfg.recorder;
@@ -530,7 +579,7 @@ fn create_file(cfg: &NodeConfig) -> Result<mcap::Writer<BufWriter<File>>> {
 }
 
 impl Node for RecorderNode {
-    type Report = RecordingReport;
+    type Report = RecordingSummary;
 
     fn step(&mut self, ctx: &mut Ctx<'_>) -> Result<Flow, NodeError> {
         if !self.drain_until(ctx.until())? {
@@ -558,10 +607,10 @@ impl Node for RecorderNode {
 
     fn status(&self, status: &mut NodeStatus) {
         status.published = self.channels.recorded();
-        status.e2e = self.channels.e2e;
+        status.e2e = self.channels.e2e_total();
     }
 
-    fn finish(&mut self, _ctx: &mut Ctx<'_>, exit: Exit) -> Result<RecordingReport, NodeError> {
+    fn finish(&mut self, _ctx: &mut Ctx<'_>, exit: Exit) -> Result<RecordingSummary, NodeError> {
         if exit == Exit::Stopped {
             // A signal: frames of other topics may still be in flight; linger for them.
             self.stopping.get_or_insert_with(Instant::now);
@@ -570,26 +619,23 @@ impl Node for RecorderNode {
             {}
         }
         self.close()?;
-        let ch = &self.channels;
+        let summary = self.channels.summary(&self.output, exit != Exit::Failed);
+        let e2e = self.channels.e2e_total();
         tracing::info!(
             file = %self.output.display(),
-            sensor = ch.sensor.recorded,
-            command = ch.command.recorded,
-            telemetry = ch.telemetry.recorded,
-            rejected = ch.e2e.rejected(),
-            lost = ch.e2e.lost,
+            recorded = self.channels.recorded(),
+            rejected = e2e.rejected(),
+            lost = e2e.lost,
             "recording finished"
         );
-        if ch.e2e.lost > 0 {
-            eprintln!(
-                "recorder: {} frames lost on the bus before they reached the recorder (subscriber buffer overflow or publisher gave up); see iceoryx2.lossless",
-                ch.e2e.lost
-            );
+        if e2e.lost > 0 {
+            eprintln!("recorder: {}", summary.loss_line());
         }
-        Ok(RecordingReport {
-            recorded: ch.recorded(),
-            e2e: ch.e2e,
-        })
+        if let Some(path) = &self.report {
+            crate::plant::write_result(path, &summary)
+                .map_err(|e| NodeError::node(format!("{e:#}")))?;
+        }
+        Ok(summary)
     }
 }
 

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use anyhow::Result;
 use sbw_bus::TransportKind;
 use sbw_launch::{DEFAULT_MANIFEST, LaunchOptions, Manifest, run_graph};
+use sbw_nodes::recorder::RecordingSummary;
 use sbw_nodes::{EXIT_DIVERGED, PlantMode};
 use sbw_runtime::StopFlag;
 use sbw_sim::ControllerKind;
@@ -49,6 +50,10 @@ pub struct Args {
     pub no_recorder: bool,
 }
 
+/// Exit status of a lockstep run whose recording lost frames (a lockstep recording loses
+/// nothing; a realtime one may, and says so in its `recording` object and on stderr).
+const EXIT_RECORDING_INCOMPLETE: u8 = 4;
+
 /// Runs `sbw run`.
 pub fn run(a: Args) -> Result<ExitCode> {
     let manifest = a
@@ -68,40 +73,23 @@ pub fn run(a: Args) -> Result<ExitCode> {
         max_steps: None,
         progress: !a.json,
     };
-    let o = &o;
     let m = Manifest::load(&manifest)?;
     let stop = StopFlag::install()?;
-    let outcome = run_graph(&m, o, &stop)?;
+    let outcome = run_graph(&m, &o, &stop)?;
     let result = outcome.plant.to_run_result();
-    if let Some(rec) = &outcome.recording {
-        tracing::info!(file = %rec.display(), "recording");
-        if !json {
-            eprintln!("recording: {}", rec.display());
-        }
-    }
     // The bridge's figures (Modbus times, interventions) when the rig side was a bridge.
     let bridge = sbw_launch::hil::bridge_lines(&outcome.run_dir.join("plant-result.json"));
     let _ = std::fs::remove_dir_all(&outcome.run_dir);
-    let mut stdout = std::io::stdout().lock();
+    let recording = outcome.recordings.first();
+    report_recording(recording, json);
     if json {
-        serde_json::to_writer(&mut stdout, &SimJson::of(&result))?;
+        let mut v = serde_json::to_value(SimJson::of(&result))?;
+        v["recording"] = serde_json::to_value(recording)?;
+        let mut stdout = std::io::stdout().lock();
+        serde_json::to_writer(&mut stdout, &v)?;
         writeln!(stdout)?;
     } else {
-        write!(stdout, "{}", metrics_table(&result))?;
-        if let Some(rt) = &outcome.plant.realtime {
-            writeln!(
-                stdout,
-                "realtime {:.0} Hz: {} deadline misses ({} overruns), {} late commands, jitter p99 {:.1} µs",
-                rt.rate_hz, rt.deadline_misses, rt.overruns, rt.late, rt.jitter.p99_us
-            )?;
-        }
-        if !bridge.is_empty() {
-            write!(stdout, "{bridge}")?;
-            let what = "measured angle, emulated bench";
-            if let Some(t) = sbw_studies::paper::paper_comparison(&result, what) {
-                write!(stdout, "{t}")?;
-            }
-        }
+        print_table(&outcome, &result, &bridge)?;
     }
     if outcome.plant.interrupted {
         return Ok(ExitCode::from(130));
@@ -109,5 +97,51 @@ pub fn run(a: Args) -> Result<ExitCode> {
     if result.diverged.is_some() {
         return Ok(ExitCode::from(EXIT_DIVERGED));
     }
+    let lockstep = outcome.plant.mode == PlantMode::Lockstep;
+    if lockstep && recording.is_some_and(|r| r.lost() > 0) {
+        return Ok(ExitCode::from(EXIT_RECORDING_INCOMPLETE));
+    }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Where the recording is, and what it lost.
+fn report_recording(recording: Option<&RecordingSummary>, json: bool) {
+    let Some(r) = recording else {
+        return;
+    };
+    tracing::info!(file = %r.file.display(), "recording");
+    if !json {
+        eprintln!("recording: {}", r.file.display());
+    }
+    if r.lost() > 0 {
+        eprintln!("recording: {}", r.loss_line());
+    }
+    if !r.complete {
+        eprintln!("recording: the recorder failed; the file may be cut short");
+    }
+}
+
+/// The table of `sbw sim`, and the realtime and bridge lines.
+fn print_table(
+    outcome: &sbw_launch::Outcome,
+    result: &sbw_sim::RunResult,
+    bridge: &str,
+) -> Result<()> {
+    let mut stdout = std::io::stdout().lock();
+    write!(stdout, "{}", metrics_table(result))?;
+    if let Some(rt) = &outcome.plant.realtime {
+        writeln!(
+            stdout,
+            "realtime {:.0} Hz: {} deadline misses ({} overruns), {} late commands, jitter p99 {:.1} µs",
+            rt.rate_hz, rt.deadline_misses, rt.overruns, rt.late, rt.jitter.p99_us
+        )?;
+    }
+    if !bridge.is_empty() {
+        write!(stdout, "{bridge}")?;
+        let what = "measured angle, emulated bench";
+        if let Some(t) = sbw_studies::paper::paper_comparison(result, what) {
+            write!(stdout, "{t}")?;
+        }
+    }
+    Ok(())
 }
