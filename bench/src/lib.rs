@@ -95,7 +95,7 @@ pub struct RealtimeFigures {
     pub rtt_p99_us: f64,
 }
 
-/// The `sbw bench loop --json` object (issue 6): per transport `steps_per_s`, `rtt_p50_us`,
+/// The `sbw bench loop --json` object: per transport `steps_per_s`, `rtt_p50_us`,
 /// `rtt_p99_us`, `raw_rtt_p50_us` (and a few more), and per realtime rate `rate_hz`,
 /// `deadline_misses`, `jitter_p99_us` (and a few more):
 /// `{"transports": [{"transport": "iceoryx2", "steps_per_s": …, "realtime": [{"rate_hz": …}]}]}`.

@@ -1,4 +1,4 @@
-//! `sbw bench loop --json` and `sbw bench bus --json` print the objects issues 5 and 6 specify
+//! `sbw bench loop --json` and `sbw bench bus --json` print the documented objects
 //! (short runs over iceoryx2; the numbers themselves are benchmark figures, not asserted).
 
 use std::process::Command;
@@ -30,7 +30,7 @@ fn positive(v: &serde_json::Value, key: &str) -> f64 {
 }
 
 #[test]
-fn bench_loop_json_has_the_issue_6_keys() {
+fn bench_loop_json_has_the_documented_keys() {
     let v = run_json(&[
         "bench",
         "loop",
@@ -62,7 +62,7 @@ fn bench_loop_json_has_the_issue_6_keys() {
 }
 
 #[test]
-fn bench_bus_json_has_the_issue_5_keys() {
+fn bench_bus_json_has_the_documented_keys() {
     let v = run_json(&[
         "bench",
         "bus",

@@ -1,4 +1,4 @@
-//! Supervisor restart policy (issue 8): SIGKILL of the realtime controller is detected by
+//! Supervisor restart policy: SIGKILL of the realtime controller is detected by
 //! `sbw run`, the dead node's iceoryx2 resources are removed, the controller is started again
 //! (`restart = "on_failure"` in deploy/launch/realtime.toml) and the loop resumes: commands
 //! answer samples up to the end of the run. Meanwhile the plant's command-timeout policy

@@ -1,4 +1,4 @@
-//! The systemd units of deploy/systemd/ (issue 9): `systemd-analyze verify` accepts them (with
+//! The systemd units of deploy/systemd/: `systemd-analyze verify` accepts them (with
 //! the binary path pointed at the `sbw` under test; skipped where systemd-analyze is missing),
 //! and each keeps the properties the deployment relies on (restart policy with limits, the
 //! iceoryx2 caveats, a dedicated user, configs under /etc/sbw, the command exists in `sbw`).

@@ -184,7 +184,7 @@ fn print_loop(report: &LoopReport, json: bool) -> Result<()> {
     Ok(())
 }
 
-/// `sbw bench bus`: [`sbw_bus::bench::run`] (issue 5's benchmark: our layer next to the raw
+/// `sbw bench bus`: [`sbw_bus::bench::run`] (the bus benchmark: our layer next to the raw
 /// transport, ping and pong on two threads of this process).
 fn bench_bus(a: &BusArgs) -> Result<ExitCode> {
     let mut opts = sbw_bus::bench::BenchOptions {
