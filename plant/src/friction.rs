@@ -10,7 +10,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::PlantConfigError;
+use sbw_config::{FieldError, non_negative, positive};
 
 /// Largest number of internal states any friction model here has (LuGre and Dahl: the bristle `z`).
 pub const MAX_FRICTION_STATES: usize = 1;
@@ -80,6 +80,16 @@ pub trait FrictionModel {
     fn bristle_rate_per_velocity(&self) -> f64 {
         0.0
     }
+}
+
+/// F_s ≥ F_c: the break-away level is never below the sliding one (Stribeck, LuGre).
+fn static_not_below_coulomb(field: &str, fs: f64, fc: f64) -> Result<(), FieldError> {
+    sbw_config::require(
+        fs >= fc,
+        &format!("{field}.fs"),
+        fs,
+        format!("must not be below fc = {fc}"),
+    )
 }
 
 /// sign(v) with sign(0) = 0 (the steady-state maps are odd and vanish at rest).
@@ -169,9 +179,10 @@ impl Coulomb {
     }
 
     /// Rejects negative or non-finite levels and a non-positive width.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_non_negative(&format!("{field}.fc"), self.fc)?;
-        PlantConfigError::check_positive(&format!("{field}.width"), self.width)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        non_negative(&format!("{field}.fc"), self.fc)?;
+        positive(&format!("{field}.width"), self.width)?;
+        Ok(())
     }
 }
 
@@ -226,8 +237,9 @@ impl Default for Viscous {
 
 impl Viscous {
     /// Rejects a negative or non-finite coefficient.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        non_negative(&format!("{field}.sigma2"), self.sigma2)?;
+        Ok(())
     }
 }
 
@@ -317,19 +329,14 @@ impl Stribeck {
     }
 
     /// Rejects negative levels, `fs < fc`, a non-positive `vs` or width, non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_non_negative(&format!("{field}.fc"), self.fc)?;
-        PlantConfigError::check_non_negative(&format!("{field}.fs"), self.fs)?;
-        if self.fs < self.fc {
-            return Err(PlantConfigError::StaticBelowCoulomb {
-                field: field.to_owned(),
-                fs: self.fs,
-                fc: self.fc,
-            });
-        }
-        PlantConfigError::check_positive(&format!("{field}.vs"), self.vs)?;
-        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)?;
-        PlantConfigError::check_positive(&format!("{field}.width"), self.width)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        non_negative(&format!("{field}.fc"), self.fc)?;
+        non_negative(&format!("{field}.fs"), self.fs)?;
+        static_not_below_coulomb(field, self.fs, self.fc)?;
+        positive(&format!("{field}.vs"), self.vs)?;
+        non_negative(&format!("{field}.sigma2"), self.sigma2)?;
+        positive(&format!("{field}.width"), self.width)?;
+        Ok(())
     }
 }
 
@@ -434,21 +441,16 @@ impl LuGre {
     }
 
     /// Rejects a non-positive σ0, v_s or F_c, negative σ1/σ2, `fs < fc`, non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_positive(&format!("{field}.sigma0"), self.sigma0)?;
-        PlantConfigError::check_non_negative(&format!("{field}.sigma1"), self.sigma1)?;
-        PlantConfigError::check_non_negative(&format!("{field}.sigma2"), self.sigma2)?;
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        positive(&format!("{field}.sigma0"), self.sigma0)?;
+        non_negative(&format!("{field}.sigma1"), self.sigma1)?;
+        non_negative(&format!("{field}.sigma2"), self.sigma2)?;
         // F_c > 0 keeps G(v) > 0 at all speeds (ż divides by it).
-        PlantConfigError::check_positive(&format!("{field}.fc"), self.fc)?;
-        PlantConfigError::check_positive(&format!("{field}.fs"), self.fs)?;
-        if self.fs < self.fc {
-            return Err(PlantConfigError::StaticBelowCoulomb {
-                field: field.to_owned(),
-                fs: self.fs,
-                fc: self.fc,
-            });
-        }
-        PlantConfigError::check_positive(&format!("{field}.vs"), self.vs)
+        positive(&format!("{field}.fc"), self.fc)?;
+        positive(&format!("{field}.fs"), self.fs)?;
+        static_not_below_coulomb(field, self.fs, self.fc)?;
+        positive(&format!("{field}.vs"), self.vs)?;
+        Ok(())
     }
 }
 
@@ -533,9 +535,10 @@ impl Default for Dahl {
 
 impl Dahl {
     /// Rejects a non-positive σ0 or F_c and non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_positive(&format!("{field}.sigma0"), self.sigma0)?;
-        PlantConfigError::check_positive(&format!("{field}.fc"), self.fc)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        positive(&format!("{field}.sigma0"), self.sigma0)?;
+        positive(&format!("{field}.fc"), self.fc)?;
+        Ok(())
     }
 
     #[inline]
@@ -638,7 +641,7 @@ impl Friction {
     }
 
     /// Validates the inner model; `field` is its TOML path, used in the error.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
         with_model!(self, m => m.validate(field))
     }
 }
@@ -860,7 +863,7 @@ mod tests {
         }
         .validate("f")
         .unwrap_err();
-        assert_eq!(e.to_string(), "f.fs = 20: must not be below f.fc = 25");
+        assert_eq!(e.to_string(), "f.fs = 20: must not be below fc = 25");
         let e = LuGre {
             sigma1: -1.0,
             ..Default::default()

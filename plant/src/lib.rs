@@ -11,13 +11,14 @@
 //! - [`integrate`]: the fixed-step integrators, generic over any one-degree-of-freedom
 //!   [`Mechanics`] (the tests use them on the Canudas de Wit stick-slip benchmark).
 //!
+//! Every `validate` (and [`Plant::new`]) refuses a configuration with an
+//! [`sbw_config::FieldError`] naming the field by its TOML path, its value and the reason.
+//!
 //! The readings of the paper behind these choices are listed in the crate's README.
 
-pub mod error;
 pub mod friction;
 pub mod integrate;
 
-pub use error::PlantConfigError;
 pub use friction::{
     Coulomb, Dahl, Friction, FrictionModel, FrictionState, FrictionStiffness, LuGre,
     MAX_FRICTION_STATES, Stribeck, Viscous,

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::PlantConfigError;
+use sbw_config::{FieldError, non_negative, positive};
 
 /// Parameters of the steer-by-wire dynamics, Eq. 5:
 /// `J_e δ̈_f + B_e δ̇_f + τ_fric + η tanh(δ_f) = k τ_sm`, with `J_e = J_f + k² J_sm`,
@@ -56,12 +56,13 @@ impl PlantParams {
     }
 
     /// Rejects non-positive inertias and ratio, negative coefficients, non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_positive(&format!("{field}.j_f"), self.j_f)?;
-        PlantConfigError::check_positive(&format!("{field}.k"), self.k)?;
-        PlantConfigError::check_non_negative(&format!("{field}.b_sm"), self.b_sm)?;
-        PlantConfigError::check_positive(&format!("{field}.j_sm"), self.j_sm)?;
-        PlantConfigError::check_non_negative(&format!("{field}.eta"), self.eta)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        positive(&format!("{field}.j_f"), self.j_f)?;
+        positive(&format!("{field}.k"), self.k)?;
+        non_negative(&format!("{field}.b_sm"), self.b_sm)?;
+        positive(&format!("{field}.j_sm"), self.j_sm)?;
+        non_negative(&format!("{field}.eta"), self.eta)?;
+        Ok(())
     }
 }
 
@@ -83,12 +84,12 @@ pub struct ActuatorConfig {
 
 impl ActuatorConfig {
     /// Rejects a non-positive or non-finite limit or time constant.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
         if let Some(l) = self.torque_limit {
-            PlantConfigError::check_positive(&format!("{field}.torque_limit"), l)?;
+            positive(&format!("{field}.torque_limit"), l)?;
         }
         if let Some(t) = self.lag_time_constant {
-            PlantConfigError::check_positive(&format!("{field}.lag_time_constant"), t)?;
+            positive(&format!("{field}.lag_time_constant"), t)?;
         }
         Ok(())
     }

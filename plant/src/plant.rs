@@ -2,7 +2,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::PlantConfigError;
+use sbw_config::{FieldError, at_least, finite, positive};
+
 use crate::friction::{Friction, FrictionModel, FrictionState, MAX_FRICTION_STATES, with_model};
 use crate::integrate::{Integrator, MechState, Mechanics};
 use crate::params::{ActuatorConfig, PlantParams};
@@ -43,14 +44,12 @@ impl Default for IntegratorConfig {
 
 impl IntegratorConfig {
     /// Rejects zero substeps and a non-positive or non-finite `max_substep`.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        if self.substeps == Some(0) {
-            return Err(PlantConfigError::ZeroCount {
-                field: format!("{field}.substeps"),
-                value: 0,
-            });
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        if let Some(n) = self.substeps {
+            at_least(&format!("{field}.substeps"), n, 1)?;
         }
-        PlantConfigError::check_positive(&format!("{field}.max_substep"), self.max_substep)
+        positive(&format!("{field}.max_substep"), self.max_substep)?;
+        Ok(())
     }
 }
 
@@ -70,11 +69,12 @@ pub struct InitialState {
 
 impl InitialState {
     /// Rejects non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_finite(&format!("{field}.angle"), self.angle)?;
-        PlantConfigError::check_finite(&format!("{field}.rate"), self.rate)?;
-        PlantConfigError::check_finite(&format!("{field}.bristle"), self.bristle)?;
-        PlantConfigError::check_finite(&format!("{field}.actuator_torque"), self.actuator_torque)
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        finite(&format!("{field}.angle"), self.angle)?;
+        finite(&format!("{field}.rate"), self.rate)?;
+        finite(&format!("{field}.bristle"), self.bristle)?;
+        finite(&format!("{field}.actuator_torque"), self.actuator_torque)?;
+        Ok(())
     }
 }
 
@@ -98,7 +98,7 @@ pub struct PlantConfig {
 
 impl PlantConfig {
     /// Checks every field; the error names the first bad field (TOML path) and its value.
-    pub fn validate(&self) -> Result<(), PlantConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         self.params.validate("params")?;
         self.actuator.validate("actuator")?;
         self.sensor.validate("sensor")?;
@@ -226,7 +226,7 @@ pub struct Plant {
 
 impl Plant {
     /// Validates `config` and builds the plant at its initial state (all allocation happens here).
-    pub fn new(config: PlantConfig) -> Result<Self, PlantConfigError> {
+    pub fn new(config: PlantConfig) -> Result<Self, FieldError> {
         config.validate()?;
         let p = config.params;
         let j_e = p.j_e();

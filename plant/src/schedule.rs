@@ -7,8 +7,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::PlantConfigError;
 use crate::friction::{Coulomb, Friction, LuGre, Stribeck};
+use sbw_config::{FieldError, finite, require};
 
 /// One segment of a [`FrictionSchedule`].
 ///
@@ -138,42 +138,42 @@ impl FrictionSchedule {
 
     /// Rejects an empty schedule, a first start other than 0, unsorted or non-finite starts, an
     /// `end` not after the last start, and any invalid model. `field` is the TOML path.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
         let Some(first) = self.segments.first() else {
-            return Err(PlantConfigError::EmptySchedule {
-                field: field.to_owned(),
-            });
+            return Err(FieldError::without_value(
+                field,
+                "a friction schedule needs at least one segment",
+            ));
         };
-        if first.start != 0.0 {
-            return Err(PlantConfigError::FirstStartNotZero {
-                field: format!("{field}.segments[0].start"),
-                value: first.start,
-            });
-        }
+        require(
+            first.start == 0.0,
+            &format!("{field}.segments[0].start"),
+            first.start,
+            "the first segment must start at 0",
+        )?;
         let mut previous = f64::NEG_INFINITY;
         for (i, seg) in self.segments.iter().enumerate() {
             let path = format!("{field}.segments[{i}]");
-            PlantConfigError::check_finite(&format!("{path}.start"), seg.start)?;
-            if seg.start <= previous {
-                return Err(PlantConfigError::UnsortedSchedule {
-                    field: format!("{path}.start"),
-                    value: seg.start,
-                    previous,
-                });
-            }
+            let start = format!("{path}.start");
+            finite(&start, seg.start)?;
+            require(
+                seg.start > previous,
+                &start,
+                seg.start,
+                format!("segment start times must increase strictly (previous start {previous})"),
+            )?;
             previous = seg.start;
             seg.friction.validate(&path)?;
         }
         if let Some(end) = self.end {
             let path = format!("{field}.end");
-            PlantConfigError::check_finite(&path, end)?;
-            if end <= previous {
-                return Err(PlantConfigError::EndBeforeLastStart {
-                    field: path,
-                    value: end,
-                    last_start: previous,
-                });
-            }
+            finite(&path, end)?;
+            require(
+                end > previous,
+                &path,
+                end,
+                format!("must be after the last segment start {previous}"),
+            )?;
         }
         Ok(())
     }
@@ -192,11 +192,13 @@ struct ScheduleToml {
 }
 
 impl TryFrom<ScheduleToml> for FrictionSchedule {
-    type Error = PlantConfigError;
+    type Error = FieldError;
     fn try_from(raw: ScheduleToml) -> Result<Self, Self::Error> {
-        let err = |found| PlantConfigError::ScheduleSource {
-            field: "friction".to_owned(),
-            found,
+        let err = |found| {
+            FieldError::without_value(
+                "friction",
+                format!("give exactly one of `preset` and `segments` ({found})"),
+            )
         };
         match (raw.preset, raw.segments) {
             (Some(preset), None) => {
@@ -308,25 +310,30 @@ mod tests {
         assert!(e.contains("friction.segments[3].fs = 10"), "{e}");
         let mut s = FrictionPreset::Table1Environment1.schedule();
         s.segments[0].start = 1.0;
-        assert!(matches!(
-            s.validate("friction"),
-            Err(PlantConfigError::FirstStartNotZero { .. })
-        ));
+        let e = s.validate("friction").unwrap_err();
+        assert_eq!(
+            (e.field.as_str(), e.value.as_str(), e.reason.as_str()),
+            (
+                "friction.segments[0].start",
+                "1",
+                "the first segment must start at 0"
+            )
+        );
         s.segments.clear();
-        assert!(matches!(
-            s.validate("friction"),
-            Err(PlantConfigError::EmptySchedule { .. })
-        ));
+        assert_eq!(
+            s.validate("friction").unwrap_err().to_string(),
+            "friction: a friction schedule needs at least one segment"
+        );
         let mut s = FrictionPreset::Table4Case1.schedule();
         s.end = Some(50.0);
-        assert!(matches!(
-            s.validate("friction"),
-            Err(PlantConfigError::EndBeforeLastStart { .. })
-        ));
+        assert_eq!(
+            s.validate("friction").unwrap_err().to_string(),
+            "friction.end = 50: must be after the last segment start 100"
+        );
         s.end = Some(f64::NAN);
-        assert!(matches!(
-            s.validate("friction"),
-            Err(PlantConfigError::NotFinite { .. })
-        ));
+        assert_eq!(
+            s.validate("friction").unwrap_err().to_string(),
+            "friction.end = NaN: must be a finite number"
+        );
     }
 }

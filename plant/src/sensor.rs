@@ -5,7 +5,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 
-use crate::error::PlantConfigError;
+use sbw_config::{FieldError, finite, non_negative, positive};
 
 /// Sensor model. The reading is `Q(δ_f + bias + n)`, n ~ N(0, noise_std²) drawn from a ChaCha8
 /// stream seeded with `seed` (reproducible across runs and platforms), Q rounding to the nearest
@@ -42,12 +42,12 @@ impl Default for SensorConfig {
 
 impl SensorConfig {
     /// Rejects negative noise or quantisation, a non-positive rate and non-finite numbers.
-    pub fn validate(&self, field: &str) -> Result<(), PlantConfigError> {
-        PlantConfigError::check_non_negative(&format!("{field}.noise_std"), self.noise_std)?;
-        PlantConfigError::check_non_negative(&format!("{field}.quantization"), self.quantization)?;
-        PlantConfigError::check_finite(&format!("{field}.bias"), self.bias)?;
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
+        non_negative(&format!("{field}.noise_std"), self.noise_std)?;
+        non_negative(&format!("{field}.quantization"), self.quantization)?;
+        finite(&format!("{field}.bias"), self.bias)?;
         if let Some(r) = self.update_rate {
-            PlantConfigError::check_positive(&format!("{field}.update_rate"), r)?;
+            positive(&format!("{field}.update_rate"), r)?;
         }
         Ok(())
     }
