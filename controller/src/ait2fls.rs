@@ -45,6 +45,8 @@ pub mod continuous;
 pub use config::{AdaptationRule, Ait2flsConfig, Discretisation};
 pub use continuous::ContinuousAit2fls;
 
+use sbw_config::{FieldError, finite, non_negative, positive, require};
+
 use crate::design::{self, DesignError, DesignInputs, DesignReport};
 use crate::fuzzy::{FuzzyError, FuzzyType, TskFls};
 use crate::nussbaum::nussbaum;
@@ -54,24 +56,9 @@ use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
 /// Why a configuration was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConfigError {
-    /// A scalar parameter is out of range.
-    #[error("{field} = {value}: {reason}")]
-    InvalidParameter {
-        /// Field path.
-        field: String,
-        /// Value.
-        value: f64,
-        /// Reason.
-        reason: &'static str,
-    },
-    /// Θ(0) does not have one entry per rule.
-    #[error("theta0 has {got} entries but the rule base has {rules} rules")]
-    ThetaLength {
-        /// Entries in theta0.
-        got: usize,
-        /// Rules.
-        rules: usize,
-    },
+    /// A scalar parameter or Θ(0) is out of range.
+    #[error(transparent)]
+    Field(#[from] FieldError),
     /// The fuzzy system is invalid.
     #[error("rule_base: {0}")]
     Fuzzy(#[from] FuzzyError),
@@ -80,26 +67,30 @@ pub enum ConfigError {
     Design(#[from] DesignError),
 }
 
+impl From<ConfigError> for FieldError {
+    /// The refusal as a complaint about one field of the controller's section: the scalar or
+    /// set parameter itself, `rule_base` for a structural problem of the rules, or the gains
+    /// and weights a failed design condition is built from.
+    fn from(e: ConfigError) -> Self {
+        match e {
+            ConfigError::Field(f) | ConfigError::Fuzzy(FuzzyError::Field(f)) => f,
+            ConfigError::Fuzzy(other) => FieldError::without_value("rule_base", other.to_string()),
+            ConfigError::Design(d) => d.into(),
+        }
+    }
+}
+
 impl Ait2flsConfig {
     /// Checks every scalar (finite, in range) and Θ(0); the rule base and the design conditions
     /// are checked by [`Ait2fls::new`].
-    pub fn validate(&self) -> Result<(), ConfigError> {
-        let bad = |field: &str, value: f64, reason| {
-            Err(ConfigError::InvalidParameter {
-                field: field.into(),
-                value,
-                reason,
-            })
-        };
+    pub fn validate(&self) -> Result<(), FieldError> {
         for (field, v) in [
             ("g", self.g),
             ("sigma0", self.sigma0),
             ("projection_bound", self.projection_bound),
             ("zeta_max", self.zeta_max),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return bad(field, v, "must be finite and > 0");
-            }
+            positive(field, v)?;
         }
         // γ1 = 0 freezes Θ (adaptation switched off, for fair comparisons); allowed.
         for (field, v) in [
@@ -109,32 +100,28 @@ impl Ait2flsConfig {
             ("epsilon", self.epsilon),
             ("varpi0", self.varpi0),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return bad(field, v, "must be finite and >= 0");
-            }
+            non_negative(field, v)?;
         }
-        if !self.zeta0.is_finite() || self.zeta0.abs() > self.zeta_max {
-            return bad("zeta0", self.zeta0, "must be finite and within ±zeta_max");
-        }
+        finite("zeta0", self.zeta0)?;
+        require(
+            self.zeta0.abs() <= self.zeta_max,
+            "zeta0",
+            self.zeta0,
+            "must be within ±zeta_max",
+        )?;
         if let Some(l) = self.torque_limit {
-            if !(l.is_finite() && l > 0.0) {
-                return bad("torque_limit", l, "must be finite and > 0");
-            }
+            positive("torque_limit", l)?;
         }
         for (i, &t) in self.theta0.iter().enumerate() {
-            if !t.is_finite() {
-                return bad(&format!("theta0[{i}]"), t, "must be finite");
-            }
+            finite(&format!("theta0[{i}]"), t)?;
         }
         let norm = self.theta0.iter().map(|t| t * t).sum::<f64>().sqrt();
-        if norm > self.projection_bound {
-            return bad(
-                "projection_bound",
-                self.projection_bound,
-                "must be at least ‖theta0‖ (Θ starts inside the ball ‖Θ‖ ≤ M)",
-            );
-        }
-        Ok(())
+        require(
+            norm <= self.projection_bound,
+            "projection_bound",
+            self.projection_bound,
+            "must be at least ‖theta0‖ (Θ starts inside the ball ‖Θ‖ ≤ M)",
+        )
     }
 
     /// The design-check inputs of this configuration at period `ts`.
@@ -181,10 +168,15 @@ impl Law {
     pub(crate) fn new(config: &Ait2flsConfig, report: &DesignReport) -> Result<Self, ConfigError> {
         let fls = TskFls::new(&config.rule_base, config.type_reducer, config.fuzzy_type)?;
         if config.theta0.len() != fls.rules() {
-            return Err(ConfigError::ThetaLength {
-                got: config.theta0.len(),
-                rules: fls.rules(),
-            });
+            return Err(FieldError::without_value(
+                "theta0",
+                format!(
+                    "has {} entries but the rule base has {} rules",
+                    config.theta0.len(),
+                    fls.rules()
+                ),
+            )
+            .into());
         }
         let m = fls.rules();
         Ok(Law {
@@ -287,13 +279,7 @@ impl Ait2fls {
     /// Validates the configuration, runs the design checks (errors reject; warnings are kept in
     /// [`Self::design_report`] and logged once through `tracing`) and allocates everything.
     pub fn new(config: Ait2flsConfig, ts: f64) -> Result<Self, ConfigError> {
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(ConfigError::InvalidParameter {
-                field: "ts".into(),
-                value: ts,
-                reason: "must be finite and > 0",
-            });
-        }
+        positive("ts", ts)?;
         config.validate()?;
         let report = design::check(&config.design_inputs(ts))?;
         for w in &report.warnings {
@@ -615,6 +601,46 @@ mod tests {
     }
 
     #[test]
+    fn refusals_become_field_errors_naming_the_field() {
+        let field = |cfg: Ait2flsConfig| FieldError::from(Ait2fls::new(cfg, 1e-4).unwrap_err());
+        let s5 = Ait2flsConfig::section5;
+        let e = field(Ait2flsConfig {
+            gamma2: -1.0,
+            ..s5()
+        });
+        assert_eq!((e.field.as_str(), e.value.as_str()), ("gamma2", "-1"));
+        let e = field(Ait2flsConfig {
+            kc: [100.0, -1.0],
+            ..s5()
+        });
+        assert_eq!(e.field, "kc");
+        assert!(
+            e.reason
+                .starts_with("design check: A − B Kcᵀ is not Hurwitz"),
+            "{e}"
+        );
+        let e = field(Ait2flsConfig {
+            q2: [[1.0, 2.0], [2.0, 1.0]],
+            ..s5()
+        });
+        assert_eq!(e.field, "q2", "{e}");
+        let e = field(Ait2flsConfig { l_b1: -3.0, ..s5() });
+        assert_eq!(e.field, "l_b1", "{e}");
+        let mut bad_mf = s5();
+        bad_mf.rule_base.inputs[0].sets[1].lower = crate::fuzzy::MembershipFunction::Gaussian {
+            mean: f64::NAN,
+            sigma: 0.1,
+        };
+        let e = field(bad_mf);
+        assert_eq!(e.field, "rule_base.inputs[0].sets[1].lower.mean");
+        let mut no_sets = s5();
+        no_sets.rule_base.inputs[1].sets.clear();
+        let e = field(no_sets);
+        assert_eq!(e.field, "rule_base");
+        assert!(e.reason.contains("has no sets"), "{e}");
+    }
+
+    #[test]
     fn bad_configurations_name_field_and_value() {
         let msg = |cfg: Ait2flsConfig, ts: f64| Ait2fls::new(cfg, ts).unwrap_err().to_string();
         let s5 = Ait2flsConfig::section5;
@@ -642,7 +668,7 @@ mod tests {
             1e-4,
         );
         assert!(
-            m.contains("theta0 has 4 entries") && m.contains("5 rules"),
+            m.contains("theta0: has 4 entries") && m.contains("5 rules"),
             "{m}"
         );
         let m = msg(s5(), 0.0);

@@ -20,16 +20,20 @@
 //!   a warning, not a rejection).
 
 use nalgebra::{Complex, Matrix2, Vector2};
+use sbw_config::FieldError;
 
 /// One closed-loop or observer pole pair.
 pub type Poles = [Complex<f64>; 2];
 
-/// A configuration that fails a design condition.
+/// A configuration that fails a design condition. Each case names the configuration field
+/// (`kc`, `ko`, `q1`, `q2`, `l_b1`) whose choice makes the condition fail.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DesignError {
     /// A matrix that must be Hurwitz is not.
     #[error("{what} is not Hurwitz: eigenvalues {poles} (with {gains})")]
     NotHurwitz {
+        /// The gains it is built from (`kc` or `ko`).
+        field: &'static str,
         /// "A − B Kcᵀ" or "A − Ko Cᵀ".
         what: &'static str,
         /// Its eigenvalues, formatted.
@@ -40,6 +44,8 @@ pub enum DesignError {
     /// A matrix that must be symmetric positive definite is not.
     #[error("{what} = {matrix} is not symmetric positive definite")]
     NotPositiveDefinite {
+        /// The weight it is given or solved from (`q1` or `q2`).
+        field: &'static str,
         /// Which matrix (Q1, Q2, P1, P2).
         what: &'static str,
         /// Its entries, formatted.
@@ -48,21 +54,30 @@ pub enum DesignError {
     /// H(s)L(s) is not strictly positive real.
     #[error("H(s)L(s) = {transfer} is not strictly positive real: {reason}")]
     NotSpr {
+        /// The field to change (`l_b1`, the zero of L(s) = s + b1).
+        field: &'static str,
         /// The transfer function, formatted.
         transfer: String,
         /// Why.
         reason: String,
     },
-    /// A parameter is out of range.
-    #[error("{field} = {value}: {reason}")]
-    InvalidParameter {
-        /// Field path.
-        field: String,
-        /// Value.
-        value: f64,
-        /// Reason.
-        reason: &'static str,
-    },
+    /// A parameter is out of range (its path relative to the controller's section).
+    #[error(transparent)]
+    Field(#[from] FieldError),
+}
+
+impl From<DesignError> for FieldError {
+    /// The failed condition as a complaint about the field it names.
+    fn from(e: DesignError) -> Self {
+        match e {
+            DesignError::Field(f) => f,
+            DesignError::NotHurwitz { field, .. }
+            | DesignError::NotPositiveDefinite { field, .. }
+            | DesignError::NotSpr { field, .. } => {
+                FieldError::without_value(field, format!("design check: {e}"))
+            }
+        }
+    }
 }
 
 /// Everything the design checks computed, for reports and telemetry headers.
@@ -209,6 +224,7 @@ fn p2_family(b1: f64, t: f64) -> Matrix2<f64> {
 
 /// Runs every check. Rejections are errors; soft findings go to [`DesignReport::warnings`].
 pub fn check(inputs: &DesignInputs) -> Result<DesignReport, DesignError> {
+    check_finite(inputs)?;
     let DesignInputs {
         kc,
         ko,
@@ -216,6 +232,75 @@ pub fn check(inputs: &DesignInputs) -> Result<DesignReport, DesignError> {
         q2,
         l_b1,
         ts,
+    } = *inputs;
+    let ac = controller_matrix(kc);
+    let ao = observer_matrix(ko);
+    let controller_poles = eigenvalues(&ac);
+    let observer_poles = eigenvalues(&ao);
+    hurwitz(
+        &ac,
+        "kc",
+        "A − B Kcᵀ",
+        &controller_poles,
+        format!("Kc = {kc:?}"),
+    )?;
+    hurwitz(
+        &ao,
+        "ko",
+        "A − Ko Cᵀ",
+        &observer_poles,
+        format!("Ko = {ko:?}"),
+    )?;
+    let q1m = Matrix2::new(q1[0][0], q1[0][1], q1[1][0], q1[1][1]);
+    let q2m = Matrix2::new(q2[0][0], q2[0][1], q2[1][0], q2[1][1]);
+    for (field, what, m) in [("q1", "Q1", &q1m), ("q2", "Q2", &q2m)] {
+        positive_definite(m, field, what)?;
+    }
+    // Hurwitz A means the Lyapunov operator is invertible.
+    let p1 = lyapunov_spd(&ac, &q1m, "q1", "P1")?;
+    let ko_v = Vector2::new(ko[0], ko[1]);
+    let ko_p1 = p1.transpose() * ko_v;
+    let spr_margin = strictly_positive_real(ko, l_b1)?;
+    let b_c = Vector2::new(1.0, l_b1);
+    let c = Vector2::new(1.0, 0.0);
+    let p2_lyapunov = lyapunov_spd(&ao, &q2m, "q2", "P2")?;
+    let kyp_residual = (p2_lyapunov * b_c - c).norm();
+    let (p2_kyp, q2_kyp) = kyp_pair(&ao, &q2m, l_b1);
+    let mut warnings = Vec::new();
+    kyp_warnings(
+        &mut warnings,
+        &q2m,
+        l_b1,
+        kyp_residual,
+        &p2_lyapunov,
+        &p2_kyp,
+        &q2_kyp,
+    );
+    stiffness_warnings(&mut warnings, &controller_poles, &observer_poles, ts);
+    Ok(DesignReport {
+        controller_poles,
+        observer_poles,
+        p1,
+        ko_p1,
+        b_c,
+        spr_margin,
+        p2_lyapunov,
+        kyp_residual,
+        p2_kyp,
+        q2_kyp,
+        warnings,
+    })
+}
+
+/// Every gain and weight is a finite number.
+fn check_finite(inputs: &DesignInputs) -> Result<(), DesignError> {
+    let DesignInputs {
+        kc,
+        ko,
+        q1,
+        q2,
+        l_b1,
+        ..
     } = *inputs;
     for (field, v) in [
         ("kc[0]", kc[0]),
@@ -232,61 +317,72 @@ pub fn check(inputs: &DesignInputs) -> Result<DesignReport, DesignError> {
         ("q2[1][0]", q2[1][0]),
         ("q2[1][1]", q2[1][1]),
     ] {
-        if !v.is_finite() {
-            return Err(DesignError::InvalidParameter {
-                field: field.into(),
-                value: v,
-                reason: "must be finite",
-            });
-        }
+        sbw_config::finite(field, v)?;
     }
-    let ac = controller_matrix(kc);
-    let ao = observer_matrix(ko);
-    let controller_poles = eigenvalues(&ac);
-    let observer_poles = eigenvalues(&ao);
-    if !is_hurwitz(&ac) {
-        return Err(DesignError::NotHurwitz {
-            what: "A − B Kcᵀ",
-            poles: fmt_poles(&controller_poles),
-            gains: format!("Kc = {kc:?}"),
-        });
+    Ok(())
+}
+
+/// `m` (built from the gains `field`) is Hurwitz.
+fn hurwitz(
+    m: &Matrix2<f64>,
+    field: &'static str,
+    what: &'static str,
+    poles: &Poles,
+    gains: String,
+) -> Result<(), DesignError> {
+    if is_hurwitz(m) {
+        Ok(())
+    } else {
+        Err(DesignError::NotHurwitz {
+            field,
+            what,
+            poles: fmt_poles(poles),
+            gains,
+        })
     }
-    if !is_hurwitz(&ao) {
-        return Err(DesignError::NotHurwitz {
-            what: "A − Ko Cᵀ",
-            poles: fmt_poles(&observer_poles),
-            gains: format!("Ko = {ko:?}"),
-        });
+}
+
+/// `m` (the weight `field`, or solved from it) is symmetric positive definite.
+fn positive_definite(
+    m: &Matrix2<f64>,
+    field: &'static str,
+    what: &'static str,
+) -> Result<(), DesignError> {
+    if is_spd(m) {
+        Ok(())
+    } else {
+        Err(DesignError::NotPositiveDefinite {
+            field,
+            what,
+            matrix: fmt_matrix(m),
+        })
     }
-    let q1m = Matrix2::new(q1[0][0], q1[0][1], q1[1][0], q1[1][1]);
-    let q2m = Matrix2::new(q2[0][0], q2[0][1], q2[1][0], q2[1][1]);
-    for (what, m) in [("Q1", &q1m), ("Q2", &q2m)] {
-        if !is_spd(m) {
-            return Err(DesignError::NotPositiveDefinite {
-                what,
-                matrix: fmt_matrix(m),
-            });
-        }
-    }
-    // Hurwitz A means the Lyapunov operator is invertible.
-    let p1 = solve_lyapunov(&ac, &q1m).ok_or_else(|| DesignError::NotPositiveDefinite {
-        what: "P1",
+}
+
+/// The solution P of AᵀP + PA = −Q (Eqs. 23, 33), which must be symmetric positive definite.
+fn lyapunov_spd(
+    a: &Matrix2<f64>,
+    q: &Matrix2<f64>,
+    field: &'static str,
+    what: &'static str,
+) -> Result<Matrix2<f64>, DesignError> {
+    let p = solve_lyapunov(a, q).ok_or_else(|| DesignError::NotPositiveDefinite {
+        field,
+        what,
         matrix: "singular Lyapunov equation".into(),
     })?;
-    if !is_spd(&p1) {
-        return Err(DesignError::NotPositiveDefinite {
-            what: "P1",
-            matrix: fmt_matrix(&p1),
-        });
-    }
-    let ko_v = Vector2::new(ko[0], ko[1]);
-    let ko_p1 = p1.transpose() * ko_v;
+    positive_definite(&p, field, what)?;
+    Ok(p)
+}
 
-    // SPR of H(s)L(s) = (s + b1)/(s² + k_o1 s + k_o2) (relative degree 1): denominator Hurwitz
-    // (checked), numerator Hurwitz (b1 > 0), Re > 0 for all ω and lim ω² Re > 0.
+/// SPR of H(s)L(s) = (s + b1)/(s² + k_o1 s + k_o2) (relative degree 1, Eqs. 30-31): the
+/// denominator is Hurwitz (checked before), the numerator too (b1 > 0), Re > 0 for all ω and
+/// lim ω² Re > 0. Returns the margin of [`DesignReport::spr_margin`].
+fn strictly_positive_real(ko: [f64; 2], l_b1: f64) -> Result<f64, DesignError> {
     let transfer = format!("(s + {l_b1})/(s² + {} s + {})", ko[0], ko[1]);
     if l_b1 <= 0.0 {
         return Err(DesignError::NotSpr {
+            field: "l_b1",
             transfer,
             reason: format!("L(s) = s + {l_b1} has a zero in the closed right half plane"),
         });
@@ -294,72 +390,73 @@ pub fn check(inputs: &DesignInputs) -> Result<DesignReport, DesignError> {
     let (re0, re_inf) = spr_numerator(ko, l_b1);
     if re0 <= 0.0 || re_inf <= 0.0 {
         return Err(DesignError::NotSpr {
+            field: "l_b1",
             transfer,
             reason: format!(
                 "Re[H(jω)L(jω)]·|den|² = {re0} + {re_inf} ω² must be > 0 for all ω (needs k_o1 > b1)"
             ),
         });
     }
-    let spr_margin = re0.min(re_inf);
-    let b_c = Vector2::new(1.0, l_b1);
-    let c = Vector2::new(1.0, 0.0);
+    Ok(re0.min(re_inf))
+}
 
-    let p2_lyapunov =
-        solve_lyapunov(&ao, &q2m).ok_or_else(|| DesignError::NotPositiveDefinite {
-            what: "P2",
-            matrix: "singular Lyapunov equation".into(),
-        })?;
-    if !is_spd(&p2_lyapunov) {
-        return Err(DesignError::NotPositiveDefinite {
-            what: "P2",
-            matrix: fmt_matrix(&p2_lyapunov),
-        });
-    }
-    let kyp_residual = (p2_lyapunov * b_c - c).norm();
-
+/// The pair (P2, Q2) of the family P2 B_c = C that satisfies both lines of Eq. 33, with the
+/// configured q22.
+fn kyp_pair(ao: &Matrix2<f64>, q2: &Matrix2<f64>, l_b1: f64) -> (Matrix2<f64>, Matrix2<f64>) {
     // In the family P2(t), q22 = −2 p12 = 2 b1 t does not involve Ko: match it to the
     // configured Q2 (this recovers the paper's t = 1e-4 and 1e-3 exactly).
-    let q_of = |t: f64| {
-        let p = p2_family(l_b1, t);
-        -(ao.transpose() * p + p * ao)
-    };
+    let t = q2[(1, 1)] / (2.0 * l_b1);
+    let p = p2_family(l_b1, t);
+    (p, -(ao.transpose() * p + p * ao))
+}
+
+/// Warnings about Eq. 33: no exact Kalman-Yakubovich pair for the configured Q2, or a Lyapunov
+/// P2 that misses P2 B_c = C.
+fn kyp_warnings(
+    warnings: &mut Vec<String>,
+    q2m: &Matrix2<f64>,
+    l_b1: f64,
+    kyp_residual: f64,
+    p2_lyapunov: &Matrix2<f64>,
+    p2_kyp: &Matrix2<f64>,
+    q2_kyp: &Matrix2<f64>,
+) {
     let t_fit = q2m[(1, 1)] / (2.0 * l_b1);
-    let mut warnings = Vec::new();
-    let (p2_kyp, q2_kyp) = {
-        let t = t_fit;
-        (p2_family(l_b1, t), q_of(t))
-    };
-    if !(t_fit > 0.0 && is_spd(&q2_kyp)) {
+    if !(t_fit > 0.0 && is_spd(q2_kyp)) {
         warnings.push(format!(
             "no Kalman-Yakubovich pair for the configured Q2 = {}: the member of the \
              family P2 B_c = C (t = {t_fit:.3e}) gives Q2 = {} which is not positive definite",
-            fmt_matrix(&q2m),
-            fmt_matrix(&q2_kyp)
+            fmt_matrix(q2m),
+            fmt_matrix(q2_kyp)
         ));
     }
     if kyp_residual > 1e-6 {
         warnings.push(format!(
             "configured Q2 = {} gives P2 = {} with ‖P2 B_c − C‖ = {kyp_residual:.3e} (Eq. 33 asks 0); \
              the exact pair with the same q22 is P2 = {}, Q2 = {}",
-            fmt_matrix(&q2m),
-            fmt_matrix(&p2_lyapunov),
-            fmt_matrix(&p2_kyp),
-            fmt_matrix(&q2_kyp)
+            fmt_matrix(q2m),
+            fmt_matrix(p2_lyapunov),
+            fmt_matrix(p2_kyp),
+            fmt_matrix(q2_kyp)
         ));
     }
-    let fastest = controller_poles
+}
+
+/// Warnings about the poles: a stiff closed loop, and a period too coarse for them.
+fn stiffness_warnings(warnings: &mut Vec<String>, controller: &Poles, observer: &Poles, ts: f64) {
+    let fastest = controller
         .iter()
-        .chain(&observer_poles)
+        .chain(observer)
         .map(|p| p.norm())
         .fold(0.0, f64::max);
-    let slowest = controller_poles
+    let slowest = controller
         .iter()
         .map(|p| p.re.abs())
         .fold(f64::INFINITY, f64::min);
     if fastest / slowest > 1e4 {
         warnings.push(format!(
             "A − B Kcᵀ is badly conditioned: poles {} (ratio {:.1e}); the loop is stiff",
-            fmt_poles(&controller_poles),
+            fmt_poles(controller),
             fastest / slowest
         ));
     }
@@ -370,19 +467,6 @@ pub fn check(inputs: &DesignInputs) -> Result<DesignReport, DesignError> {
             ts * fastest
         ));
     }
-    Ok(DesignReport {
-        controller_poles,
-        observer_poles,
-        p1,
-        ko_p1,
-        b_c,
-        spr_margin,
-        p2_lyapunov,
-        kyp_residual,
-        p2_kyp,
-        q2_kyp,
-        warnings,
-    })
 }
 
 #[cfg(test)]

@@ -22,28 +22,11 @@ pub use type_reduction::{TypeReduced, TypeReducer, TypeReductionWorkspace};
 /// Errors of fuzzy-system construction and evaluation.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FuzzyError {
-    /// A parameter is out of range.
-    #[error("{field} = {value}: {reason}")]
-    InvalidParameter {
-        /// Path of the field, e.g. `rule_base.inputs[0].sets[2].upper.sigma`.
-        field: String,
-        /// The offending value.
-        value: f64,
-        /// What is wrong with it.
-        reason: &'static str,
-    },
-    /// An IT2 set's lower membership exceeds its upper one (with [`LowerPolicy::Reject`]).
-    #[error(
-        "{field}: lower membership exceeds upper by {excess:.3e} at x = {x} (lower_policy = \"reject\"; use \"clip\" to accept it clipped)"
-    )]
-    LowerAboveUpper {
-        /// Path of the set.
-        field: String,
-        /// Where the worst excess was found.
-        x: f64,
-        /// μ̲(x) − μ̄(x) there.
-        excess: f64,
-    },
+    /// A parameter is out of range, or an IT2 set's lower membership exceeds its upper one
+    /// (with [`LowerPolicy::Reject`]). The path is relative to the rule base's caller
+    /// (`rule_base.inputs[0].sets[2].upper.sigma`).
+    #[error(transparent)]
+    Field(#[from] sbw_config::FieldError),
     /// Inconsistent rule-base structure.
     #[error("rule base: {0}")]
     Structure(String),

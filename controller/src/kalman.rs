@@ -9,25 +9,10 @@
 //! Q and R the steady-state gain is about 0.050 per sample (see
 //! [`ScalarKalman::steady_state_gain`]), i.e. a time constant of about 20 samples.
 
+use sbw_config::{FieldError, finite, non_negative, positive, require};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::{ControlInput, ControlOutput, Controller};
-
-/// A configuration value that was rejected, with the field and the value.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum FilterConfigError {
-    /// A field has a value outside its admissible range (or is not finite).
-    #[error("kalman filter: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Name of the field as written in TOML.
-        field: &'static str,
-        /// The rejected value.
-        value: f64,
-        /// What the field must satisfy.
-        reason: &'static str,
-    },
-}
 
 /// Parameters of the scalar Kalman filter (the state-space model x_{k+1} = A x_k + B u_k + w,
 /// z_k = C x_k + D u_k + v, with Var w = Q and Var v = R). Defaults are Section 6's.
@@ -58,18 +43,6 @@ impl Default for KalmanConfig {
     }
 }
 
-fn finite(field: &'static str, value: f64) -> Result<(), FilterConfigError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(FilterConfigError::Invalid {
-            field,
-            value,
-            reason: "must be a finite number",
-        })
-    }
-}
-
 impl KalmanConfig {
     /// The filter of Section 6: x0 = 0, P0 = 15, A = 1, B = 0, C = 1, D = 0, Q = 0.04, R = 15.
     pub const fn section6() -> Self {
@@ -86,7 +59,7 @@ impl KalmanConfig {
     }
 
     /// Rejects non-finite values, negative covariances, R ≤ 0 and C = 0 (unobservable).
-    pub fn validate(&self) -> Result<(), FilterConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         for (field, value) in [
             ("x0", self.x0),
             ("p0", self.p0),
@@ -99,26 +72,15 @@ impl KalmanConfig {
         ] {
             finite(field, value)?;
         }
-        let bad = |field, value, reason| {
-            Err(FilterConfigError::Invalid {
-                field,
-                value,
-                reason,
-            })
-        };
-        if self.p0 < 0.0 {
-            return bad("p0", self.p0, "a covariance must be >= 0");
-        }
-        if self.q < 0.0 {
-            return bad("q", self.q, "a covariance must be >= 0");
-        }
-        if self.r <= 0.0 {
-            return bad("r", self.r, "the measurement noise variance must be > 0");
-        }
-        if self.c == 0.0 {
-            return bad("c", self.c, "C = 0 makes the state unobservable");
-        }
-        Ok(())
+        non_negative("p0", self.p0)?;
+        non_negative("q", self.q)?;
+        positive("r", self.r)?;
+        require(
+            self.c != 0.0,
+            "c",
+            self.c,
+            "C = 0 makes the state unobservable",
+        )
     }
 }
 
@@ -136,7 +98,7 @@ pub struct ScalarKalman {
 
 impl ScalarKalman {
     /// Builds a filter after validating the configuration.
-    pub fn new(config: KalmanConfig) -> Result<Self, FilterConfigError> {
+    pub fn new(config: KalmanConfig) -> Result<Self, FieldError> {
         config.validate()?;
         Ok(Self {
             config,
@@ -169,16 +131,48 @@ impl ScalarKalman {
     /// x̂ = x̂⁻ + K (z − C x̂⁻ − D u), P = (1 − K C) P⁻.
     #[inline]
     pub fn update(&mut self, z: f64, u: f64) -> f64 {
-        let KalmanConfig {
-            a, b, c, d, q, r, ..
-        } = self.config;
-        let x_prior = a * self.x + b * u;
-        let p_prior = a * a * self.p + q;
-        let k = p_prior * c / (c * c * p_prior + r);
-        self.x = x_prior + k * (z - c * x_prior - d * u);
-        self.p = (1.0 - k * c) * p_prior;
+        self.predict(u);
+        self.correct(z, u);
+        self.output(u)
+    }
+
+    /// [`Self::update`] for a measurement that may be missing: a non-finite `z` (a failed or
+    /// out-of-range reading) skips the correction, so the estimate coasts on the model and its
+    /// covariance grows by Q instead of the state becoming NaN. The gain of such a sample is 0.
+    #[inline]
+    pub fn update_or_predict(&mut self, z: f64, u: f64) -> f64 {
+        self.predict(u);
+        if z.is_finite() {
+            self.correct(z, u);
+        } else {
+            self.gain = 0.0;
+        }
+        self.output(u)
+    }
+
+    /// The time update: x̂⁻ = A x̂ + B u, P⁻ = A² P + Q.
+    #[inline]
+    fn predict(&mut self, u: f64) {
+        let KalmanConfig { a, b, q, .. } = self.config;
+        self.x = a * self.x + b * u;
+        self.p = a * a * self.p + q;
+    }
+
+    /// The measurement update from the prior: K = P⁻ C / (C² P⁻ + R),
+    /// x̂ = x̂⁻ + K (z − C x̂⁻ − D u), P = (1 − K C) P⁻.
+    #[inline]
+    fn correct(&mut self, z: f64, u: f64) {
+        let KalmanConfig { c, d, r, .. } = self.config;
+        let k = self.p * c / (c * c * self.p + r);
+        self.x += k * (z - c * self.x - d * u);
+        self.p *= 1.0 - k * c;
         self.gain = k;
-        c * self.x + d * u
+    }
+
+    /// The filtered output ŷ = C x̂ + D u.
+    #[inline]
+    fn output(&self, u: f64) -> f64 {
+        self.config.c * self.x + self.config.d * u
     }
 
     /// Posterior estimate x̂_{k|k}.
@@ -236,20 +230,13 @@ pub enum MeasurementFilterConfig {
 
 impl MeasurementFilterConfig {
     /// Rejects invalid parameters, naming the field and the value.
-    pub fn validate(&self) -> Result<(), FilterConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         match self {
             Self::None => Ok(()),
             Self::Kalman(k) => k.validate(),
             Self::LowPass { time_constant } => {
-                if time_constant.is_finite() && *time_constant > 0.0 {
-                    Ok(())
-                } else {
-                    Err(FilterConfigError::Invalid {
-                        field: "time_constant",
-                        value: *time_constant,
-                        reason: "must be a finite number > 0",
-                    })
-                }
+                positive("time_constant", *time_constant)?;
+                Ok(())
             }
         }
     }
@@ -273,15 +260,9 @@ pub enum MeasurementFilter {
 
 impl MeasurementFilter {
     /// Builds the filter for a sample period `ts` (s).
-    pub fn new(config: &MeasurementFilterConfig, ts: f64) -> Result<Self, FilterConfigError> {
+    pub fn new(config: &MeasurementFilterConfig, ts: f64) -> Result<Self, FieldError> {
         config.validate()?;
-        if !(ts.is_finite() && ts > 0.0) {
-            return Err(FilterConfigError::Invalid {
-                field: "ts",
-                value: ts,
-                reason: "the sample period must be a finite number > 0",
-            });
-        }
+        positive("ts", ts)?;
         Ok(match *config {
             MeasurementFilterConfig::None => Self::None,
             MeasurementFilterConfig::Kalman(k) => Self::Kalman(ScalarKalman::new(k)?),
@@ -330,7 +311,7 @@ pub struct Filtered<C: Controller> {
 
 impl<C: Controller> Filtered<C> {
     /// Wraps `inner`; the filter runs at the inner controller's period.
-    pub fn new(inner: C, config: &MeasurementFilterConfig) -> Result<Self, FilterConfigError> {
+    pub fn new(inner: C, config: &MeasurementFilterConfig) -> Result<Self, FieldError> {
         let filter = MeasurementFilter::new(config, inner.period())?;
         Ok(Self {
             inner,
@@ -426,12 +407,12 @@ mod tests {
             ..KalmanConfig::default()
         };
         let msg = bad.validate().unwrap_err().to_string();
-        assert!(msg.contains("`r`") && msg.contains('0'), "{msg}");
+        assert!(msg.contains("r = 0"), "{msg}");
         let bad = KalmanConfig {
             q: f64::NAN,
             ..KalmanConfig::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("`q`"));
+        assert!(bad.validate().unwrap_err().to_string().contains("q = NaN"));
         let bad = MeasurementFilterConfig::LowPass {
             time_constant: -1.0,
         };
@@ -441,6 +422,34 @@ mod tests {
                 .to_string()
                 .contains("time_constant")
         );
+    }
+
+    #[test]
+    fn a_missing_measurement_only_predicts() {
+        let config = KalmanConfig {
+            a: 0.9,
+            b: 0.5,
+            ..KalmanConfig::section6()
+        };
+        let mut k = ScalarKalman::new(config).unwrap();
+        let mut same = k;
+        // With a reading, update_or_predict is update, bit for bit.
+        assert_eq!(k.update_or_predict(0.3, 0.2), same.update(0.3, 0.2));
+        assert_eq!(k, same);
+        let (x, p) = (k.estimate(), k.covariance());
+        for z in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut f = k;
+            let y = f.update_or_predict(z, 0.2);
+            assert_eq!(f.estimate(), 0.9 * x + 0.5 * 0.2);
+            assert_eq!(f.covariance(), 0.9 * 0.9 * p + 0.04);
+            assert_eq!(f.gain(), 0.0);
+            assert_eq!(y, f.estimate());
+        }
+        // The next reading corrects from the coasted prior as usual.
+        let mut f = k;
+        f.update_or_predict(f64::NAN, 0.0);
+        let y = f.update_or_predict(0.3, 0.0);
+        assert!(y.is_finite() && f.gain() > 0.0);
     }
 
     #[test]

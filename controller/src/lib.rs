@@ -7,6 +7,11 @@
 //! is the motor torque τ_sm plus [`Diagnostics`] for telemetry. Control steps are pure and
 //! allocation-free; everything that needs memory is allocated when a controller is built.
 //!
+//! Configurations are checked when a controller is built; a refused field comes back as an
+//! [`sbw_config::FieldError`] whose path is relative to the controller's own section (`ts`,
+//! `rule_base.inputs[0].sets[2].upper.sigma`), for the caller to place with
+//! [`sbw_config::FieldError::within`].
+//!
 //! This crate never depends on the plant (its tests may).
 
 // Fuzzy systems, observer and adaptive fuzzy controllers (AIT2FLSC, AT1FLSC): module list below.

@@ -19,46 +19,11 @@
 //! [`StepMetrics`] measures overshoot and settling time of step responses (Table 6); see
 //! [`StepResponse`] for the definitions.
 
+use sbw_config::{FieldError, finite, positive, require};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 /// Tolerance (s) when comparing a sample time with a window boundary.
 const TIME_TOL: f64 = 1e-9;
-
-/// A rejected metrics configuration.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum MetricsError {
-    /// A value is out of range or not finite.
-    #[error("metrics: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name as in TOML.
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
-    /// An explicit window is invalid.
-    #[error("metrics: window {index} [{start}, {end}] is invalid: {reason}")]
-    Window {
-        /// Index in `windows`.
-        index: usize,
-        /// Its start.
-        start: f64,
-        /// Its end.
-        end: f64,
-        /// What is wrong.
-        reason: &'static str,
-    },
-}
-
-fn invalid(field: &'static str, value: f64, reason: &'static str) -> MetricsError {
-    MetricsError::Invalid {
-        field,
-        value,
-        reason,
-    }
-}
 
 /// Statistics of the tracking error over one window (serialised by `sbw sim --json`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -177,81 +142,85 @@ impl MetricsConfig {
     }
 
     /// The windows this configuration stands for (validated).
-    pub fn resolve_windows(&self) -> Result<Vec<(f64, f64)>, MetricsError> {
+    pub fn resolve_windows(&self) -> Result<Vec<(f64, f64)>, FieldError> {
         if let Some(dt) = self.sample_interval_s {
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(invalid(
-                    "sample_interval_s",
-                    dt,
-                    "must be a finite number > 0",
-                ));
-            }
+            positive("sample_interval_s", dt)?;
         }
         let windows = if self.windows.is_empty() {
-            for (f, v) in [
-                ("start_s", self.start_s),
-                ("end_s", self.end_s),
-                ("window_s", self.window_s),
-            ] {
-                if !v.is_finite() {
-                    return Err(invalid(f, v, "must be a finite number"));
-                }
-            }
-            if self.end_s <= self.start_s {
-                return Err(invalid("end_s", self.end_s, "must be greater than start_s"));
-            }
-            if self.window_s <= 0.0 {
-                return Err(invalid("window_s", self.window_s, "must be > 0"));
-            }
-            let count = ((self.end_s - self.start_s) / self.window_s - 1e-9)
-                .ceil()
-                .max(1.0);
-            if count > 1e6 {
-                return Err(invalid(
-                    "window_s",
-                    self.window_s,
-                    "gives more than a million windows",
-                ));
-            }
-            let count = count as usize;
-            (0..count)
-                .map(|i| {
-                    let s = self.start_s + i as f64 * self.window_s;
-                    let e = if i + 1 == count {
-                        self.end_s
-                    } else {
-                        self.start_s + (i + 1) as f64 * self.window_s
-                    };
-                    (s, e)
-                })
-                .collect()
+            self.uniform_windows()?
         } else {
             self.windows.clone()
         };
         let mut prev_end = f64::NEG_INFINITY;
         for (index, &(start, end)) in windows.iter().enumerate() {
-            let err = |reason| MetricsError::Window {
-                index,
-                start,
-                end,
-                reason,
+            // Generated windows are checked too (rounding of huge times); they come from
+            // `window_s`, explicit ones are items of `windows`.
+            let field = if self.windows.is_empty() {
+                "window_s".to_owned()
+            } else {
+                format!("windows[{index}]")
             };
-            if !start.is_finite() || !end.is_finite() {
-                return Err(err("bounds must be finite numbers"));
-            }
-            if end <= start {
-                return Err(err("end must be greater than start"));
-            }
-            if start < prev_end {
-                return Err(err("windows must be increasing and must not overlap"));
-            }
+            let bounds = format!("[{start}, {end}]");
+            require(
+                start.is_finite() && end.is_finite(),
+                &field,
+                &bounds,
+                "bounds must be finite numbers",
+            )?;
+            require(
+                end > start,
+                &field,
+                &bounds,
+                "end must be greater than start",
+            )?;
+            require(
+                start >= prev_end,
+                &field,
+                &bounds,
+                "windows must be increasing and must not overlap",
+            )?;
             prev_end = end;
         }
         Ok(windows)
     }
 
+    /// Uniform windows of `window_s` over [`start_s`, `end_s`], the last one possibly shorter.
+    fn uniform_windows(&self) -> Result<Vec<(f64, f64)>, FieldError> {
+        finite("start_s", self.start_s)?;
+        finite("end_s", self.end_s)?;
+        finite("window_s", self.window_s)?;
+        require(
+            self.end_s > self.start_s,
+            "end_s",
+            self.end_s,
+            "must be greater than start_s",
+        )?;
+        positive("window_s", self.window_s)?;
+        let count = ((self.end_s - self.start_s) / self.window_s - 1e-9)
+            .ceil()
+            .max(1.0);
+        require(
+            count <= 1e6,
+            "window_s",
+            self.window_s,
+            "gives more than a million windows",
+        )?;
+        let count = count as usize;
+        Ok((0..count)
+            .map(|i| {
+                let s = self.start_s + i as f64 * self.window_s;
+                let e = if i + 1 == count {
+                    self.end_s
+                } else {
+                    self.start_s + (i + 1) as f64 * self.window_s
+                };
+                (s, e)
+            })
+            .collect())
+    }
+
     /// Validates (same checks as [`MetricsConfig::resolve_windows`]).
-    pub fn validate(&self) -> Result<(), MetricsError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         self.resolve_windows().map(|_| ())
     }
 }
@@ -279,7 +248,7 @@ pub struct WindowedMetrics {
 
 impl WindowedMetrics {
     /// Builds from a configuration.
-    pub fn new(config: &MetricsConfig) -> Result<Self, MetricsError> {
+    pub fn new(config: &MetricsConfig) -> Result<Self, FieldError> {
         let windows = config.resolve_windows()?;
         Ok(Self {
             acc: vec![Accumulator::default(); windows.len()],
@@ -297,7 +266,7 @@ impl WindowedMetrics {
         end: f64,
         width: f64,
         sample_interval: Option<f64>,
-    ) -> Result<Self, MetricsError> {
+    ) -> Result<Self, FieldError> {
         Self::new(&MetricsConfig {
             windows: Vec::new(),
             start_s: start,
@@ -416,16 +385,13 @@ impl Default for Band {
 
 impl Band {
     /// Rejects non-positive or non-finite widths.
-    pub fn validate(&self) -> Result<(), MetricsError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let (field, v) = match *self {
             Self::Absolute { rad } => ("rad", rad),
             Self::Relative { fraction } => ("fraction", fraction),
         };
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(invalid(field, v, "the band must be a finite number > 0"))
-        }
+        positive(field, v)?;
+        Ok(())
     }
 
     /// Half-width of the band for a step of `size`.
@@ -483,16 +449,12 @@ pub struct StepResponse {
 
 impl StepResponse {
     /// A step of non-zero size from `from` to `to` at `switch_s`.
-    pub fn new(switch_s: f64, from: f64, to: f64, band: Band) -> Result<Self, MetricsError> {
+    pub fn new(switch_s: f64, from: f64, to: f64, band: Band) -> Result<Self, FieldError> {
         band.validate()?;
         for (f, v) in [("switch_s", switch_s), ("from", from), ("to", to)] {
-            if !v.is_finite() {
-                return Err(invalid(f, v, "must be a finite number"));
-            }
+            finite(f, v)?;
         }
-        if from == to {
-            return Err(invalid("to", to, "a step must change the set-point"));
-        }
+        require(from != to, "to", to, "a step must change the set-point")?;
         Ok(Self {
             switch_s,
             from,
@@ -561,7 +523,7 @@ impl StepMetrics {
     pub fn new(
         switches: impl IntoIterator<Item = (f64, f64, f64)>,
         band: Band,
-    ) -> Result<Self, MetricsError> {
+    ) -> Result<Self, FieldError> {
         band.validate()?;
         let mut steps: Vec<StepResponse> = Vec::new();
         for (t, from, to) in switches {
@@ -569,13 +531,12 @@ impl StepMetrics {
                 continue;
             }
             if let Some(prev) = steps.last() {
-                if t <= prev.switch_s {
-                    return Err(invalid(
-                        "switch_s",
-                        t,
-                        "switching times must be strictly increasing",
-                    ));
-                }
+                require(
+                    t > prev.switch_s,
+                    "switch_s",
+                    t,
+                    "switching times must be strictly increasing",
+                )?;
             }
             steps.push(StepResponse::new(t, from, to, band)?);
         }
@@ -716,7 +677,7 @@ mod tests {
             bad.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("`window_s` = 0")
+                .contains("window_s = 0")
         );
         let bad = MetricsConfig {
             sample_interval_s: Some(f64::NAN),
@@ -732,7 +693,11 @@ mod tests {
             windows: vec![(0.0, 10.0), (5.0, 20.0)],
             ..MetricsConfig::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("window 1"));
+        let e = bad.validate().unwrap_err();
+        assert_eq!(
+            (e.field.as_str(), e.value.as_str()),
+            ("windows[1]", "[5, 20]")
+        );
         let bad = MetricsConfig {
             end_s: -1.0,
             ..MetricsConfig::default()

@@ -52,25 +52,10 @@
 //! formula). At Ts = 1e-4 s the adaptation time constants (ϵ = 1 s, 1/(ρ0+ρ)) are 10⁴ periods
 //! or more, so the residual error is far below the chattering that the sampled sign(S) causes.
 
+use sbw_config::{FieldError, finite, non_negative, positive, require};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
-
-/// A rejected NASTSM configuration.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum NastsmConfigError {
-    /// A value is out of range or not finite.
-    #[error("nastsm: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name as in TOML.
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
-}
 
 /// Which reading of Eq. 59 is implemented.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -192,102 +177,37 @@ impl NastsmConfig {
     }
 
     /// Rejects non-finite or out-of-range values, naming the field and the value.
-    pub fn validate(&self) -> Result<(), NastsmConfigError> {
-        let check = |field, value: f64, ok: bool, reason| {
-            if value.is_finite() && ok {
-                Ok(())
-            } else {
-                Err(NastsmConfigError::Invalid {
-                    field,
-                    value,
-                    reason,
-                })
-            }
-        };
-        check("ts", self.ts, self.ts > 0.0, "must be a finite number > 0")?;
-        check("mu", self.mu, self.mu > 0.0, "must be a finite number > 0")?;
-        check(
-            "lambda",
-            self.lambda,
-            self.lambda > 0.0,
-            "must be a finite number > 0",
-        )?;
-        check(
-            "rho0",
-            self.rho0,
-            self.rho0 > 0.0,
-            "must be a finite number > 0",
-        )?;
-        check(
-            "omega",
-            self.omega,
-            self.omega >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
-            "g0",
-            self.g0,
-            self.g0 >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
+    pub fn validate(&self) -> Result<(), FieldError> {
+        positive("ts", self.ts)?;
+        positive("mu", self.mu)?;
+        positive("lambda", self.lambda)?;
+        positive("rho0", self.rho0)?;
+        non_negative("omega", self.omega)?;
+        non_negative("g0", self.g0)?;
+        finite("varsigma", self.varsigma)?;
+        require(
+            self.varsigma > 0.0 && self.varsigma < 1.0,
             "varsigma",
             self.varsigma,
-            self.varsigma > 0.0 && self.varsigma < 1.0,
             "must be in (0, 1)",
         )?;
-        check("o", self.o, self.o > 0.0, "must be a finite number > 0")?;
-        check(
-            "epsilon",
-            self.epsilon,
-            self.epsilon > 0.0,
-            "must be a finite number > 0",
-        )?;
-        check("j0", self.j0, self.j0 > 0.0, "must be a finite number > 0")?;
-        check("k", self.k, self.k > 0.0, "must be a finite number > 0")?;
-        check(
-            "b0",
-            self.b0,
-            self.b0 >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check("eta", self.eta, true, "must be a finite number")?;
-        check(
-            "h0",
-            self.h0,
-            self.h0 >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
-            "rho_init",
-            self.rho_init,
-            self.rho_init >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
-            "phi_eq_init",
-            self.phi_eq_init,
-            true,
-            "must be a finite number",
-        )?;
-        check("v_init", self.v_init, true, "must be a finite number")?;
-        check(
-            "rate_filter_s",
-            self.rate_filter_s,
-            self.rate_filter_s >= 0.0,
-            "must be a finite number >= 0",
-        )?;
+        positive("o", self.o)?;
+        positive("epsilon", self.epsilon)?;
+        positive("j0", self.j0)?;
+        positive("k", self.k)?;
+        non_negative("b0", self.b0)?;
+        finite("eta", self.eta)?;
+        non_negative("h0", self.h0)?;
+        non_negative("rho_init", self.rho_init)?;
+        finite("phi_eq_init", self.phi_eq_init)?;
+        finite("v_init", self.v_init)?;
+        non_negative("rate_filter_s", self.rate_filter_s)?;
         if let Some(l) = self.output_limit {
-            check("output_limit", l, l > 0.0, "must be a finite number > 0")?;
+            positive("output_limit", l)?;
         }
         if let FrictionCompensation::Coulomb { fc, velocity_scale } = self.friction {
-            check("friction.fc", fc, fc >= 0.0, "must be a finite number >= 0")?;
-            check(
-                "friction.velocity_scale",
-                velocity_scale,
-                velocity_scale > 0.0,
-                "must be a finite number > 0",
-            )?;
+            non_negative("friction.fc", fc)?;
+            positive("friction.velocity_scale", velocity_scale)?;
         }
         Ok(())
     }
@@ -340,7 +260,7 @@ pub struct Nastsm {
 
 impl Nastsm {
     /// Validates and builds.
-    pub fn new(config: NastsmConfig) -> Result<Self, NastsmConfigError> {
+    pub fn new(config: NastsmConfig) -> Result<Self, FieldError> {
         config.validate()?;
         let mut c = Self {
             config,
@@ -540,28 +460,28 @@ mod tests {
                 varsigma: 1.0,
                 ..NastsmConfig::default()
             })
-            .contains("`varsigma` = 1")
+            .contains("varsigma = 1")
         );
         assert!(
             e(NastsmConfig {
                 mu: f64::INFINITY,
                 ..NastsmConfig::default()
             })
-            .contains("`mu` = inf")
+            .contains("mu = inf")
         );
         assert!(
             e(NastsmConfig {
                 h0: -1.0,
                 ..NastsmConfig::default()
             })
-            .contains("`h0` = -1")
+            .contains("h0 = -1")
         );
         assert!(
             e(NastsmConfig {
                 epsilon: 0.0,
                 ..NastsmConfig::default()
             })
-            .contains("`epsilon`")
+            .contains("epsilon")
         );
         assert!(
             e(NastsmConfig {

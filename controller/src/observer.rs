@@ -71,14 +71,7 @@ impl ErrorObserver {
     /// Precomputes the exact discretisation. Rejects non-finite gains, Ts ≤ 0, and an unstable
     /// error-free observer F (a necessary consequence of the Hurwitz checks of [`crate::design`]).
     pub fn new(design: ObserverDesign, e_hat0: [f64; 2]) -> Result<Self, DesignError> {
-        let bad = |field: &str, value: f64, reason| DesignError::InvalidParameter {
-            field: field.into(),
-            value,
-            reason,
-        };
-        if !(design.ts.is_finite() && design.ts > 0.0) {
-            return Err(bad("ts", design.ts, "must be finite and > 0"));
-        }
+        sbw_config::positive("ts", design.ts)?;
         for (f, v) in [
             ("kc[0]", design.kc[0]),
             ("kc[1]", design.kc[1]),
@@ -87,13 +80,12 @@ impl ErrorObserver {
             ("e_hat0[0]", e_hat0[0]),
             ("e_hat0[1]", e_hat0[1]),
         ] {
-            if !v.is_finite() {
-                return Err(bad(f, v, "must be finite"));
-            }
+            sbw_config::finite(f, v)?;
         }
         let f = design.f_matrix();
         if !is_hurwitz(&f) {
             return Err(DesignError::NotHurwitz {
+                field: "ko",
                 what: "A − B Kcᵀ − Ko Cᵀ (observer with its input)",
                 poles: format!("{:?}", crate::design::eigenvalues(&f)),
                 gains: format!("Kc = {:?}, Ko = {:?}", design.kc, design.ko),

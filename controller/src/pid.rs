@@ -24,25 +24,10 @@
 //!   τ_ff = (J0 δ̈_d + B0 δ̇_d + η tanh δ_d) / k; friction is not fed forward (unknown).
 //! - The rate and friction inputs are ignored.
 
+use sbw_config::{FieldError, finite, non_negative, positive, require};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
-
-/// A rejected PID configuration.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum PidConfigError {
-    /// A value is out of range or not finite.
-    #[error("pid: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name (TOML path).
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
-}
 
 /// How the derivative low-pass is specified.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -155,104 +140,41 @@ impl Default for PidConfig {
     }
 }
 
-fn check(
-    field: &'static str,
-    value: f64,
-    ok: bool,
-    reason: &'static str,
-) -> Result<(), PidConfigError> {
-    if value.is_finite() && ok {
-        Ok(())
-    } else {
-        Err(PidConfigError::Invalid {
-            field,
-            value,
-            reason,
-        })
-    }
-}
-
 impl PidConfig {
     /// Rejects non-finite or out-of-range values, naming the field and the value.
-    pub fn validate(&self) -> Result<(), PidConfigError> {
-        check("ts", self.ts, self.ts > 0.0, "must be a finite number > 0")?;
-        check(
-            "kp",
-            self.kp,
-            self.kp >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
-            "ki",
-            self.ki,
-            self.ki >= 0.0,
-            "must be a finite number >= 0",
-        )?;
-        check(
-            "kd",
-            self.kd,
-            self.kd >= 0.0,
-            "must be a finite number >= 0",
-        )?;
+    pub fn validate(&self) -> Result<(), FieldError> {
+        positive("ts", self.ts)?;
+        non_negative("kp", self.kp)?;
+        non_negative("ki", self.ki)?;
+        non_negative("kd", self.kd)?;
         match self.derivative_filter {
             DerivativeFilter::N { n } => {
-                check(
-                    "derivative_filter.n",
-                    n,
-                    n > 0.0,
-                    "must be a finite number > 0",
+                positive("derivative_filter.n", n)?;
+                require(
+                    !(self.kd > 0.0 && self.kp == 0.0),
+                    "kp",
+                    self.kp,
+                    "the N form (Tf = Kd / (Kp N)) needs Kp > 0; give `tf` instead",
                 )?;
-                if self.kd > 0.0 && self.kp == 0.0 {
-                    return Err(PidConfigError::Invalid {
-                        field: "kp",
-                        value: self.kp,
-                        reason: "the N form (Tf = Kd / (Kp N)) needs Kp > 0; give `tf` instead",
-                    });
-                }
             }
             DerivativeFilter::TimeConstant { tf } => {
-                check(
-                    "derivative_filter.tf",
-                    tf,
-                    tf >= 0.0,
-                    "must be a finite number >= 0",
-                )?;
+                non_negative("derivative_filter.tf", tf)?;
             }
         }
         if let AntiWindup::BackCalculation {
             tracking_time_s: Some(tt),
         } = self.anti_windup
         {
-            check(
-                "anti_windup.tracking_time_s",
-                tt,
-                tt > 0.0,
-                "must be a finite number > 0",
-            )?;
+            positive("anti_windup.tracking_time_s", tt)?;
         }
         if let Some(l) = self.output_limit {
-            check("output_limit", l, l > 0.0, "must be a finite number > 0")?;
+            positive("output_limit", l)?;
         }
         if let Some(ff) = self.feedforward {
-            check(
-                "feedforward.j0",
-                ff.j0,
-                ff.j0 >= 0.0,
-                "must be a finite number >= 0",
-            )?;
-            check(
-                "feedforward.b0",
-                ff.b0,
-                ff.b0 >= 0.0,
-                "must be a finite number >= 0",
-            )?;
-            check("feedforward.eta", ff.eta, true, "must be a finite number")?;
-            check(
-                "feedforward.k",
-                ff.k,
-                ff.k > 0.0,
-                "must be a finite number > 0",
-            )?;
+            non_negative("feedforward.j0", ff.j0)?;
+            non_negative("feedforward.b0", ff.b0)?;
+            finite("feedforward.eta", ff.eta)?;
+            positive("feedforward.k", ff.k)?;
         }
         Ok(())
     }
@@ -317,7 +239,7 @@ pub struct Pid {
 
 impl Pid {
     /// Validates and builds.
-    pub fn new(config: PidConfig) -> Result<Self, PidConfigError> {
+    pub fn new(config: PidConfig) -> Result<Self, FieldError> {
         config.validate()?;
         let tf = config.derivative_time_constant();
         Ok(Self {
@@ -451,14 +373,14 @@ mod tests {
                 kp: -1.0,
                 ..PidConfig::default()
             })
-            .contains("`kp` = -1")
+            .contains("kp = -1")
         );
         assert!(
             e(PidConfig {
                 ts: f64::NAN,
                 ..PidConfig::default()
             })
-            .contains("`ts` = NaN")
+            .contains("ts = NaN")
         );
         assert!(
             e(PidConfig {
@@ -479,7 +401,7 @@ mod tests {
                 kp: 0.0,
                 ..PidConfig::default()
             })
-            .contains("`kp` = 0")
+            .contains("kp = 0")
         );
         let bad = PidConfig {
             anti_windup: AntiWindup::BackCalculation {

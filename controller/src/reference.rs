@@ -20,6 +20,7 @@
 
 use std::path::PathBuf;
 
+use sbw_config::{FieldError, finite, positive, require};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -28,28 +29,10 @@ use crate::Reference;
 /// Why a reference could not be built.
 #[derive(Debug, Error)]
 pub enum ReferenceError {
-    /// A parameter is outside its range or not finite.
-    #[error("reference: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name as in TOML.
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What the field must satisfy.
-        reason: &'static str,
-    },
-    /// A step of a schedule is invalid.
-    #[error("reference: step {index} (time {time} s, value {value}) is invalid: {reason}")]
-    Step {
-        /// Index of the step in `steps` (0-based).
-        index: usize,
-        /// Its time.
-        time: f64,
-        /// Its value.
-        value: f64,
-        /// What is wrong.
-        reason: &'static str,
-    },
+    /// A parameter is outside its range or not finite (its path is relative to the reference
+    /// table: `omega`, `transition.rate`, `steps[2]`).
+    #[error("reference: {0}")]
+    Field(#[from] FieldError),
     /// A line of a CSV reference could not be used.
     #[error("reference CSV, line {line}: {message}")]
     Csv {
@@ -66,31 +49,6 @@ pub enum ReferenceError {
         /// The underlying error.
         source: std::io::Error,
     },
-}
-
-fn check_finite(field: &'static str, value: f64) -> Result<(), ReferenceError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(ReferenceError::Invalid {
-            field,
-            value,
-            reason: "must be a finite number",
-        })
-    }
-}
-
-fn check_positive(field: &'static str, value: f64) -> Result<(), ReferenceError> {
-    check_finite(field, value)?;
-    if value > 0.0 {
-        Ok(())
-    } else {
-        Err(ReferenceError::Invalid {
-            field,
-            value,
-            reason: "must be > 0",
-        })
-    }
 }
 
 /// A reference in TOML, tagged by `kind`.
@@ -308,10 +266,10 @@ pub struct Sine {
 impl Sine {
     /// Validates and builds.
     pub fn new(config: SineConfig) -> Result<Self, ReferenceError> {
-        check_finite("amplitude", config.amplitude)?;
-        check_finite("omega", config.omega)?;
-        check_finite("phase", config.phase)?;
-        check_finite("offset", config.offset)?;
+        finite("amplitude", config.amplitude)?;
+        finite("omega", config.omega)?;
+        finite("phase", config.phase)?;
+        finite("offset", config.offset)?;
         Ok(Self { config })
     }
 
@@ -358,27 +316,32 @@ impl StepSchedule {
     /// Validates the schedule (finite values, strictly increasing times) and precomputes the
     /// transitions.
     pub fn new(config: &StepsConfig) -> Result<Self, ReferenceError> {
-        check_finite("initial", config.initial)?;
+        finite("initial", config.initial)?;
         match config.transition {
             Transition::None => {}
-            Transition::RateLimit { rate } => check_positive("rate", rate)?,
-            Transition::Smoothstep { duration_s } => check_positive("duration_s", duration_s)?,
+            Transition::RateLimit { rate } => {
+                positive("transition.rate", rate)?;
+            }
+            Transition::Smoothstep { duration_s } => {
+                positive("transition.duration_s", duration_s)?;
+            }
         }
         let mut segments = Vec::with_capacity(config.steps.len());
         let mut prev_time = f64::NEG_INFINITY;
         for (index, &(time, value)) in config.steps.iter().enumerate() {
-            let step_err = |reason| ReferenceError::Step {
-                index,
-                time,
-                value,
-                reason,
-            };
-            if !time.is_finite() || !value.is_finite() {
-                return Err(step_err("time and value must be finite numbers"));
-            }
-            if time <= prev_time {
-                return Err(step_err("times must be strictly increasing"));
-            }
+            let (field, pair) = (format!("steps[{index}]"), format!("[{time}, {value}]"));
+            require(
+                time.is_finite() && value.is_finite(),
+                &field,
+                &pair,
+                "time and value must be finite numbers",
+            )?;
+            require(
+                time > prev_time,
+                &field,
+                &pair,
+                "times must be strictly increasing",
+            )?;
             prev_time = time;
             let partial = Self {
                 initial: config.initial,
@@ -488,18 +451,12 @@ pub struct Ramp {
 impl Ramp {
     /// Validates and builds.
     pub fn new(config: RampConfig) -> Result<Self, ReferenceError> {
-        check_finite("start_s", config.start_s)?;
-        check_finite("start_value", config.start_value)?;
-        check_finite("slope", config.slope)?;
+        finite("start_s", config.start_s)?;
+        finite("start_value", config.start_value)?;
+        finite("slope", config.slope)?;
         if let Some(end) = config.end_s {
-            check_finite("end_s", end)?;
-            if end < config.start_s {
-                return Err(ReferenceError::Invalid {
-                    field: "end_s",
-                    value: end,
-                    reason: "must be >= start_s",
-                });
-            }
+            finite("end_s", end)?;
+            require(end >= config.start_s, "end_s", end, "must be >= start_s")?;
         }
         Ok(Self { config })
     }
@@ -540,12 +497,12 @@ pub struct Chirp {
 impl Chirp {
     /// Validates and builds.
     pub fn new(config: ChirpConfig) -> Result<Self, ReferenceError> {
-        check_finite("amplitude", config.amplitude)?;
-        check_finite("omega_start", config.omega_start)?;
-        check_finite("omega_end", config.omega_end)?;
-        check_positive("duration_s", config.duration_s)?;
-        check_finite("phase", config.phase)?;
-        check_finite("offset", config.offset)?;
+        finite("amplitude", config.amplitude)?;
+        finite("omega_start", config.omega_start)?;
+        finite("omega_end", config.omega_end)?;
+        positive("duration_s", config.duration_s)?;
+        finite("phase", config.phase)?;
+        finite("offset", config.offset)?;
         Ok(Self {
             config,
             beta: (config.omega_end - config.omega_start) / config.duration_s,
@@ -998,28 +955,31 @@ mod tests {
             omega: f64::NAN,
             ..SineConfig::default()
         }));
-        assert!(m.contains("`omega`") && m.contains("NaN"), "{m}");
+        assert!(m.contains("omega = NaN"), "{m}");
         let m = err(ReferenceConfig::Chirp(ChirpConfig {
             duration_s: 0.0,
             ..ChirpConfig::default()
         }));
-        assert!(m.contains("`duration_s`"), "{m}");
+        assert!(m.contains("duration_s = 0"), "{m}");
         let m = err(ReferenceConfig::Steps(StepsConfig {
             steps: vec![(1.0, 0.1), (1.0, 0.2)],
             ..StepsConfig::default()
         }));
-        assert!(m.contains("step 1") && m.contains("increasing"), "{m}");
+        assert!(
+            m.contains("steps[1] = [1, 0.2]") && m.contains("increasing"),
+            "{m}"
+        );
         let m = err(ReferenceConfig::Steps(StepsConfig {
             transition: Transition::RateLimit { rate: -1.0 },
             ..StepsConfig::default()
         }));
-        assert!(m.contains("`rate`") && m.contains("-1"), "{m}");
+        assert!(m.contains("transition.rate = -1"), "{m}");
         let m = err(ReferenceConfig::Ramp(RampConfig {
             start_s: 2.0,
             end_s: Some(1.0),
             ..RampConfig::default()
         }));
-        assert!(m.contains("`end_s`"), "{m}");
+        assert!(m.contains("end_s = 1"), "{m}");
         let m = err(ReferenceConfig::Csv(CsvConfig {
             path: "/nonexistent/ref.csv".into(),
         }));

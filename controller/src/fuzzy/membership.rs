@@ -5,6 +5,7 @@
 //! [`MembershipFunction`]; the classic IT2 families (Gaussian with uncertain mean, Gaussian with
 //! uncertain width) are built from them by constructors on [`It2Set`].
 
+use sbw_config::{FieldError, require};
 use serde::{Deserialize, Serialize};
 
 use super::FuzzyError;
@@ -81,44 +82,23 @@ pub enum MembershipFunction {
 }
 
 fn finite(field: &str, name: &str, v: f64) -> Result<(), FuzzyError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(FuzzyError::InvalidParameter {
-            field: format!("{field}.{name}"),
-            value: v,
-            reason: "must be finite",
-        })
-    }
+    sbw_config::finite(&format!("{field}.{name}"), v)?;
+    Ok(())
 }
 
 fn positive(field: &str, name: &str, v: f64) -> Result<(), FuzzyError> {
-    finite(field, name, v)?;
-    if v > 0.0 {
-        Ok(())
-    } else {
-        Err(FuzzyError::InvalidParameter {
-            field: format!("{field}.{name}"),
-            value: v,
-            reason: "must be > 0",
-        })
-    }
+    sbw_config::positive(&format!("{field}.{name}"), v)?;
+    Ok(())
 }
 
 fn ordered(field: &str, names: [&str; 2], a: f64, b: f64) -> Result<(), FuzzyError> {
-    if a <= b {
-        Ok(())
+    let reason = if names[0] == "left" {
+        "must not be smaller than `left`"
     } else {
-        Err(FuzzyError::InvalidParameter {
-            field: format!("{field}.{}", names[1]),
-            value: b,
-            reason: if names[0] == "left" {
-                "must not be smaller than `left`"
-            } else {
-                "must not be smaller than the previous breakpoint"
-            },
-        })
-    }
+        "must not be smaller than the previous breakpoint"
+    };
+    require(a <= b, &format!("{field}.{}", names[1]), b, reason)?;
+    Ok(())
 }
 
 impl MembershipFunction {
@@ -214,13 +194,12 @@ impl MembershipFunction {
             MembershipFunction::Sigmoid { center, slope } => {
                 finite(field, "center", center)?;
                 finite(field, "slope", slope)?;
-                if slope == 0.0 {
-                    return Err(FuzzyError::InvalidParameter {
-                        field: format!("{field}.slope"),
-                        value: slope,
-                        reason: "must be non-zero",
-                    });
-                }
+                require(
+                    slope != 0.0,
+                    &format!("{field}.slope"),
+                    slope,
+                    "must be non-zero",
+                )?;
                 Ok(())
             }
             MembershipFunction::Triangular { left, peak, right } => {
@@ -229,13 +208,12 @@ impl MembershipFunction {
                 finite(field, "right", right)?;
                 ordered(field, ["left", "peak"], left, peak)?;
                 ordered(field, ["peak", "right"], peak, right)?;
-                if left == right {
-                    return Err(FuzzyError::InvalidParameter {
-                        field: format!("{field}.right"),
-                        value: right,
-                        reason: "must be greater than `left` (empty support)",
-                    });
-                }
+                require(
+                    left != right,
+                    &format!("{field}.right"),
+                    right,
+                    "must be greater than `left` (empty support)",
+                )?;
                 Ok(())
             }
             MembershipFunction::Trapezoidal {
@@ -463,11 +441,14 @@ impl It2Set {
         self.lower.validate(&format!("{field}.lower"))?;
         if policy == LowerPolicy::Reject {
             if let Some((excess, x)) = self.max_lower_excess(domain) {
-                return Err(FuzzyError::LowerAboveUpper {
-                    field: field.to_string(),
-                    x,
-                    excess,
-                });
+                return Err(FieldError::without_value(
+                    field,
+                    format!(
+                        "lower membership exceeds upper by {excess:.3e} at x = {x} \
+                         (lower_policy = \"reject\"; use \"clip\" to accept it clipped)"
+                    ),
+                )
+                .into());
             }
         }
         Ok(())

@@ -143,13 +143,12 @@ impl RuleBaseConfig {
     pub fn validate(&self, field: &str) -> Result<(), FuzzyError> {
         for (i, input) in self.inputs.iter().enumerate() {
             let [a, b] = input.domain;
-            if !(a.is_finite() && b.is_finite() && a < b) {
-                return Err(FuzzyError::InvalidParameter {
-                    field: format!("{field}.inputs[{i}].domain"),
-                    value: if a.is_finite() { b } else { a },
-                    reason: "must be a finite interval [min, max] with min < max",
-                });
-            }
+            sbw_config::require(
+                a.is_finite() && b.is_finite() && a < b,
+                &format!("{field}.inputs[{i}].domain"),
+                format!("[{a}, {b}]"),
+                "must be a finite interval [min, max] with min < max",
+            )?;
             for (s, set) in input.sets.iter().enumerate() {
                 set.validate(
                     &format!("{field}.inputs[{i}].sets[{s}]"),
