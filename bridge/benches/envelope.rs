@@ -3,7 +3,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use sbw_bridge::{KalmanConfig, SafetyConfig, SafetyEnvelope, ScalarKalman};
+use sbw_bridge::{AngleFilter, KalmanConfig, SafetyConfig, SafetyEnvelope};
 use sbw_schemas::{ActuatorCommand, CommandMode, ControlCommand};
 
 fn bench(c: &mut Criterion) {
@@ -24,7 +24,7 @@ fn bench(c: &mut Criterion) {
             black_box(env.step(now, Some(black_box(0.1))))
         })
     });
-    let mut f = ScalarKalman::new(KalmanConfig::default()).expect("defaults are valid");
+    let mut f = AngleFilter::new(KalmanConfig::default()).expect("defaults are valid");
     c.bench_function("kalman_step", |b| {
         b.iter(|| black_box(f.step(black_box(0.1))))
     });

@@ -23,6 +23,9 @@ use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use tokio_modbus::{ExceptionCode, Request, Response, SlaveRequest};
 
+use sbw_config::{finite, non_negative, positive, seconds};
+
+use crate::envelope::MAX_PERIOD_S;
 use crate::error::ConfigError;
 use crate::regmap::{FlagField, NumberField, RegisterKind, RegisterMap};
 
@@ -149,9 +152,10 @@ impl Default for EmulatorSettings {
 }
 
 impl EmulatorSettings {
-    /// Rejects non-positive periods, bad addresses, negative noise.
+    /// Rejects a period that is not positive or over [`MAX_PERIOD_S`], bad addresses, negative
+    /// noise.
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
-        ConfigError::positive(&format!("{field}.period_s"), self.period_s)?;
+        seconds(&format!("{field}.period_s"), self.period_s, MAX_PERIOD_S)?;
         if let Some(a) = &self.tcp {
             a.parse::<SocketAddr>().map_err(|e| {
                 ConfigError::invalid(&format!("{field}.tcp"), format!("{a:?}"), e.to_string())
@@ -164,13 +168,13 @@ impl EmulatorSettings {
                 "give tcp, rtu or both",
             ));
         }
-        ConfigError::positive(&format!("{field}.drive.max_torque"), self.drive.max_torque)?;
-        ConfigError::non_negative(&format!("{field}.sensor.noise_std"), self.sensor.noise_std)?;
+        positive(&format!("{field}.drive.max_torque"), self.drive.max_torque)?;
+        non_negative(&format!("{field}.sensor.noise_std"), self.sensor.noise_std)?;
         if let Some(t) = self.faults.silent_after_s {
-            ConfigError::finite(&format!("{field}.faults.silent_after_s"), t)?;
+            finite(&format!("{field}.faults.silent_after_s"), t)?;
         }
         if let Some(t) = self.faults.drive_fault_at_s {
-            ConfigError::finite(&format!("{field}.faults.drive_fault_at_s"), t)?;
+            finite(&format!("{field}.faults.drive_fault_at_s"), t)?;
         }
         Ok(())
     }

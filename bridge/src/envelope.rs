@@ -34,7 +34,13 @@
 use sbw_schemas::{ActuatorCommand, CommandMode, ControlCommand};
 use serde::{Deserialize, Serialize};
 
+use sbw_config::{at_least, finite, non_negative, positive, seconds};
+
 use crate::error::ConfigError;
+
+/// Longest bridge period [s]: a bench loop slower than 1 Hz is not steering anything, and the
+/// bound keeps the period a valid `Duration` for the loop's timer.
+pub const MAX_PERIOD_S: f64 = 1.0;
 
 /// Parameters of the envelope. The defaults fit the Section 6 bench seen from the front wheels
 /// (δ_f of a few tenths of a radian, torques of the Section 5/6 controller, 1 kHz bridge).
@@ -82,14 +88,15 @@ impl Default for SafetyConfig {
 }
 
 impl SafetyConfig {
-    /// Rejects non-finite or non-positive values, an empty angle range and M ≤ N.
+    /// Rejects non-finite or non-positive values, a period over [`MAX_PERIOD_S`], an empty
+    /// angle range and M ≤ N.
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
-        ConfigError::positive(&format!("{field}.period_s"), self.period_s)?;
-        ConfigError::positive(&format!("{field}.max_torque"), self.max_torque)?;
-        ConfigError::positive(&format!("{field}.max_slew"), self.max_slew)?;
-        ConfigError::finite(&format!("{field}.angle_min"), self.angle_min)?;
-        ConfigError::finite(&format!("{field}.angle_max"), self.angle_max)?;
-        ConfigError::non_negative(&format!("{field}.soft_margin"), self.soft_margin)?;
+        seconds(&format!("{field}.period_s"), self.period_s, MAX_PERIOD_S)?;
+        positive(&format!("{field}.max_torque"), self.max_torque)?;
+        positive(&format!("{field}.max_slew"), self.max_slew)?;
+        finite(&format!("{field}.angle_min"), self.angle_min)?;
+        finite(&format!("{field}.angle_max"), self.angle_max)?;
+        non_negative(&format!("{field}.soft_margin"), self.soft_margin)?;
         if self.angle_min + 2.0 * self.soft_margin >= self.angle_max {
             return Err(ConfigError::invalid(
                 &format!("{field}.angle_max"),
@@ -100,13 +107,11 @@ impl SafetyConfig {
                 ),
             ));
         }
-        if self.watchdog_zero_ms == 0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.watchdog_zero_ms"),
-                0,
-                "must be at least 1",
-            ));
-        }
+        at_least(
+            &format!("{field}.watchdog_zero_ms"),
+            self.watchdog_zero_ms,
+            1,
+        )?;
         if self.watchdog_disable_ms <= self.watchdog_zero_ms {
             return Err(ConfigError::invalid(
                 &format!("{field}.watchdog_disable_ms"),
@@ -481,6 +486,15 @@ mod tests {
                 .contains("watchdog_zero_ms")
         );
         assert!(SafetyEnvelope::new(bad).is_err());
+        // A period that no timer can hold is refused, not left to panic in Duration arithmetic.
+        for period_s in [1e20, f64::INFINITY, 0.0, 2.0] {
+            let bad = SafetyConfig {
+                period_s,
+                ..SafetyConfig::default()
+            };
+            let e = bad.validate("s").unwrap_err().to_string();
+            assert!(e.starts_with(&format!("s.period_s = {period_s}: ")), "{e}");
+        }
     }
 
     #[test]

@@ -1,17 +1,18 @@
 //! Angle signal conditioning: the scalar Kalman filter of Section 6
 //! (x₀ = 0, P₀ = 15, A = 1, B = 0, C = 1, D = 0, Q = 0.04, R = 15).
 //!
-//! Model x_{k+1} = A x_k + B u_k + w, y_k = C x_k + D u_k + v, w ~ N(0, Q), v ~ N(0, R). The
-//! bench has no input to the filter (B = D = 0), so only A, C, Q, R are kept. Each step is a
-//! predict followed by an update with the new measurement (the paper does not say which comes
-//! first; predict-then-update from x₀, P₀ is the textbook order and what the controller crate's
-//! filter does). Written here again because the bridge must not depend on the controller.
+//! The filter itself is the controller crate's [`ScalarKalman`] (model
+//! x_{k+1} = A x_k + B u_k + w, y_k = C x_k + D u_k + v, w ~ N(0, Q), v ~ N(0, R); predict, then
+//! correct). The bench has no input to the filter (B = D = 0), so its `[bench.kalman]` section
+//! keeps only A, C, Q, R, the initial x₀, P₀ and whether to filter at all. A reading that is not
+//! a finite number is not a measurement: that sample only predicts.
 
+use sbw_controller::kalman::ScalarKalman;
 use serde::{Deserialize, Serialize};
 
 use crate::error::ConfigError;
 
-/// Parameters; the defaults are Section 6's.
+/// The `[bench.kalman]` section; the defaults are Section 6's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct KalmanConfig {
@@ -46,82 +47,68 @@ impl Default for KalmanConfig {
 }
 
 impl KalmanConfig {
-    /// Rejects non-finite values, negative variances, C = 0 and R = 0 with P₀ = Q = 0.
-    pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
-        ConfigError::finite(&format!("{field}.x0"), self.x0)?;
-        ConfigError::non_negative(&format!("{field}.p0"), self.p0)?;
-        ConfigError::finite(&format!("{field}.a"), self.a)?;
-        ConfigError::finite(&format!("{field}.c"), self.c)?;
-        if self.c == 0.0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.c"),
-                self.c,
-                "must not be 0",
-            ));
+    /// The filter's model: this section with B = D = 0.
+    pub fn filter(&self) -> sbw_controller::kalman::KalmanConfig {
+        sbw_controller::kalman::KalmanConfig {
+            x0: self.x0,
+            p0: self.p0,
+            a: self.a,
+            b: 0.0,
+            c: self.c,
+            d: 0.0,
+            q: self.q,
+            r: self.r,
         }
-        ConfigError::non_negative(&format!("{field}.q"), self.q)?;
-        ConfigError::positive(&format!("{field}.r"), self.r)?;
+    }
+
+    /// Rejects non-finite values, negative variances, C = 0 and R ≤ 0; `field` is the section's
+    /// path.
+    pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
+        self.filter().validate().map_err(|e| e.within(field))?;
         Ok(())
     }
 }
 
-/// The filter state.
+/// The bench's angle filter: the Section 6 Kalman filter, or a pass-through when disabled.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ScalarKalman {
-    config: KalmanConfig,
-    x: f64,
-    p: f64,
+pub struct AngleFilter {
+    enabled: bool,
+    kalman: ScalarKalman,
 }
 
-impl ScalarKalman {
-    /// A filter at (x₀, P₀). Validates the configuration.
+impl AngleFilter {
+    /// A filter at (x₀, P₀). Validates the configuration (also when disabled).
     pub fn new(config: KalmanConfig) -> Result<Self, ConfigError> {
-        config.validate("kalman")?;
+        let kalman = ScalarKalman::new(config.filter()).map_err(|e| e.within("kalman"))?;
         Ok(Self {
-            config,
-            x: config.x0,
-            p: config.p0,
+            enabled: config.enabled,
+            kalman,
         })
     }
 
     /// Back to (x₀, P₀).
     pub fn reset(&mut self) {
-        self.x = self.config.x0;
-        self.p = self.config.p0;
+        self.kalman.reset();
     }
 
-    /// Predict, then update with measurement `y`; returns the estimate of C x (the filtered
-    /// angle). A non-finite `y` skips the update (prediction only).
+    /// Predict, then correct with the reading `y`; returns the estimate of C x (the filtered
+    /// angle). A non-finite `y` skips the correction (prediction only). Disabled: `y` itself.
+    #[inline]
     pub fn step(&mut self, y: f64) -> f64 {
-        let KalmanConfig {
-            enabled,
-            a,
-            c,
-            q,
-            r,
-            ..
-        } = self.config;
-        if !enabled {
+        if !self.enabled {
             return y;
         }
-        self.x *= a;
-        self.p = a * self.p * a + q;
-        if y.is_finite() {
-            let k = self.p * c / (c * self.p * c + r);
-            self.x += k * (y - c * self.x);
-            self.p *= 1.0 - k * c;
-        }
-        c * self.x
+        self.kalman.update_or_predict(y, 0.0)
     }
 
     /// Current estimate x̂.
     pub fn estimate(&self) -> f64 {
-        self.x
+        self.kalman.estimate()
     }
 
     /// Current error variance P.
     pub fn variance(&self) -> f64 {
-        self.p
+        self.kalman.covariance()
     }
 }
 
@@ -133,7 +120,7 @@ mod tests {
     #[test]
     fn first_step_by_hand() {
         // P⁻ = 15 + 0.04, K = P⁻/(P⁻ + 15), x = K·y.
-        let mut f = ScalarKalman::new(KalmanConfig::default()).unwrap();
+        let mut f = AngleFilter::new(KalmanConfig::default()).unwrap();
         let y = 0.3;
         let pm = 15.04;
         let k = pm / (pm + 15.0);
@@ -144,7 +131,7 @@ mod tests {
     #[test]
     fn steady_gain_and_constant_input() {
         // Steady state P⁻ = (Q + sqrt(Q² + 4QR))/2 and the estimate converges to a constant input.
-        let mut f = ScalarKalman::new(KalmanConfig::default()).unwrap();
+        let mut f = AngleFilter::new(KalmanConfig::default()).unwrap();
         for _ in 0..5000 {
             f.step(0.2);
         }
@@ -158,16 +145,60 @@ mod tests {
 
     #[test]
     fn disabled_passes_and_nan_skips_update() {
-        let mut f = ScalarKalman::new(KalmanConfig {
+        let mut f = AngleFilter::new(KalmanConfig {
             enabled: false,
             ..KalmanConfig::default()
         })
         .unwrap();
         assert_eq!(f.step(0.7), 0.7);
-        let mut f = ScalarKalman::new(KalmanConfig::default()).unwrap();
+        let mut f = AngleFilter::new(KalmanConfig::default()).unwrap();
         f.step(1.0);
         let x = f.estimate();
         assert_eq!(f.step(f64::NAN), x);
+    }
+
+    #[test]
+    fn a_non_finite_reading_only_predicts() {
+        // A ≠ 1 and C ≠ 1 tell prediction apart from holding the last estimate.
+        let config = KalmanConfig {
+            a: 0.5,
+            c: 2.0,
+            ..KalmanConfig::default()
+        };
+        let mut f = AngleFilter::new(config).unwrap();
+        f.step(0.8);
+        for y in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            let mut g = f;
+            let out = g.step(y);
+            assert_eq!(g.estimate(), 0.5 * f.estimate());
+            assert_eq!(g.variance(), 0.5 * 0.5 * f.variance() + 0.04);
+            assert_eq!(out, 2.0 * g.estimate());
+        }
+        // The next reading corrects the coasted estimate towards itself.
+        f.step(f64::NAN);
+        let predicted = 2.0 * 0.5 * f.estimate();
+        let out = f.step(0.8);
+        assert!(
+            (out - 0.8).abs() < (predicted - 0.8).abs(),
+            "{out} {predicted}"
+        );
+    }
+
+    #[test]
+    fn the_bench_filter_is_the_controllers_filter() {
+        // Bit for bit the Section 6 filter of the controller crate with B = D = 0.
+        let config = KalmanConfig {
+            a: 0.98,
+            c: 1.1,
+            q: 0.02,
+            ..KalmanConfig::default()
+        };
+        let mut bench = AngleFilter::new(config).unwrap();
+        let mut controller = ScalarKalman::new(config.filter()).unwrap();
+        for k in 0..200 {
+            let y = (f64::from(k) * 0.05).sin();
+            assert_eq!(bench.step(y), controller.update(y, 0.0));
+        }
     }
 
     #[test]
@@ -197,6 +228,10 @@ mod tests {
             .is_err()
         );
         assert!(toml::from_str::<KalmanConfig>("qq = 1").is_err());
+        let c: KalmanConfig =
+            toml::from_str("enabled = false\nx0 = 0.1\np0 = 1\na = 1\nc = 1\nq = 0.5\nr = 2")
+                .unwrap();
+        assert_eq!((c.enabled, c.x0, c.q, c.r), (false, 0.1, 0.5, 2.0));
     }
 
     proptest! {
@@ -204,7 +239,7 @@ mod tests {
         /// combination at every step).
         #[test]
         fn estimate_within_measurement_hull(ys in proptest::collection::vec(-1.0..1.0f64, 1..200)) {
-            let mut f = ScalarKalman::new(KalmanConfig::default()).unwrap();
+            let mut f = AngleFilter::new(KalmanConfig::default()).unwrap();
             let (mut lo, mut hi) = (0.0f64, 0.0f64);
             for y in ys {
                 lo = lo.min(y);

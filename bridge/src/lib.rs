@@ -2,7 +2,7 @@
 //! drive with reducer, linear position sensor on the steering arm), with its safety envelope.
 //!
 //! - [`envelope`]: the pure safety envelope (limits, watchdog, e-stop latch, drive fault).
-//! - [`kalman`]: the Section 6 scalar Kalman filter for the angle.
+//! - [`kalman`]: the angle filter, the controller crate's Section 6 scalar Kalman filter.
 
 pub mod emulator;
 pub mod envelope;
@@ -18,4 +18,4 @@ pub use envelope::{
     SafetyEnvelope,
 };
 pub use error::ConfigError;
-pub use kalman::{KalmanConfig, ScalarKalman};
+pub use kalman::{AngleFilter, KalmanConfig};

@@ -15,6 +15,8 @@ use tokio_modbus::client::Context;
 use tokio_modbus::prelude::{Reader, Writer};
 use tokio_modbus::{ExceptionCode, Slave};
 
+use sbw_config::at_least;
+
 use crate::error::ConfigError;
 use crate::hw::{AngleSensor, Drive, DriveStatus, HwError};
 use crate::regmap::{FlagField, NumberField, RegisterKind, RegisterMap};
@@ -114,13 +116,7 @@ impl ModbusConfig {
                         "must not be empty",
                     ));
                 }
-                if *baud == 0 {
-                    return Err(ConfigError::invalid(
-                        &format!("{field}.endpoint.baud"),
-                        baud,
-                        "must be positive",
-                    ));
-                }
+                sbw_config::positive(&format!("{field}.endpoint.baud"), *baud)?;
                 if !matches!(stop_bits, 1 | 2) {
                     return Err(ConfigError::invalid(
                         &format!("{field}.endpoint.stop_bits"),
@@ -130,13 +126,7 @@ impl ModbusConfig {
                 }
             }
         }
-        if self.timeout_ms == 0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.timeout_ms"),
-                0,
-                "must be at least 1",
-            ));
-        }
+        at_least(&format!("{field}.timeout_ms"), self.timeout_ms, 1)?;
         Ok(())
     }
 }

@@ -34,6 +34,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use sbw_config::{finite, require};
+
 use crate::error::ConfigError;
 
 /// A Modbus table.
@@ -348,15 +350,14 @@ impl NumberField {
                 "must be writable: holding",
             ));
         }
-        ConfigError::finite(&format!("{field}.scale"), self.scale)?;
-        if self.scale == 0.0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.scale"),
-                self.scale,
-                "must not be 0",
-            ));
-        }
-        ConfigError::finite(&format!("{field}.offset"), self.offset)?;
+        finite(&format!("{field}.scale"), self.scale)?;
+        require(
+            self.scale != 0.0,
+            &format!("{field}.scale"),
+            self.scale,
+            "must not be 0",
+        )?;
+        finite(&format!("{field}.offset"), self.offset)?;
         if self.address as u32 + self.words() as u32 - 1 > u16::MAX as u32 {
             return Err(ConfigError::invalid(
                 &format!("{field}.address"),

@@ -17,9 +17,11 @@ use sbw_schemas::{ControlCommand, SensorStatus};
 use serde::{Deserialize, Serialize};
 
 use crate::envelope::{EnvelopeOutput, EnvelopeState, SafetyConfig, SafetyEnvelope};
+use sbw_config::at_least;
+
 use crate::error::ConfigError;
 use crate::hw::{AngleSensor, Drive, HwError};
-use crate::kalman::{KalmanConfig, ScalarKalman};
+use crate::kalman::{AngleFilter, KalmanConfig};
 
 /// Rig-level settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -63,20 +65,16 @@ impl RigConfig {
     pub fn validate(&self, field: &str) -> Result<(), ConfigError> {
         self.safety.validate(&format!("{field}.safety"))?;
         self.kalman.validate(&format!("{field}.kalman"))?;
-        if self.status_poll_every == 0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.status_poll_every"),
-                0,
-                "must be at least 1",
-            ));
-        }
-        if self.drive_error_limit == 0 {
-            return Err(ConfigError::invalid(
-                &format!("{field}.drive_error_limit"),
-                0,
-                "must be at least 1",
-            ));
-        }
+        at_least(
+            &format!("{field}.status_poll_every"),
+            self.status_poll_every,
+            1,
+        )?;
+        at_least(
+            &format!("{field}.drive_error_limit"),
+            self.drive_error_limit,
+            1,
+        )?;
         Ok(())
     }
 }
@@ -116,7 +114,7 @@ pub struct Rig<D: Drive, S: AngleSensor> {
     drive: D,
     sensor: S,
     envelope: SafetyEnvelope,
-    filter: ScalarKalman,
+    filter: AngleFilter,
     last_angle: Option<f64>,
     /// What we last told the drive: None before the first write.
     drive_enabled: Option<bool>,
@@ -133,7 +131,7 @@ impl<D: Drive, S: AngleSensor> Rig<D, S> {
         config.validate("rig")?;
         Ok(Self {
             envelope: SafetyEnvelope::new(config.safety)?,
-            filter: ScalarKalman::new(config.kalman)?,
+            filter: AngleFilter::new(config.kalman)?,
             config,
             drive,
             sensor,

@@ -123,7 +123,7 @@ impl BridgeNodeConfig {
         if let Some(s) = &self.sensor {
             s.validate("sensor")?;
         }
-        ConfigError::positive("start_timeout_s", self.start_timeout_s)?;
+        sbw_config::positive("start_timeout_s", self.start_timeout_s)?;
         self.header().validate().map_err(|e| match e {
             NodeError::Config {
                 field,
