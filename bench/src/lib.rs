@@ -139,7 +139,7 @@ pub fn short_scenario(dir: &Path, ts: f64, steps: u64) -> Result<PathBuf> {
     s.metrics.end_s = s.duration;
     s.metrics.window_s = s.duration;
     s.validate()
-        .map_err(|e| anyhow::anyhow!("bench scenario: field `{}`: {}", e.field, e.message))?;
+        .map_err(|e| anyhow::anyhow!("bench scenario: field `{}`: {}", e.field, e.message()))?;
     let path = dir.join(format!("bench-{}-{steps}.toml", (1.0 / ts).round()));
     std::fs::write(&path, toml::to_string(&s)?)?;
     Ok(path)

@@ -88,7 +88,7 @@ impl ControllerNode {
         let scenario = cfg.load_scenario()?;
         let kind = cfg.kind(&scenario);
         let core = ControlCore::new(&scenario, kind)
-            .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message))?;
+            .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message()))?;
         let h = cfg.header();
         let sensor = bus.subscriber::<SensorSample>(&h.topic(Signal::Sensor)?)?;
         let reference = match cfg.controller.reference {

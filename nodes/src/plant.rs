@@ -59,7 +59,7 @@ impl SimulatedPlant {
     /// The plant of `scenario`, scored against its reference.
     pub fn new(scenario: &Scenario, kind: ControllerKind, cfg: &PlantNodeConfig) -> Result<Self> {
         let field = |e: sbw_sim::FieldError| {
-            anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message)
+            anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message())
         };
         Ok(Self {
             core: PlantCore::new(scenario).map_err(field)?,

@@ -134,7 +134,7 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
     let reference = ReferenceGenerator::new(&scenario.reference)
         .map_err(|e| anyhow::anyhow!("reference: {e}"))?;
     let mut rec = Scorer::new(&scenario, theta_len, true)
-        .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message))?;
+        .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message()))?;
     let last_k = s.delta.len() - 1;
     let mut held = ControlOutput::default();
     let mut theta: Vec<f64> = Vec::new();

@@ -18,7 +18,7 @@ use sbw_controller::kalman::{Filtered, MeasurementFilterConfig};
 use sbw_controller::nastsm::{Nastsm, NastsmConfig};
 use sbw_controller::pid::{Pid, PidConfig};
 
-use crate::field::{FieldError, field_error_from_library};
+use sbw_config::FieldError;
 
 /// The controllers `sbw` can run.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -126,24 +126,23 @@ impl ControllerSections {
     /// Builds the controller `kind` at the control period `ts` (it overrides every section's
     /// own `ts`), wrapped in the measurement filter if one is configured.
     pub fn build(&self, kind: ControllerKind, ts: f64) -> Result<DynController, FieldError> {
-        let lib = field_error_from_library;
         let inner: DynController = match kind {
             ControllerKind::Pid => {
                 let mut c = self.pid.unwrap_or_default();
                 c.ts = ts;
-                Box::new(Pid::new(c).map_err(|e| lib("controller.pid", e.to_string()))?)
+                Box::new(Pid::new(c).map_err(|e| e.within("controller.pid"))?)
             }
             ControllerKind::Nastsm => {
                 let mut c = self.nastsm.unwrap_or_default();
                 c.ts = ts;
-                Box::new(Nastsm::new(c).map_err(|e| lib("controller.nastsm", e.to_string()))?)
+                Box::new(Nastsm::new(c).map_err(|e| e.within("controller.nastsm"))?)
             }
             ControllerKind::Ait2fls | ControllerKind::At1fls => self.build_fuzzy(kind, ts)?,
         };
         match self.filter {
             MeasurementFilterConfig::None => Ok(inner),
             ref f => Ok(Box::new(
-                Filtered::new(inner, f).map_err(|e| lib("controller.filter", e.to_string()))?,
+                Filtered::new(inner, f).map_err(|e| e.within("controller.filter"))?,
             )),
         }
     }
@@ -196,8 +195,7 @@ impl ControllerSections {
 
     fn build_fuzzy(&self, kind: ControllerKind, ts: f64) -> Result<DynController, FieldError> {
         let (config, section) = self.fuzzy_config(kind);
-        let c = Ait2fls::new(config, ts)
-            .map_err(|e| field_error_from_library(section, e.to_string()))?;
+        let c = Ait2fls::new(config, ts).map_err(|e| FieldError::from(e).within(section))?;
         Ok(Box::new(c))
     }
 }

@@ -7,7 +7,6 @@
 //! bus equals the in-process run bit for bit.
 
 pub mod controllers;
-pub mod field;
 pub mod loop_core;
 pub mod output;
 pub mod run;
@@ -17,12 +16,12 @@ pub mod toml_loc;
 pub mod trace;
 
 pub use controllers::{ControllerKind, ControllerSections, DynController};
-pub use field::FieldError;
 pub use loop_core::{
     ControlCore, Divergence, LoopCore, Measurement, PlantCore, build_plant, check_divergence,
     control_input,
 };
 pub use run::{RunOptions, RunResult, run};
+pub use sbw_config::FieldError;
 pub use scenario::Scenario;
 pub use scorer::Scorer;
 pub use trace::{Trace, Truth};

@@ -22,8 +22,8 @@ use sbw_plant::{Plant, PlantConfig};
 use serde::Serialize;
 
 use crate::controllers::{ControllerKind, DynController};
-use crate::field::{FieldError, field_error_from_library};
 use crate::scenario::{DivergenceConfig, Scenario};
+use sbw_config::FieldError;
 
 /// What the rig side publishes at sample k.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
@@ -53,7 +53,7 @@ pub struct Divergence {
 pub fn build_plant(scenario: &Scenario) -> Result<Plant, FieldError> {
     let mut config: PlantConfig = scenario.plant.clone();
     config.sensor.seed = config.sensor.seed.wrapping_add(scenario.seed);
-    Plant::new(config).map_err(|e| field_error_from_library("plant", e.to_string()))
+    Plant::new(config).map_err(|e| e.within("plant"))
 }
 
 /// The rig half of the loop: the plant and the reference it is scored against (steps 1 and 4).
@@ -205,8 +205,7 @@ impl LoopCore {
 }
 
 fn build_reference(scenario: &Scenario) -> Result<ReferenceGenerator, FieldError> {
-    ReferenceGenerator::new(&scenario.reference)
-        .map_err(|e| field_error_from_library("reference", e.to_string()))
+    scenario.reference_generator()
 }
 
 /// The controller's input from a measurement and a reference (the observer-based controllers

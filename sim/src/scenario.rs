@@ -30,14 +30,18 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use sbw_config::{positive, require, seconds};
 use sbw_controller::metrics::MetricsConfig;
-use sbw_controller::reference::ReferenceConfig;
+use sbw_controller::reference::{ReferenceConfig, ReferenceError, ReferenceGenerator};
 use sbw_plant::PlantConfig;
 
 pub use crate::controllers::{ControllerKind, ControllerSections};
-pub use crate::field::FieldError;
-use crate::field::{check_positive, field_error_from_library};
 use crate::toml_loc;
+pub use sbw_config::FieldError;
+
+/// Longest control period `ts` (s). A steering loop slower than 1 Hz controls nothing, and the
+/// bound keeps `ts` a valid `Duration` for the nodes' timers.
+pub const MAX_TS_S: f64 = 1.0;
 
 /// What is written with `--out` besides the metrics.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -262,8 +266,8 @@ impl Scenario {
                 file: file.to_owned(),
                 line,
                 column,
+                message: fe.message(),
                 field: Some(fe.field),
-                message: fe.message,
             }
         })
     }
@@ -274,51 +278,46 @@ impl Scenario {
     }
 
     fn validate_with(&self, raw: Option<&toml::Table>) -> Result<(), FieldError> {
-        if self.name.trim().is_empty() {
-            return Err(FieldError::new("name", "name must not be empty"));
-        }
-        check_positive("ts", self.ts)?;
-        check_positive("duration", self.duration)?;
-        if self.duration / self.ts > 1e10 {
-            return Err(FieldError::new(
-                "duration",
-                format!(
-                    "duration = {} at ts = {} is more than 1e10 steps",
-                    self.duration, self.ts
-                ),
-            ));
-        }
-        sbw_controller::reference::ReferenceGenerator::new(&self.reference)
-            .map_err(|e| field_error_from_library("reference", e.to_string()))?;
-        self.plant
-            .validate()
-            .map_err(|e| field_error_from_library("plant", e.to_string()))?;
+        require(
+            !self.name.trim().is_empty(),
+            "name",
+            format!("{:?}", self.name),
+            "must not be empty",
+        )?;
+        seconds("ts", self.ts, MAX_TS_S)?;
+        positive("duration", self.duration)?;
+        require(
+            self.duration / self.ts <= 1e10,
+            "duration",
+            self.duration,
+            format!("at ts = {} is more than 1e10 steps", self.ts),
+        )?;
+        self.reference_generator()?;
+        self.plant.validate().map_err(|e| e.within("plant"))?;
         sbw_controller::metrics::WindowedMetrics::new(&self.metrics)
-            .map_err(|e| field_error_from_library("metrics", e.to_string()))?;
+            .map_err(|e| e.within("metrics"))?;
         self.step_analysis
             .band
             .validate()
-            .map_err(|e| field_error_from_library("step_analysis.band", e.to_string()))?;
-        check_positive("output.record_period", self.output.record_period)?;
-        check_positive("divergence.max_angle", self.divergence.max_angle)?;
-        check_positive("divergence.max_rate", self.divergence.max_rate)?;
+            .map_err(|e| e.within("step_analysis.band"))?;
+        positive("output.record_period", self.output.record_period)?;
+        positive("divergence.max_angle", self.divergence.max_angle)?;
+        positive("divergence.max_rate", self.divergence.max_rate)?;
         // Each controller section is checked with the scenario's period (the one it will run at).
         if let Some(pid) = &self.controller.pid {
             let mut pid = *pid;
             pid.ts = self.ts;
-            pid.validate()
-                .map_err(|e| field_error_from_library("controller.pid", e.to_string()))?;
+            pid.validate().map_err(|e| e.within("controller.pid"))?;
         }
         if let Some(n) = &self.controller.nastsm {
             let mut n = *n;
             n.ts = self.ts;
-            n.validate()
-                .map_err(|e| field_error_from_library("controller.nastsm", e.to_string()))?;
+            n.validate().map_err(|e| e.within("controller.nastsm"))?;
         }
         self.controller
             .filter
             .validate()
-            .map_err(|e| field_error_from_library("controller.filter", e.to_string()))?;
+            .map_err(|e| e.within("controller.filter"))?;
         self.controller.validate_fuzzy(self.ts)?;
         // A controller section may not contradict the scenario's control period.
         if let Some(controller) = raw
@@ -327,20 +326,35 @@ impl Scenario {
         {
             for (name, section) in controller {
                 if let Some(ts) = section.get("ts").and_then(toml::Value::as_float) {
-                    if ts != self.ts {
-                        return Err(FieldError::new(
-                            format!("controller.{name}.ts"),
-                            format!(
-                                "controller.{name}.ts = {ts} differs from the scenario's ts = {}; \
-                                 set the control period once, at the top level",
-                                self.ts
-                            ),
-                        ));
-                    }
+                    require(
+                        ts == self.ts,
+                        &format!("controller.{name}.ts"),
+                        ts,
+                        format!(
+                            "differs from the scenario's ts = {}; set the control period once, \
+                             at the top level",
+                            self.ts
+                        ),
+                    )?;
                 }
             }
         }
         Ok(())
+    }
+
+    /// The reference generator δ_d(t) of the scenario; a refused field is named under
+    /// `reference` (for a CSV reference, a file that cannot be read or parsed is
+    /// `reference.path`).
+    pub fn reference_generator(&self) -> Result<ReferenceGenerator, FieldError> {
+        ReferenceGenerator::new(&self.reference).map_err(|e| match e {
+            ReferenceError::Field(f) => f.within("reference"),
+            other => match &self.reference {
+                ReferenceConfig::Csv(c) => {
+                    FieldError::new("reference.path", c.path.display(), other.to_string())
+                }
+                _ => FieldError::without_value("reference", other.to_string()),
+            },
+        })
     }
 
     /// Number of control steps: ⌈duration / ts⌉ (a duration within 1e-9 of a whole number of
@@ -466,6 +480,78 @@ mod tests {
         let e = err(&format!("{MINIMAL}[metrics]\nwindow_s = -inf\n"));
         assert_eq!(e.field(), Some("metrics.window_s"), "{e}");
         assert_eq!(e.line(), Some(5), "{e}");
+    }
+
+    #[test]
+    fn library_fields_are_named_under_their_section() {
+        let field = |extra: &str| err(&format!("{MINIMAL}{extra}")).field().map(str::to_owned);
+        let cases = [
+            ("[plant.params]\nj_f = 0.0\n", "plant.params.j_f"),
+            (
+                "[[plant.friction.segments]]\nstart = 0.0\nmodel = \"lugre\"\nfc = 30.0\nfs = 20.0\n",
+                "plant.friction.segments[0].fs",
+            ),
+            (
+                "[reference]\nkind = \"steps\"\nsteps = [[1.0, 0.1], [1.0, 0.2]]\n",
+                "reference.steps[1]",
+            ),
+            (
+                "[reference]\nkind = \"steps\"\ntransition = { kind = \"rate_limit\", rate = -1.0 }\n",
+                "reference.transition.rate",
+            ),
+            (
+                "[reference]\nkind = \"csv\"\npath = \"/nonexistent/ref.csv\"\n",
+                "reference.path",
+            ),
+            (
+                "[metrics]\nwindows = [[0.0, 10.0], [5.0, 20.0]]\n",
+                "metrics.windows[1]",
+            ),
+            (
+                "[step_analysis.band]\nkind = \"absolute\"\nrad = 0.0\n",
+                "step_analysis.band.rad",
+            ),
+            (
+                "[controller.nastsm]\nvarsigma = 1.0\n",
+                "controller.nastsm.varsigma",
+            ),
+            ("[controller.pid]\nkp = -1.0\n", "controller.pid.kp"),
+            (
+                "[controller.filter]\nkind = \"kalman\"\nr = 0.0\n",
+                "controller.filter.r",
+            ),
+            (
+                "[controller.ait2fls]\ngamma2 = -1.0\n",
+                "controller.ait2fls.gamma2",
+            ),
+            (
+                "[controller.ait2fls]\nkc = [100.0, -1.0]\n",
+                "controller.ait2fls.kc",
+            ),
+            (
+                "[controller.at1fls]\nsigma0 = 0.0\n",
+                "controller.at1fls.sigma0",
+            ),
+        ];
+        for (extra, want) in cases {
+            assert_eq!(field(extra).as_deref(), Some(want), "{extra}");
+        }
+        let e = err(&format!(
+            "{MINIMAL}[controller.ait2fls]\nkc = [100.0, -1.0]\n"
+        ));
+        assert!(e.to_string().contains("not Hurwitz"), "{e}");
+        assert_eq!(e.line(), Some(5), "{e}");
+    }
+
+    #[test]
+    fn a_period_too_long_for_a_timer_is_refused() {
+        for ts in ["1e20", "2.0", "inf"] {
+            let e = err(&format!("name = \"t\"\nts = {ts}\nduration = 1e30\n"));
+            assert_eq!(e.field(), Some("ts"), "{e}");
+            assert_eq!(e.line(), Some(2), "{e}");
+        }
+        let e = err("name = \"t\"\nts = 1e20\nduration = 1e30\n");
+        assert!(e.to_string().contains("must be at most 1 s"), "{e}");
     }
 
     #[test]

@@ -5,7 +5,8 @@ use sbw_controller::metrics::{MetricsReport, StepMetrics, StepResult, WindowedMe
 use sbw_controller::reference::ReferenceGenerator;
 use sbw_controller::{ControlOutput, Reference};
 
-use crate::field::{FieldError, field_error_from_library};
+use sbw_config::FieldError;
+
 use crate::scenario::Scenario;
 use crate::trace::{Trace, Truth};
 
@@ -21,21 +22,19 @@ pub struct Scorer {
 impl Scorer {
     /// For `scenario`; `trace` enables the time series (`theta_len` Θ columns).
     pub fn new(scenario: &Scenario, theta_len: usize, trace: bool) -> Result<Self, FieldError> {
-        let lib = field_error_from_library;
-        let metrics =
-            WindowedMetrics::new(&scenario.metrics).map_err(|e| lib("metrics", e.to_string()))?;
+        let metrics = WindowedMetrics::new(&scenario.metrics).map_err(|e| e.within("metrics"))?;
         let steps = if scenario.step_analysis.enabled {
-            let reference = ReferenceGenerator::new(&scenario.reference)
-                .map_err(|e| lib("reference", e.to_string()))?;
+            let reference = scenario.reference_generator()?;
             let ReferenceGenerator::Steps(schedule) = &reference else {
-                return Err(FieldError {
-                    field: "step_analysis.enabled".into(),
-                    message: "step_analysis needs a reference of kind \"steps\"".into(),
-                });
+                return Err(FieldError::new(
+                    "step_analysis.enabled",
+                    true,
+                    "step_analysis needs a reference of kind \"steps\"",
+                ));
             };
             Some(
                 StepMetrics::new(schedule.switches(), scenario.step_analysis.band)
-                    .map_err(|e| lib("step_analysis", e.to_string()))?,
+                    .map_err(|e| e.within("step_analysis"))?,
             )
         } else {
             None

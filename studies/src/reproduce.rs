@@ -195,7 +195,7 @@ pub fn run_experiments(
         .map(|(id, s, c)| {
             run(s, *c, RunOptions { trace }, &mut progress.run_callback())
                 .map(|r| (*id, r))
-                .map_err(|e| anyhow!("{id} {c}: field `{}`: {}", e.field, e.message))
+                .map_err(|e| anyhow!("{id} {c}: field `{}`: {}", e.field, e.message()))
         })
         .collect()
 }

@@ -397,7 +397,7 @@ pub fn run_sweep(spec: &SweepSpec, progress: &Progress) -> SweepResult {
                 RunOptions::default(),
                 &mut progress.run_callback(),
             ) {
-                Err(e) => row.error = Some(format!("field `{}`: {}", e.field, e.message)),
+                Err(e) => row.error = Some(format!("field `{}`: {}", e.field, e.message())),
                 Ok(r) => {
                     row.steps = r.steps;
                     row.wall_s = r.wall_s;

@@ -60,7 +60,7 @@ impl Scoring {
         let reference = ReferenceGenerator::new(&scenario.reference)
             .map_err(|e| anyhow::anyhow!("scenario: field `reference`: {e}"))?;
         let rec = Scorer::new(&scenario, 0, false)
-            .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message))?;
+            .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message()))?;
         Ok(Self {
             scenario,
             kind,

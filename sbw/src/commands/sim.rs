@@ -48,7 +48,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 "{}: field `{}`: {}",
                 a.scenario.display(),
                 e.field,
-                e.message
+                e.message()
             )
         })?;
     progress.finish();
