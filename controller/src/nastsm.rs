@@ -1,5 +1,5 @@
 //! The nested adaptive super-twisting sliding-mode controller (NASTSM) the paper compares
-//! against in Section 5 (Eqs. 59–66, from its reference [2]).
+//! against in Section 5 (Eqs. 59–66, from its reference \[2\]).
 //!
 //! As printed:
 //!

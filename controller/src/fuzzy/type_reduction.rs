@@ -27,6 +27,14 @@ use serde::{Deserialize, Serialize};
 
 use super::FuzzyError;
 
+mod eiasc;
+mod enhanced_karnik_mendel;
+mod karnik_mendel;
+
+use eiasc::{eiasc_left, eiasc_right};
+use enhanced_karnik_mendel::{ekm_left, ekm_right};
+use karnik_mendel::{km_left, km_right};
+
 /// Algorithm for the end points of the interval weighted average.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -175,7 +183,7 @@ impl TypeReductionWorkspace {
     }
 
     /// Type reduction of the rule base with consequents `b` (any order) and firing intervals
-    /// [`lower`[j], `upper`[j]]. Fills ξ_l, ξ_r (original order) and returns y_l, y_r, L, R.
+    /// \[`lower`\[j\], `upper`\[j\]\]. Fills ξ_l, ξ_r (original order) and returns y_l, y_r, L, R.
     pub fn reduce(
         &mut self,
         reducer: TypeReducer,
@@ -403,156 +411,6 @@ fn polish(
 /// Iteration cap: KM converges in at most M iterations; the cap only guards rounding cycles.
 fn cap(m: usize) -> usize {
     m + 2
-}
-
-fn km_left(b: &[f64], lo: &[f64], hi: &[f64], min_l: usize) -> usize {
-    let mut k = left_switch(b, mid_point(b, lo, hi), min_l);
-    for _ in 0..cap(b.len()) {
-        let (num, den) = split_sums(b, hi, lo, k);
-        let k2 = left_switch(b, num / den, min_l);
-        if k2 == k {
-            return k;
-        }
-        k = k2;
-    }
-    eiasc_left(b, lo, hi)
-}
-
-fn km_right(b: &[f64], lo: &[f64], hi: &[f64], max_r: usize) -> usize {
-    let mut k = right_switch(b, mid_point(b, lo, hi), max_r);
-    for _ in 0..cap(b.len()) {
-        let (num, den) = split_sums(b, lo, hi, k);
-        let k2 = right_switch(b, num / den, max_r);
-        if k2 == k {
-            return k;
-        }
-        k = k2;
-    }
-    eiasc_right(b, lo, hi)
-}
-
-/// EKM's initial switch point round(M / ratio), as a rule count in [1, M − 1] (or 0/M for
-/// degenerate M).
-fn ekm_start(m: usize, ratio: f64) -> usize {
-    let k = (m as f64 / ratio).round() as usize;
-    k.clamp(1.min(m), m.saturating_sub(1).max(1.min(m)))
-}
-
-fn ekm_left(b: &[f64], lo: &[f64], hi: &[f64], min_l: usize) -> usize {
-    let mut k = ekm_start(b.len(), 2.4).max(min_l);
-    let (mut num, mut den) = split_sums(b, hi, lo, k);
-    if den <= 0.0 {
-        // The heuristic start has no weight at all: restart from the KM mid point.
-        k = left_switch(b, mid_point(b, lo, hi), min_l);
-        (num, den) = split_sums(b, hi, lo, k);
-    }
-    for _ in 0..cap(b.len()) {
-        let k2 = left_switch(b, num / den, min_l);
-        if k2 == k {
-            return k;
-        }
-        // Rules k..k2 (or k2..k) change from f̲ to f̄ (or back): exactly the half-open range
-        // between the two switch points. Getting this range wrong by one is the classic EKM bug.
-        if k2 > k {
-            for i in k..k2 {
-                let d = hi[i] - lo[i];
-                num += b[i] * d;
-                den += d;
-            }
-        } else {
-            for i in k2..k {
-                let d = hi[i] - lo[i];
-                num -= b[i] * d;
-                den -= d;
-            }
-        }
-        k = k2;
-        if den <= 0.0 {
-            // Cancellation in the incremental sums; recompute them.
-            (num, den) = split_sums(b, hi, lo, k);
-        }
-    }
-    eiasc_left(b, lo, hi)
-}
-
-fn ekm_right(b: &[f64], lo: &[f64], hi: &[f64], max_r: usize) -> usize {
-    let mut k = ekm_start(b.len(), 1.7).min(max_r);
-    let (mut num, mut den) = split_sums(b, lo, hi, k);
-    if den <= 0.0 {
-        k = right_switch(b, mid_point(b, lo, hi), max_r);
-        (num, den) = split_sums(b, lo, hi, k);
-    }
-    for _ in 0..cap(b.len()) {
-        let k2 = right_switch(b, num / den, max_r);
-        if k2 == k {
-            return k;
-        }
-        // Rules in the half-open range between the switch points change weighting: moving R
-        // up turns f̄ into f̲ for rules k..k2.
-        if k2 > k {
-            for i in k..k2 {
-                let d = hi[i] - lo[i];
-                num -= b[i] * d;
-                den -= d;
-            }
-        } else {
-            for i in k2..k {
-                let d = hi[i] - lo[i];
-                num += b[i] * d;
-                den += d;
-            }
-        }
-        k = k2;
-        if den <= 0.0 {
-            (num, den) = split_sums(b, lo, hi, k);
-        }
-    }
-    eiasc_right(b, lo, hi)
-}
-
-/// EIASC for y_l: start with every rule at f̲ and hand f̄ to rules in ascending order while
-/// that lowers y; stop at the first L with y(L) ≤ b_{L} (the next rule could only raise y).
-fn eiasc_left(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let m = b.len();
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..m {
-        num += b[i] * lo[i];
-        den += lo[i];
-    }
-    let mut k = 0;
-    while k < m {
-        let d = hi[k] - lo[k];
-        num += b[k] * d;
-        den += d;
-        k += 1;
-        // den == 0: no weight yet, y undefined; keep adding rules.
-        if k < m && den > 0.0 && num / den <= b[k] {
-            break;
-        }
-    }
-    k
-}
-
-/// EIASC for y_r: start with every rule at f̲ and hand f̄ to rules in descending order while
-/// that raises y; stop at the first R with y(R) ≥ b_{R−1}.
-fn eiasc_right(b: &[f64], lo: &[f64], hi: &[f64]) -> usize {
-    let m = b.len();
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..m {
-        num += b[i] * lo[i];
-        den += lo[i];
-    }
-    let mut k = m;
-    while k > 0 {
-        k -= 1;
-        let d = hi[k] - lo[k];
-        num += b[k] * d;
-        den += d;
-        if k > 0 && den > 0.0 && num / den >= b[k - 1] {
-            break;
-        }
-    }
-    k
 }
 
 /// Reference end points by exhaustive search over all switch points 0..=M, with fresh sums
