@@ -47,7 +47,8 @@ pub const MAX_PERIOD_S: f64 = 1.0;
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SafetyConfig {
-    /// Bridge period Δt [s]: the slew bound per step is `max_slew · Δt`. Default 1e-3.
+    /// Bridge period Δt [s], at most [`MAX_PERIOD_S`]: the slew bound per step is
+    /// `max_slew · Δt`. Default 1e-3.
     pub period_s: f64,
     /// Largest |τ_sm| passed to the drive [N·m]. Default 400.
     pub max_torque: f64,

@@ -15,7 +15,7 @@ use tokio_modbus::client::Context;
 use tokio_modbus::prelude::{Reader, Writer};
 use tokio_modbus::{ExceptionCode, Slave};
 
-use sbw_config::at_least;
+use sbw_config::{at_least, positive};
 
 use crate::error::ConfigError;
 use crate::hw::{AngleSensor, Drive, DriveStatus, HwError};
@@ -116,7 +116,7 @@ impl ModbusConfig {
                         "must not be empty",
                     ));
                 }
-                sbw_config::positive(&format!("{field}.endpoint.baud"), *baud)?;
+                positive(&format!("{field}.endpoint.baud"), *baud)?;
                 if !matches!(stop_bits, 1 | 2) {
                     return Err(ConfigError::invalid(
                         &format!("{field}.endpoint.stop_bits"),

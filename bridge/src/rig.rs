@@ -13,12 +13,11 @@
 //! `Enable` after the link recovers re-arms) — a drive we cannot talk to is not under control,
 //! and real drives stop on their own communication timeout.
 
+use sbw_config::at_least;
 use sbw_schemas::{ControlCommand, SensorStatus};
 use serde::{Deserialize, Serialize};
 
 use crate::envelope::{EnvelopeOutput, EnvelopeState, SafetyConfig, SafetyEnvelope};
-use sbw_config::at_least;
-
 use crate::error::ConfigError;
 use crate::hw::{AngleSensor, Drive, HwError};
 use crate::kalman::{AngleFilter, KalmanConfig};

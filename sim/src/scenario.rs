@@ -99,7 +99,8 @@ pub struct Scenario {
     /// What the scenario is for.
     #[serde(default)]
     pub description: String,
-    /// Control period Ts (s): the controller runs every Ts and the plant holds its command.
+    /// Control period Ts (s), at most [`MAX_TS_S`]: the controller runs every Ts and the plant
+    /// holds its command.
     pub ts: f64,
     /// Simulated time (s).
     pub duration: f64,

@@ -87,7 +87,7 @@ pub struct FaultInjection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EmulatorSettings {
-    /// Real-time step of the model [s]. Default 1e-3.
+    /// Real-time step of the model [s], at most [`MAX_PERIOD_S`]. Default 1e-3.
     #[serde(default = "default_period")]
     pub period_s: f64,
     /// Modbus TCP listen address ("127.0.0.1:0" picks a free port). None: no TCP server.
