@@ -19,46 +19,15 @@
 //! [`StepMetrics`] measures overshoot and settling time of step responses (Table 6); see
 //! [`StepResponse`] for the definitions.
 
+use sbw_config::{FieldError, finite, positive, require};
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
+
+mod step_response;
+
+pub use step_response::{Band, StepMetrics, StepResponse, StepResult};
 
 /// Tolerance (s) when comparing a sample time with a window boundary.
 const TIME_TOL: f64 = 1e-9;
-
-/// A rejected metrics configuration.
-#[derive(Debug, Clone, PartialEq, Error)]
-pub enum MetricsError {
-    /// A value is out of range or not finite.
-    #[error("metrics: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name as in TOML.
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What it must satisfy.
-        reason: &'static str,
-    },
-    /// An explicit window is invalid.
-    #[error("metrics: window {index} [{start}, {end}] is invalid: {reason}")]
-    Window {
-        /// Index in `windows`.
-        index: usize,
-        /// Its start.
-        start: f64,
-        /// Its end.
-        end: f64,
-        /// What is wrong.
-        reason: &'static str,
-    },
-}
-
-fn invalid(field: &'static str, value: f64, reason: &'static str) -> MetricsError {
-    MetricsError::Invalid {
-        field,
-        value,
-        reason,
-    }
-}
 
 /// Statistics of the tracking error over one window (serialised by `sbw sim --json`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -177,81 +146,85 @@ impl MetricsConfig {
     }
 
     /// The windows this configuration stands for (validated).
-    pub fn resolve_windows(&self) -> Result<Vec<(f64, f64)>, MetricsError> {
+    pub fn resolve_windows(&self) -> Result<Vec<(f64, f64)>, FieldError> {
         if let Some(dt) = self.sample_interval_s {
-            if !(dt.is_finite() && dt > 0.0) {
-                return Err(invalid(
-                    "sample_interval_s",
-                    dt,
-                    "must be a finite number > 0",
-                ));
-            }
+            positive("sample_interval_s", dt)?;
         }
         let windows = if self.windows.is_empty() {
-            for (f, v) in [
-                ("start_s", self.start_s),
-                ("end_s", self.end_s),
-                ("window_s", self.window_s),
-            ] {
-                if !v.is_finite() {
-                    return Err(invalid(f, v, "must be a finite number"));
-                }
-            }
-            if self.end_s <= self.start_s {
-                return Err(invalid("end_s", self.end_s, "must be greater than start_s"));
-            }
-            if self.window_s <= 0.0 {
-                return Err(invalid("window_s", self.window_s, "must be > 0"));
-            }
-            let count = ((self.end_s - self.start_s) / self.window_s - 1e-9)
-                .ceil()
-                .max(1.0);
-            if count > 1e6 {
-                return Err(invalid(
-                    "window_s",
-                    self.window_s,
-                    "gives more than a million windows",
-                ));
-            }
-            let count = count as usize;
-            (0..count)
-                .map(|i| {
-                    let s = self.start_s + i as f64 * self.window_s;
-                    let e = if i + 1 == count {
-                        self.end_s
-                    } else {
-                        self.start_s + (i + 1) as f64 * self.window_s
-                    };
-                    (s, e)
-                })
-                .collect()
+            self.uniform_windows()?
         } else {
             self.windows.clone()
         };
         let mut prev_end = f64::NEG_INFINITY;
         for (index, &(start, end)) in windows.iter().enumerate() {
-            let err = |reason| MetricsError::Window {
-                index,
-                start,
-                end,
-                reason,
+            // Generated windows are checked too (rounding of huge times); they come from
+            // `window_s`, explicit ones are items of `windows`.
+            let field = if self.windows.is_empty() {
+                "window_s".to_owned()
+            } else {
+                format!("windows[{index}]")
             };
-            if !start.is_finite() || !end.is_finite() {
-                return Err(err("bounds must be finite numbers"));
-            }
-            if end <= start {
-                return Err(err("end must be greater than start"));
-            }
-            if start < prev_end {
-                return Err(err("windows must be increasing and must not overlap"));
-            }
+            let bounds = format!("[{start}, {end}]");
+            require(
+                start.is_finite() && end.is_finite(),
+                &field,
+                &bounds,
+                "bounds must be finite numbers",
+            )?;
+            require(
+                end > start,
+                &field,
+                &bounds,
+                "end must be greater than start",
+            )?;
+            require(
+                start >= prev_end,
+                &field,
+                &bounds,
+                "windows must be increasing and must not overlap",
+            )?;
             prev_end = end;
         }
         Ok(windows)
     }
 
+    /// Uniform windows of `window_s` over [`start_s`, `end_s`], the last one possibly shorter.
+    fn uniform_windows(&self) -> Result<Vec<(f64, f64)>, FieldError> {
+        finite("start_s", self.start_s)?;
+        finite("end_s", self.end_s)?;
+        finite("window_s", self.window_s)?;
+        require(
+            self.end_s > self.start_s,
+            "end_s",
+            self.end_s,
+            "must be greater than start_s",
+        )?;
+        positive("window_s", self.window_s)?;
+        let count = ((self.end_s - self.start_s) / self.window_s - 1e-9)
+            .ceil()
+            .max(1.0);
+        require(
+            count <= 1e6,
+            "window_s",
+            self.window_s,
+            "gives more than a million windows",
+        )?;
+        let count = count as usize;
+        Ok((0..count)
+            .map(|i| {
+                let s = self.start_s + i as f64 * self.window_s;
+                let e = if i + 1 == count {
+                    self.end_s
+                } else {
+                    self.start_s + (i + 1) as f64 * self.window_s
+                };
+                (s, e)
+            })
+            .collect())
+    }
+
     /// Validates (same checks as [`MetricsConfig::resolve_windows`]).
-    pub fn validate(&self) -> Result<(), MetricsError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         self.resolve_windows().map(|_| ())
     }
 }
@@ -279,7 +252,7 @@ pub struct WindowedMetrics {
 
 impl WindowedMetrics {
     /// Builds from a configuration.
-    pub fn new(config: &MetricsConfig) -> Result<Self, MetricsError> {
+    pub fn new(config: &MetricsConfig) -> Result<Self, FieldError> {
         let windows = config.resolve_windows()?;
         Ok(Self {
             acc: vec![Accumulator::default(); windows.len()],
@@ -297,7 +270,7 @@ impl WindowedMetrics {
         end: f64,
         width: f64,
         sample_interval: Option<f64>,
-    ) -> Result<Self, MetricsError> {
+    ) -> Result<Self, FieldError> {
         Self::new(&MetricsConfig {
             windows: Vec::new(),
             start_s: start,
@@ -388,222 +361,6 @@ impl WindowedMetrics {
             .for_each(|a| *a = Accumulator::default());
         self.overall = Accumulator::default();
         self.last_grid = None;
-    }
-}
-
-/// The band around the final value within which a response counts as settled.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Band {
-    /// |y − target| ≤ `rad`.
-    Absolute {
-        /// Half-width (rad), > 0.
-        rad: f64,
-    },
-    /// |y − target| ≤ `fraction` · |step size|.
-    Relative {
-        /// Fraction of the step size, > 0 (0.02 = the usual 2 % band).
-        fraction: f64,
-    },
-}
-
-impl Default for Band {
-    /// 2 % of the step size (the textbook settling band; the paper does not state its band).
-    fn default() -> Self {
-        Self::Relative { fraction: 0.02 }
-    }
-}
-
-impl Band {
-    /// Rejects non-positive or non-finite widths.
-    pub fn validate(&self) -> Result<(), MetricsError> {
-        let (field, v) = match *self {
-            Self::Absolute { rad } => ("rad", rad),
-            Self::Relative { fraction } => ("fraction", fraction),
-        };
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(invalid(field, v, "the band must be a finite number > 0"))
-        }
-    }
-
-    /// Half-width of the band for a step of `size`.
-    pub fn half_width(&self, size: f64) -> f64 {
-        match *self {
-            Self::Absolute { rad } => rad,
-            Self::Relative { fraction } => fraction * size.abs(),
-        }
-    }
-}
-
-/// Overshoot and settling time of one step (serialised in reports).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct StepResult {
-    /// Switching time (s).
-    pub switch_s: f64,
-    /// Set-point before the step (rad).
-    pub from: f64,
-    /// Set-point after the step (rad).
-    pub to: f64,
-    /// Overshoot beyond the new set-point in the direction of the step (rad, ≥ 0), as Table 6
-    /// reports it.
-    pub overshoot: f64,
-    /// Overshoot as a fraction of |to − from|.
-    pub overshoot_relative: f64,
-    /// Settling time (s after the switch); `None` when the response had not settled by the end
-    /// of its analysis window.
-    pub settling_time_s: Option<f64>,
-    /// Half-width of the band used (rad).
-    pub band: f64,
-    /// Number of samples analysed.
-    pub samples: u64,
-}
-
-/// Incremental step-response analysis of one step from `from` to `to` at `switch_s`.
-///
-/// - **Overshoot**: max over the analysis window of sign(to − from)·(y − to), floored at 0.
-/// - **Settling time**: the time from the switch to the first sample after which every sample
-///   of the analysis window stays within the band |y − to| ≤ band; 0 when no sample was ever
-///   outside it; `None` when the last sample is outside it. The analysis window runs from the
-///   switch until the next switch (in a [`StepMetrics`]) or the last sample fed.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepResponse {
-    switch_s: f64,
-    from: f64,
-    to: f64,
-    band: f64,
-    max_excess: f64,
-    /// Time of the first in-band sample after the last out-of-band one.
-    entered: Option<f64>,
-    last_in_band: bool,
-    any_out: bool,
-    samples: u64,
-}
-
-impl StepResponse {
-    /// A step of non-zero size from `from` to `to` at `switch_s`.
-    pub fn new(switch_s: f64, from: f64, to: f64, band: Band) -> Result<Self, MetricsError> {
-        band.validate()?;
-        for (f, v) in [("switch_s", switch_s), ("from", from), ("to", to)] {
-            if !v.is_finite() {
-                return Err(invalid(f, v, "must be a finite number"));
-            }
-        }
-        if from == to {
-            return Err(invalid("to", to, "a step must change the set-point"));
-        }
-        Ok(Self {
-            switch_s,
-            from,
-            to,
-            band: band.half_width(to - from),
-            max_excess: 0.0,
-            entered: None,
-            last_in_band: false,
-            any_out: false,
-            samples: 0,
-        })
-    }
-
-    /// Feeds the response `y` at time `t` (samples before the switch are ignored).
-    #[inline]
-    pub fn push(&mut self, t: f64, y: f64) {
-        if t < self.switch_s - TIME_TOL {
-            return;
-        }
-        self.samples += 1;
-        let dir = (self.to - self.from).signum();
-        self.max_excess = self.max_excess.max(dir * (y - self.to));
-        let in_band = (y - self.to).abs() <= self.band;
-        if in_band {
-            if !self.last_in_band {
-                self.entered = Some(t);
-            }
-        } else {
-            self.any_out = true;
-            self.entered = None;
-        }
-        self.last_in_band = in_band;
-    }
-
-    /// The result so far.
-    pub fn result(&self) -> StepResult {
-        let settling_time_s = if !self.any_out && self.samples > 0 {
-            Some(0.0)
-        } else {
-            self.entered.map(|t| (t - self.switch_s).max(0.0))
-        };
-        StepResult {
-            switch_s: self.switch_s,
-            from: self.from,
-            to: self.to,
-            overshoot: self.max_excess,
-            overshoot_relative: self.max_excess / (self.to - self.from).abs(),
-            settling_time_s,
-            band: self.band,
-            samples: self.samples,
-        }
-    }
-}
-
-/// Step-response metrics for a whole schedule: each sample goes to the step whose interval
-/// [switch_i, switch_{i+1}) contains it.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepMetrics {
-    steps: Vec<StepResponse>,
-}
-
-impl StepMetrics {
-    /// `switches`: `(time, from, to)` in increasing time (e.g. from
-    /// [`crate::reference::StepSchedule::switches`]); steps that do not change the set-point
-    /// are skipped.
-    pub fn new(
-        switches: impl IntoIterator<Item = (f64, f64, f64)>,
-        band: Band,
-    ) -> Result<Self, MetricsError> {
-        band.validate()?;
-        let mut steps: Vec<StepResponse> = Vec::new();
-        for (t, from, to) in switches {
-            if from == to {
-                continue;
-            }
-            if let Some(prev) = steps.last() {
-                if t <= prev.switch_s {
-                    return Err(invalid(
-                        "switch_s",
-                        t,
-                        "switching times must be strictly increasing",
-                    ));
-                }
-            }
-            steps.push(StepResponse::new(t, from, to, band)?);
-        }
-        Ok(Self { steps })
-    }
-
-    /// Feeds the response `y` at time `t`.
-    #[inline]
-    pub fn push(&mut self, t: f64, y: f64) {
-        let n = self.steps.partition_point(|s| s.switch_s <= t + TIME_TOL);
-        if n > 0 {
-            self.steps[n - 1].push(t, y);
-        }
-    }
-
-    /// Results of every step, in order (no allocation).
-    pub fn results(&self) -> impl Iterator<Item = StepResult> + '_ {
-        self.steps.iter().map(StepResponse::result)
-    }
-
-    /// Number of steps analysed.
-    pub fn len(&self) -> usize {
-        self.steps.len()
-    }
-
-    /// True when the schedule has no step.
-    pub fn is_empty(&self) -> bool {
-        self.steps.is_empty()
     }
 }
 
@@ -716,7 +473,7 @@ mod tests {
             bad.validate()
                 .unwrap_err()
                 .to_string()
-                .contains("`window_s` = 0")
+                .contains("window_s = 0")
         );
         let bad = MetricsConfig {
             sample_interval_s: Some(f64::NAN),
@@ -732,7 +489,11 @@ mod tests {
             windows: vec![(0.0, 10.0), (5.0, 20.0)],
             ..MetricsConfig::default()
         };
-        assert!(bad.validate().unwrap_err().to_string().contains("window 1"));
+        let e = bad.validate().unwrap_err();
+        assert_eq!(
+            (e.field.as_str(), e.value.as_str()),
+            ("windows[1]", "[5, 20]")
+        );
         let bad = MetricsConfig {
             end_s: -1.0,
             ..MetricsConfig::default()

@@ -20,36 +20,31 @@
 
 use std::path::PathBuf;
 
+use sbw_config::FieldError;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
 use crate::Reference;
 
+mod chirp;
+mod ramp;
+mod sine;
+mod steps;
+mod table;
+
+pub use chirp::{Chirp, ChirpConfig};
+pub use ramp::{Ramp, RampConfig};
+pub use sine::{Sine, SineConfig};
+pub use steps::{StepSchedule, StepsConfig, Transition};
+pub use table::{CsvConfig, TableReference};
+
 /// Why a reference could not be built.
 #[derive(Debug, Error)]
 pub enum ReferenceError {
-    /// A parameter is outside its range or not finite.
-    #[error("reference: `{field}` = {value} is invalid: {reason}")]
-    Invalid {
-        /// Field name as in TOML.
-        field: &'static str,
-        /// Rejected value.
-        value: f64,
-        /// What the field must satisfy.
-        reason: &'static str,
-    },
-    /// A step of a schedule is invalid.
-    #[error("reference: step {index} (time {time} s, value {value}) is invalid: {reason}")]
-    Step {
-        /// Index of the step in `steps` (0-based).
-        index: usize,
-        /// Its time.
-        time: f64,
-        /// Its value.
-        value: f64,
-        /// What is wrong.
-        reason: &'static str,
-    },
+    /// A parameter is outside its range or not finite (its path is relative to the reference
+    /// table: `omega`, `transition.rate`, `steps[2]`).
+    #[error("reference: {0}")]
+    Field(#[from] FieldError),
     /// A line of a CSV reference could not be used.
     #[error("reference CSV, line {line}: {message}")]
     Csv {
@@ -66,31 +61,6 @@ pub enum ReferenceError {
         /// The underlying error.
         source: std::io::Error,
     },
-}
-
-fn check_finite(field: &'static str, value: f64) -> Result<(), ReferenceError> {
-    if value.is_finite() {
-        Ok(())
-    } else {
-        Err(ReferenceError::Invalid {
-            field,
-            value,
-            reason: "must be a finite number",
-        })
-    }
-}
-
-fn check_positive(field: &'static str, value: f64) -> Result<(), ReferenceError> {
-    check_finite(field, value)?;
-    if value > 0.0 {
-        Ok(())
-    } else {
-        Err(ReferenceError::Invalid {
-            field,
-            value,
-            reason: "must be > 0",
-        })
-    }
 }
 
 /// A reference in TOML, tagged by `kind`.
@@ -152,665 +122,6 @@ impl ReferencePreset {
     }
 }
 
-/// offset + amplitude · sin(omega · t + phase).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct SineConfig {
-    /// Amplitude (rad). Default 0.3.
-    pub amplitude: f64,
-    /// Angular frequency ω (rad/s). Default 0.4.
-    pub omega: f64,
-    /// Phase (rad). Default 0.
-    pub phase: f64,
-    /// Offset (rad). Default 0.
-    pub offset: f64,
-}
-
-impl Default for SineConfig {
-    fn default() -> Self {
-        Self {
-            amplitude: 0.3,
-            omega: 0.4,
-            phase: 0.0,
-            offset: 0.0,
-        }
-    }
-}
-
-/// How a step schedule moves from one set-point to the next.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum Transition {
-    /// Ideal steps (the paper's).
-    #[default]
-    None,
-    /// Move at a constant rate (rad/s) toward the new set-point.
-    RateLimit {
-        /// Maximum |δ̇_d| (rad/s), > 0.
-        rate: f64,
-    },
-    /// Quintic minimum-jerk blend 10τ³ − 15τ⁴ + 6τ⁵ over `duration_s`: δ̇_d and δ̈_d are
-    /// continuous (zero at both ends).
-    Smoothstep {
-        /// Duration of the transition (s), > 0.
-        duration_s: f64,
-    },
-}
-
-/// A schedule of set-points: `initial` until the first step, then `steps[i].1` from time
-/// `steps[i].0` on.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct StepsConfig {
-    /// Value before the first step (rad).
-    pub initial: f64,
-    /// `[time_s, value]` pairs, times strictly increasing.
-    pub steps: Vec<(f64, f64)>,
-    /// Transition shape.
-    pub transition: Transition,
-}
-
-impl Default for StepsConfig {
-    fn default() -> Self {
-        Self::table6()
-    }
-}
-
-impl StepsConfig {
-    /// Fig. 13 as Table 6 reads it (ideal steps).
-    pub fn table6() -> Self {
-        Self {
-            initial: 0.0,
-            steps: vec![(53.0, -0.3), (124.0, 0.0), (233.0, 0.3), (304.0, 0.0)],
-            transition: Transition::None,
-        }
-    }
-}
-
-/// `start_value` until `start_s`, then slope · (t − start_s) added until `end_s` (if any),
-/// then held.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct RampConfig {
-    /// Start time (s). Default 0.
-    pub start_s: f64,
-    /// Value before the start (rad). Default 0.
-    pub start_value: f64,
-    /// Slope (rad/s). Default 0.1.
-    pub slope: f64,
-    /// End time (s), after which the value is held. Default: never.
-    pub end_s: Option<f64>,
-}
-
-impl Default for RampConfig {
-    fn default() -> Self {
-        Self {
-            start_s: 0.0,
-            start_value: 0.0,
-            slope: 0.1,
-            end_s: None,
-        }
-    }
-}
-
-/// offset + amplitude · sin(φ(t)) with the instantaneous frequency sweeping linearly from
-/// `omega_start` to `omega_end` over [0, duration_s]: φ(t) = phase + ω0 t + (ω1 − ω0) t² / (2T).
-/// After `duration_s` the frequency stays at ω1 (phase continuous); before 0 it is ω0.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ChirpConfig {
-    /// Amplitude (rad). Default 0.3.
-    pub amplitude: f64,
-    /// Start angular frequency ω0 (rad/s). Default 0.1.
-    pub omega_start: f64,
-    /// End angular frequency ω1 (rad/s). Default 10.
-    pub omega_end: f64,
-    /// Sweep duration T (s), > 0. Default 100.
-    pub duration_s: f64,
-    /// Phase at t = 0 (rad). Default 0.
-    pub phase: f64,
-    /// Offset (rad). Default 0.
-    pub offset: f64,
-}
-
-impl Default for ChirpConfig {
-    fn default() -> Self {
-        Self {
-            amplitude: 0.3,
-            omega_start: 0.1,
-            omega_end: 10.0,
-            duration_s: 100.0,
-            phase: 0.0,
-            offset: 0.0,
-        }
-    }
-}
-
-/// A CSV file: columns `time, delta_d[, delta_d_dot[, delta_d_ddot]]`.
-///
-/// Lines that are empty or start with `#` are skipped. An optional header line names the
-/// columns (`time` or `t` or `time_s`, `delta_d`, `delta_d_dot`, `delta_d_ddot`, in any order;
-/// other columns are ignored); without a header the columns are positional. Fields are
-/// separated by commas.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CsvConfig {
-    /// Path of the file (relative paths are relative to the working directory).
-    pub path: PathBuf,
-}
-
-/// A sine reference (analytic derivatives).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Sine {
-    config: SineConfig,
-}
-
-impl Sine {
-    /// Validates and builds.
-    pub fn new(config: SineConfig) -> Result<Self, ReferenceError> {
-        check_finite("amplitude", config.amplitude)?;
-        check_finite("omega", config.omega)?;
-        check_finite("phase", config.phase)?;
-        check_finite("offset", config.offset)?;
-        Ok(Self { config })
-    }
-
-    /// δ_d, δ̇_d, δ̈_d at `t`.
-    #[inline]
-    pub fn sample(&self, t: f64) -> Reference {
-        let SineConfig {
-            amplitude: a,
-            omega: w,
-            phase,
-            offset,
-        } = self.config;
-        let (s, c) = (w * t + phase).sin_cos();
-        Reference {
-            delta_d: offset + a * s,
-            delta_d_dot: a * w * c,
-            delta_d_ddot: -a * w * w * s,
-        }
-    }
-}
-
-/// One precomputed transition of a step schedule.
-#[derive(Clone, Copy, Debug, PartialEq)]
-struct Segment {
-    /// Switching time.
-    t0: f64,
-    /// Position at the switching time.
-    from: f64,
-    /// New set-point.
-    to: f64,
-    /// Duration of the transition (0 for ideal steps).
-    duration: f64,
-}
-
-/// A step schedule with an optional transition shape.
-#[derive(Clone, Debug, PartialEq)]
-pub struct StepSchedule {
-    initial: f64,
-    transition: Transition,
-    segments: Vec<Segment>,
-}
-
-impl StepSchedule {
-    /// Validates the schedule (finite values, strictly increasing times) and precomputes the
-    /// transitions.
-    pub fn new(config: &StepsConfig) -> Result<Self, ReferenceError> {
-        check_finite("initial", config.initial)?;
-        match config.transition {
-            Transition::None => {}
-            Transition::RateLimit { rate } => check_positive("rate", rate)?,
-            Transition::Smoothstep { duration_s } => check_positive("duration_s", duration_s)?,
-        }
-        let mut segments = Vec::with_capacity(config.steps.len());
-        let mut prev_time = f64::NEG_INFINITY;
-        for (index, &(time, value)) in config.steps.iter().enumerate() {
-            let step_err = |reason| ReferenceError::Step {
-                index,
-                time,
-                value,
-                reason,
-            };
-            if !time.is_finite() || !value.is_finite() {
-                return Err(step_err("time and value must be finite numbers"));
-            }
-            if time <= prev_time {
-                return Err(step_err("times must be strictly increasing"));
-            }
-            prev_time = time;
-            let partial = Self {
-                initial: config.initial,
-                transition: config.transition,
-                segments: Vec::new(),
-            };
-            // Position at the switching instant, from the segments so far.
-            let from = partial.position_with(&segments, time);
-            let duration = match config.transition {
-                Transition::None => 0.0,
-                Transition::RateLimit { rate } => (value - from).abs() / rate,
-                Transition::Smoothstep { duration_s } => duration_s,
-            };
-            segments.push(Segment {
-                t0: time,
-                from,
-                to: value,
-                duration,
-            });
-        }
-        Ok(Self {
-            initial: config.initial,
-            transition: config.transition,
-            segments,
-        })
-    }
-
-    fn position_with(&self, segments: &[Segment], t: f64) -> f64 {
-        let n = segments.partition_point(|s| s.t0 <= t);
-        if n == 0 {
-            self.initial
-        } else {
-            Self::eval(self.transition, &segments[n - 1], t).delta_d
-        }
-    }
-
-    #[inline]
-    fn eval(transition: Transition, seg: &Segment, t: f64) -> Reference {
-        let dt = t - seg.t0;
-        if dt >= seg.duration {
-            return Reference {
-                delta_d: seg.to,
-                ..Reference::default()
-            };
-        }
-        let delta = seg.to - seg.from;
-        match transition {
-            Transition::None => Reference {
-                delta_d: seg.to,
-                ..Reference::default()
-            },
-            Transition::RateLimit { rate } => {
-                let v = rate.copysign(delta);
-                Reference {
-                    delta_d: seg.from + v * dt,
-                    delta_d_dot: v,
-                    delta_d_ddot: 0.0,
-                }
-            }
-            Transition::Smoothstep { .. } => {
-                let d = seg.duration;
-                let tau = dt / d;
-                let tau2 = tau * tau;
-                let s = tau2 * tau * (10.0 - 15.0 * tau + 6.0 * tau2);
-                let s1 = 30.0 * tau2 * (1.0 - 2.0 * tau + tau2);
-                let s2 = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * tau2);
-                Reference {
-                    delta_d: seg.from + delta * s,
-                    delta_d_dot: delta * s1 / d,
-                    delta_d_ddot: delta * s2 / (d * d),
-                }
-            }
-        }
-    }
-
-    /// δ_d, δ̇_d, δ̈_d at `t` (binary search over the steps; no allocation).
-    #[inline]
-    pub fn sample(&self, t: f64) -> Reference {
-        let n = self.segments.partition_point(|s| s.t0 <= t);
-        if n == 0 {
-            Reference {
-                delta_d: self.initial,
-                ..Reference::default()
-            }
-        } else {
-            Self::eval(self.transition, &self.segments[n - 1], t)
-        }
-    }
-
-    /// The switching times and set-points `(t, from, to)`, for step-response metrics.
-    pub fn switches(&self) -> impl Iterator<Item = (f64, f64, f64)> + '_ {
-        let mut prev = self.initial;
-        self.segments.iter().map(move |s| {
-            let from = prev;
-            prev = s.to;
-            (s.t0, from, s.to)
-        })
-    }
-}
-
-/// A ramp (see [`RampConfig`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Ramp {
-    config: RampConfig,
-}
-
-impl Ramp {
-    /// Validates and builds.
-    pub fn new(config: RampConfig) -> Result<Self, ReferenceError> {
-        check_finite("start_s", config.start_s)?;
-        check_finite("start_value", config.start_value)?;
-        check_finite("slope", config.slope)?;
-        if let Some(end) = config.end_s {
-            check_finite("end_s", end)?;
-            if end < config.start_s {
-                return Err(ReferenceError::Invalid {
-                    field: "end_s",
-                    value: end,
-                    reason: "must be >= start_s",
-                });
-            }
-        }
-        Ok(Self { config })
-    }
-
-    /// δ_d, δ̇_d, δ̈_d at `t`. On [start_s, end_s) the slope is the derivative.
-    #[inline]
-    pub fn sample(&self, t: f64) -> Reference {
-        let c = self.config;
-        let end = c.end_s.unwrap_or(f64::INFINITY);
-        if t < c.start_s {
-            Reference {
-                delta_d: c.start_value,
-                ..Reference::default()
-            }
-        } else if t < end {
-            Reference {
-                delta_d: c.start_value + c.slope * (t - c.start_s),
-                delta_d_dot: c.slope,
-                delta_d_ddot: 0.0,
-            }
-        } else {
-            Reference {
-                delta_d: c.start_value + c.slope * (end - c.start_s),
-                ..Reference::default()
-            }
-        }
-    }
-}
-
-/// A linear chirp (see [`ChirpConfig`]).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Chirp {
-    config: ChirpConfig,
-    /// (ω1 − ω0) / T.
-    beta: f64,
-}
-
-impl Chirp {
-    /// Validates and builds.
-    pub fn new(config: ChirpConfig) -> Result<Self, ReferenceError> {
-        check_finite("amplitude", config.amplitude)?;
-        check_finite("omega_start", config.omega_start)?;
-        check_finite("omega_end", config.omega_end)?;
-        check_positive("duration_s", config.duration_s)?;
-        check_finite("phase", config.phase)?;
-        check_finite("offset", config.offset)?;
-        Ok(Self {
-            config,
-            beta: (config.omega_end - config.omega_start) / config.duration_s,
-        })
-    }
-
-    /// δ_d, δ̇_d, δ̈_d at `t`.
-    #[inline]
-    pub fn sample(&self, t: f64) -> Reference {
-        let c = self.config;
-        let w0 = c.omega_start;
-        let big_t = c.duration_s;
-        // Phase φ, instantaneous frequency φ̇ and its derivative φ̈ on the three pieces.
-        let (phi, w, dw) = if t <= 0.0 {
-            (c.phase + w0 * t, w0, 0.0)
-        } else if t <= big_t {
-            (
-                c.phase + w0 * t + 0.5 * self.beta * t * t,
-                w0 + self.beta * t,
-                self.beta,
-            )
-        } else {
-            let phi_t = c.phase + w0 * big_t + 0.5 * self.beta * big_t * big_t;
-            (phi_t + c.omega_end * (t - big_t), c.omega_end, 0.0)
-        };
-        let (s, co) = phi.sin_cos();
-        let a = c.amplitude;
-        Reference {
-            delta_d: c.offset + a * s,
-            delta_d_dot: a * w * co,
-            delta_d_ddot: a * (dw * co - w * w * s),
-        }
-    }
-}
-
-/// A tabulated reference (from CSV), linearly interpolated.
-#[derive(Clone, Debug, PartialEq)]
-pub struct TableReference {
-    t: Vec<f64>,
-    y: Vec<f64>,
-    dy: Vec<f64>,
-    ddy: Vec<f64>,
-}
-
-/// Nodal derivative of `y` on the grid `t` (at least two points): three-point second-order
-/// formula inside, one-sided first differences at the ends.
-fn nodal_derivative(t: &[f64], y: &[f64]) -> Vec<f64> {
-    let n = t.len();
-    let mut d = vec![0.0; n];
-    d[0] = (y[1] - y[0]) / (t[1] - t[0]);
-    d[n - 1] = (y[n - 1] - y[n - 2]) / (t[n - 1] - t[n - 2]);
-    for i in 1..n - 1 {
-        let h0 = t[i] - t[i - 1];
-        let h1 = t[i + 1] - t[i];
-        d[i] = (h0 * h0 * y[i + 1] - h1 * h1 * y[i - 1] + (h1 * h1 - h0 * h0) * y[i])
-            / (h0 * h1 * (h0 + h1));
-    }
-    d
-}
-
-impl TableReference {
-    /// Builds from columns; derivatives computed when absent (see the module docs).
-    /// `t` must be strictly increasing with at least two points and all values finite.
-    pub fn from_columns(
-        t: Vec<f64>,
-        y: Vec<f64>,
-        dy: Option<Vec<f64>>,
-        ddy: Option<Vec<f64>>,
-    ) -> Result<Self, ReferenceError> {
-        let n = t.len();
-        let row_err = |i: usize, message: String| ReferenceError::Csv {
-            line: i + 1,
-            message,
-        };
-        if n < 2 {
-            return Err(row_err(n, format!("need at least two samples, found {n}")));
-        }
-        let len_ok = |v: &Option<Vec<f64>>| v.as_ref().is_none_or(|v| v.len() == n);
-        if y.len() != n || !len_ok(&dy) || !len_ok(&ddy) {
-            return Err(row_err(0, "columns have different lengths".into()));
-        }
-        for i in 1..n {
-            if t[i] <= t[i - 1] {
-                return Err(row_err(
-                    i,
-                    format!(
-                        "time {} is not greater than the previous time {}",
-                        t[i],
-                        t[i - 1]
-                    ),
-                ));
-            }
-        }
-        let dy = dy.unwrap_or_else(|| nodal_derivative(&t, &y));
-        let ddy = ddy.unwrap_or_else(|| nodal_derivative(&t, &dy));
-        Ok(Self { t, y, dy, ddy })
-    }
-
-    /// Parses CSV text (see [`CsvConfig`] for the format). Errors give the 1-based line.
-    pub fn parse_csv(text: &str) -> Result<Self, ReferenceError> {
-        // Column indices of time, δ_d, δ̇_d, δ̈_d.
-        let mut cols: Option<(usize, usize, Option<usize>, Option<usize>)> = None;
-        let (mut t, mut y, mut dy, mut ddy) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-        let mut lines_of_rows = Vec::new();
-        for (idx, raw) in text.lines().enumerate() {
-            let line = idx + 1;
-            let s = raw.trim();
-            if s.is_empty() || s.starts_with('#') {
-                continue;
-            }
-            let fields: Vec<&str> = s.split(',').map(str::trim).collect();
-            let csv_err = |message: String| ReferenceError::Csv { line, message };
-            let Some(layout) = cols else {
-                if fields.iter().any(|f| f.parse::<f64>().is_err()) {
-                    // A header.
-                    let find = |names: &[&str]| {
-                        fields
-                            .iter()
-                            .position(|f| names.contains(&f.to_ascii_lowercase().as_str()))
-                    };
-                    let tc = find(&["time", "t", "time_s"])
-                        .ok_or_else(|| csv_err(format!("header `{s}` has no `time` column")))?;
-                    let yc = find(&["delta_d"])
-                        .ok_or_else(|| csv_err(format!("header `{s}` has no `delta_d` column")))?;
-                    let dc = find(&["delta_d_dot"]);
-                    let ddc = find(&["delta_d_ddot"]);
-                    if ddc.is_some() && dc.is_none() {
-                        return Err(csv_err(
-                            "a `delta_d_ddot` column needs a `delta_d_dot` column".into(),
-                        ));
-                    }
-                    cols = Some((tc, yc, dc, ddc));
-                    continue;
-                }
-                let layout = match fields.len() {
-                    2 => (0, 1, None, None),
-                    3 => (0, 1, Some(2), None),
-                    4 => (0, 1, Some(2), Some(3)),
-                    k => {
-                        return Err(csv_err(format!(
-                            "expected 2 to 4 columns (time, delta_d[, delta_d_dot[, delta_d_ddot]]), found {k}"
-                        )));
-                    }
-                };
-                cols = Some(layout);
-                // Fall through to parse this first data line with the layout.
-                Self::push_row(&fields, layout, line, &mut t, &mut y, &mut dy, &mut ddy)?;
-                lines_of_rows.push(line);
-                continue;
-            };
-            Self::push_row(&fields, layout, line, &mut t, &mut y, &mut dy, &mut ddy)?;
-            lines_of_rows.push(line);
-        }
-        let Some((_, _, dc, ddc)) = cols else {
-            return Err(ReferenceError::Csv {
-                line: text.lines().count().max(1),
-                message: "no data rows".into(),
-            });
-        };
-        if t.len() < 2 {
-            return Err(ReferenceError::Csv {
-                line: lines_of_rows.last().copied().unwrap_or(1),
-                message: format!("need at least two data rows, found {}", t.len()),
-            });
-        }
-        for i in 1..t.len() {
-            if t[i] <= t[i - 1] {
-                return Err(ReferenceError::Csv {
-                    line: lines_of_rows[i],
-                    message: format!(
-                        "time {} is not greater than the previous time {}",
-                        t[i],
-                        t[i - 1]
-                    ),
-                });
-            }
-        }
-        Self::from_columns(t, y, dc.map(|_| dy), ddc.map(|_| ddy))
-    }
-
-    #[allow(clippy::too_many_arguments)]
-    fn push_row(
-        fields: &[&str],
-        (tc, yc, dc, ddc): (usize, usize, Option<usize>, Option<usize>),
-        line: usize,
-        t: &mut Vec<f64>,
-        y: &mut Vec<f64>,
-        dy: &mut Vec<f64>,
-        ddy: &mut Vec<f64>,
-    ) -> Result<(), ReferenceError> {
-        let get = |col: usize, name: &str| -> Result<f64, ReferenceError> {
-            let text = fields.get(col).ok_or_else(|| ReferenceError::Csv {
-                line,
-                message: format!(
-                    "missing column {} (`{name}`): the row has {} fields",
-                    col + 1,
-                    fields.len()
-                ),
-            })?;
-            let v: f64 = text.parse().map_err(|_| ReferenceError::Csv {
-                line,
-                message: format!("column {} (`{name}`): `{text}` is not a number", col + 1),
-            })?;
-            if !v.is_finite() {
-                return Err(ReferenceError::Csv {
-                    line,
-                    message: format!("column {} (`{name}`): `{text}` is not finite", col + 1),
-                });
-            }
-            Ok(v)
-        };
-        t.push(get(tc, "time")?);
-        y.push(get(yc, "delta_d")?);
-        if let Some(c) = dc {
-            dy.push(get(c, "delta_d_dot")?);
-        }
-        if let Some(c) = ddc {
-            ddy.push(get(c, "delta_d_ddot")?);
-        }
-        Ok(())
-    }
-
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.t.len()
-    }
-
-    /// Always false (at least two samples).
-    pub fn is_empty(&self) -> bool {
-        self.t.is_empty()
-    }
-
-    /// δ_d, δ̇_d, δ̈_d at `t`: linear interpolation; before the first and after the last
-    /// sample the end value is held with zero derivatives.
-    #[inline]
-    pub fn sample(&self, t: f64) -> Reference {
-        let n = self.t.len();
-        if t <= self.t[0] {
-            let i = 0;
-            return Reference {
-                delta_d: self.y[i],
-                delta_d_dot: if t == self.t[0] { self.dy[i] } else { 0.0 },
-                delta_d_ddot: if t == self.t[0] { self.ddy[i] } else { 0.0 },
-            };
-        }
-        if t >= self.t[n - 1] {
-            let i = n - 1;
-            return Reference {
-                delta_d: self.y[i],
-                delta_d_dot: if t == self.t[i] { self.dy[i] } else { 0.0 },
-                delta_d_ddot: if t == self.t[i] { self.ddy[i] } else { 0.0 },
-            };
-        }
-        // First index with t_i > t, minus one: t_{i} <= t < t_{i+1}.
-        let i = self.t.partition_point(|&x| x <= t) - 1;
-        let w = (t - self.t[i]) / (self.t[i + 1] - self.t[i]);
-        let lerp = |v: &[f64]| v[i] + w * (v[i + 1] - v[i]);
-        Reference {
-            delta_d: lerp(&self.y),
-            delta_d_dot: lerp(&self.dy),
-            delta_d_ddot: lerp(&self.ddy),
-        }
-    }
-}
-
 /// A reference ready to be sampled. Build it with [`ReferenceGenerator::new`].
 #[derive(Clone, Debug, PartialEq)]
 pub enum ReferenceGenerator {
@@ -828,9 +139,7 @@ pub enum ReferenceGenerator {
 
 impl Default for ReferenceGenerator {
     fn default() -> Self {
-        Self::Sine(Sine {
-            config: SineConfig::default(),
-        })
+        Self::Sine(Sine::default())
     }
 }
 
@@ -998,28 +307,31 @@ mod tests {
             omega: f64::NAN,
             ..SineConfig::default()
         }));
-        assert!(m.contains("`omega`") && m.contains("NaN"), "{m}");
+        assert!(m.contains("omega = NaN"), "{m}");
         let m = err(ReferenceConfig::Chirp(ChirpConfig {
             duration_s: 0.0,
             ..ChirpConfig::default()
         }));
-        assert!(m.contains("`duration_s`"), "{m}");
+        assert!(m.contains("duration_s = 0"), "{m}");
         let m = err(ReferenceConfig::Steps(StepsConfig {
             steps: vec![(1.0, 0.1), (1.0, 0.2)],
             ..StepsConfig::default()
         }));
-        assert!(m.contains("step 1") && m.contains("increasing"), "{m}");
+        assert!(
+            m.contains("steps[1] = [1, 0.2]") && m.contains("increasing"),
+            "{m}"
+        );
         let m = err(ReferenceConfig::Steps(StepsConfig {
             transition: Transition::RateLimit { rate: -1.0 },
             ..StepsConfig::default()
         }));
-        assert!(m.contains("`rate`") && m.contains("-1"), "{m}");
+        assert!(m.contains("transition.rate = -1"), "{m}");
         let m = err(ReferenceConfig::Ramp(RampConfig {
             start_s: 2.0,
             end_s: Some(1.0),
             ..RampConfig::default()
         }));
-        assert!(m.contains("`end_s`"), "{m}");
+        assert!(m.contains("end_s = 1"), "{m}");
         let m = err(ReferenceConfig::Csv(CsvConfig {
             path: "/nonexistent/ref.csv".into(),
         }));
