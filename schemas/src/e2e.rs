@@ -29,9 +29,9 @@
 //!   forward (as profile 4 does), so the next frame is OK again.
 //! - STALE frames are in order: they move the state, they are just too old to use.
 
-use crate::Signal;
-use crate::frame::{DecodeError, Header, check_frame, decode_body};
+use crate::frame::{DecodeError, HEADER_LEN, Header, check_frame, decode_body};
 use crate::messages::{E2eCounters, Message};
+use crate::topic::Signal;
 
 /// Classification of one received frame.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -293,9 +293,7 @@ impl E2eChecker {
             DecodeError::WrongVersion { .. }
             | DecodeError::WrongDataId { .. }
             | DecodeError::Body(_)
-            | DecodeError::Invalid(_) => bytes
-                .first_chunk::<{ crate::HEADER_LEN }>()
-                .map(Header::read),
+            | DecodeError::Invalid(_) => bytes.first_chunk::<HEADER_LEN>().map(Header::read),
             _ => None,
         };
         Checked {

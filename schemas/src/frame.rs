@@ -19,15 +19,15 @@
 
 use crc::{CRC_32_AUTOSAR, Crc, Table};
 
-use crate::messages::{InvalidValue, Message};
-use crate::{SCHEMA_VERSION, Signal};
+use crate::messages::{InvalidValue, MAX_BODY_LEN, Message, SCHEMA_VERSION};
+use crate::topic::Signal;
 
 /// Header length in bytes.
 pub const HEADER_LEN: usize = 32;
 /// Offset of the CRC in the header.
 pub const CRC_OFFSET: usize = 28;
 /// Largest frame of any message ([`HEADER_LEN`] + [`crate::MAX_BODY_LEN`]).
-pub const MAX_FRAME_LEN: usize = HEADER_LEN + crate::MAX_BODY_LEN;
+pub const MAX_FRAME_LEN: usize = HEADER_LEN + MAX_BODY_LEN;
 
 /// CRC-32/AUTOSAR, the CRC of AUTOSAR E2E profile 4: polynomial 0xF4ACFB13, reflected in and
 /// out, init 0xFFFFFFFF, xorout 0xFFFFFFFF, check("123456789") = 0x1697D06A. Slice-by-16

@@ -33,7 +33,7 @@ pub use frame::{
 pub use messages::{
     ActuatorCommand, CommandMode, Control, ControlCommand, ControllerTelemetry, E2eCounters,
     Interventions, InvalidValue, MAX_BODY_LEN, Message, NodeRole, NodeState, NodeStatus,
-    ReferenceSample, SensorSample, SensorStatus,
+    ReferenceSample, SCHEMA_VERSION, SensorSample, SensorStatus,
 };
 pub use theta::{THETA_CAPACITY, Theta, ThetaTooLong};
 #[cfg(feature = "std")]
@@ -41,8 +41,3 @@ pub use topic::Topic;
 pub use topic::{
     MAX_NAME_LEN, Signal, TopicError, parse_topic_name, validate_name, write_topic_name,
 };
-
-/// Version of the body layouts. Bump it whenever any message's fields change.
-/// History: 1 first layout; 2 added `SensorSample::friction_torque`, `NodeStatus::timeouts` and
-/// `NodeStatus::interventions`.
-pub const SCHEMA_VERSION: u8 = 2;

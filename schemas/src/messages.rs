@@ -1,10 +1,15 @@
 //! The message bodies, one type per [`Signal`]. Field order is the postcard wire order: never
-//! reorder fields without bumping [`crate::SCHEMA_VERSION`] (golden vectors guard this).
+//! reorder fields without bumping [`SCHEMA_VERSION`] (golden vectors guard this).
 
 use serde::{Deserialize, Serialize};
 
-use crate::Signal;
-use crate::theta::Theta;
+use crate::theta::{THETA_CAPACITY, Theta};
+use crate::topic::Signal;
+
+/// Version of the body layouts. Bump it whenever any message's fields change.
+/// History: 1 first layout; 2 added `SensorSample::friction_torque`, `NodeStatus::timeouts` and
+/// `NodeStatus::interventions`.
+pub const SCHEMA_VERSION: u8 = 2;
 
 /// A message body that travels on one kind of topic.
 pub trait Message: Serialize + for<'de> Deserialize<'de> + Clone + core::fmt::Debug {
@@ -177,7 +182,7 @@ pub struct ControllerTelemetry {
 impl Message for ControllerTelemetry {
     const SIGNAL: Signal = Signal::Telemetry;
     const MAX_BODY_LEN: usize =
-        U32 + F64 + F64 + 2 * F64 + 3 * F64 + (1 + crate::THETA_CAPACITY * F64) + 3 * F64 + U32;
+        U32 + F64 + F64 + 2 * F64 + 3 * F64 + (1 + THETA_CAPACITY * F64) + 3 * F64 + U32;
 }
 
 /// Role of a node in the process graph.
