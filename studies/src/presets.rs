@@ -23,7 +23,9 @@ use anyhow::{Context, Result, bail};
 use sbw_controller::ait2fls::Ait2flsConfig;
 use sbw_controller::fuzzy::{FuzzyType, TskFls};
 
-use crate::sweep::{Axis, Level, SweepSpec, controller_level, scenario_tree};
+use crate::reproduce::experiments::EXPERIMENTS;
+use crate::sweep::spec::{Axis, Level, SweepSpec, controller_level};
+use crate::sweep::tree::scenario_tree;
 use sbw_sim::scenario::{ControllerKind, Scenario};
 
 /// Names of the presets.
@@ -33,7 +35,7 @@ fn base(scenario: Option<&Path>) -> Result<Scenario> {
     match scenario {
         Some(p) => Scenario::load(p).map_err(anyhow::Error::new),
         None => {
-            let e = &crate::reproduce::EXPERIMENTS[0];
+            let e = &EXPERIMENTS[0];
             Scenario::from_toml_str(e.source, e.file).map_err(anyhow::Error::new)
         }
     }
