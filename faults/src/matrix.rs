@@ -367,100 +367,119 @@ impl Matrix {
             );
         }
         for (i, c) in self.cases.iter().enumerate() {
-            let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
-            sbw_schemas::validate_name("case.name", &c.name)
-                .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("name"), c.name))?;
-            if let Some(ts) = c.ts {
-                finite_pos(&f("ts"), ts)?;
-            }
-            if c.transports.as_ref().is_some_and(Vec::is_empty) {
-                bail!("{} = []: name at least one transport", f("transports"));
-            }
-            if self.transports(c).contains(&TransportKind::Inproc) {
+            self.validate_case(i, c)?;
+        }
+        Ok(())
+    }
+
+    /// One case: its name, period and transports, its interventions, its pass criteria.
+    fn validate_case(&self, i: usize, c: &Case) -> Result<()> {
+        let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
+        sbw_schemas::validate_name("case.name", &c.name)
+            .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("name"), c.name))?;
+        if let Some(ts) = c.ts {
+            finite_pos(&f("ts"), ts)?;
+        }
+        if c.transports.as_ref().is_some_and(Vec::is_empty) {
+            bail!("{} = []: name at least one transport", f("transports"));
+        }
+        if self.transports(c).contains(&TransportKind::Inproc) {
+            bail!(
+                "{} = \"inproc\": cannot connect separate processes",
+                f("transports")
+            );
+        }
+        self.validate_interventions(i, c)?;
+        self.validate_pass(i, c)
+    }
+
+    /// What a case does to the graph: link partition, kill, garbage (none for the baseline).
+    fn validate_interventions(&self, i: usize, c: &Case) -> Result<()> {
+        let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
+        if let Some(l) = &c.link_partition {
+            if !(l.at_s.is_finite() && l.at_s >= 0.0) {
                 bail!(
-                    "{} = \"inproc\": cannot connect separate processes",
-                    f("transports")
+                    "{} = {}: must be a finite number >= 0",
+                    f("link_partition.at_s"),
+                    l.at_s
                 );
             }
-            if let Some(l) = &c.link_partition {
-                if !(l.at_s.is_finite() && l.at_s >= 0.0) {
-                    bail!(
-                        "{} = {}: must be a finite number >= 0",
-                        f("link_partition.at_s"),
-                        l.at_s
-                    );
-                }
-                finite_pos(&f("link_partition.ms"), l.ms)?;
-                if l.nodes.is_empty() {
-                    bail!(
-                        "{} = []: name the nodes behind the link",
-                        f("link_partition.nodes")
-                    );
-                }
-                if self.transports(c).contains(&TransportKind::Iceoryx2) {
-                    bail!(
-                        "{}: iceoryx2 connects processes through shared memory, which no network namespace separates; set transports = [\"zenoh\"]",
-                        f("link_partition")
-                    );
-                }
-            }
-            if c.baseline
-                && (!c.faults.is_empty()
-                    || c.kill.is_some()
-                    || c.garbage.is_some()
-                    || c.link_partition.is_some())
-            {
+            finite_pos(&f("link_partition.ms"), l.ms)?;
+            if l.nodes.is_empty() {
                 bail!(
-                    "{}: a baseline case has no faults, kill, garbage or link partition",
-                    f("baseline")
+                    "{} = []: name the nodes behind the link",
+                    f("link_partition.nodes")
                 );
             }
-            if let Some(k) = &c.kill {
-                if !(k.at_s.is_finite() && k.at_s >= 0.0) {
-                    bail!(
-                        "{} = {}: must be a finite number >= 0",
-                        f("kill.at_s"),
-                        k.at_s
-                    );
-                }
-                sbw_schemas::validate_name("node", &k.node)
-                    .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("kill.node"), k.node))?;
-            }
-            if let Some(g) = &c.garbage {
-                if !(g.at_s.is_finite() && g.at_s >= 0.0) {
-                    bail!(
-                        "{} = {}: must be a finite number >= 0",
-                        f("garbage.at_s"),
-                        g.at_s
-                    );
-                }
-                if g.frames == 0 {
-                    bail!("{} = 0: must be at least 1", f("garbage.frames"));
-                }
-            }
-            let p = &c.pass;
-            for (field, v) in [
-                ("pass.mae_ratio_max", p.mae_ratio_max),
-                ("pass.mae_max", p.mae_max),
-            ] {
-                if let Some(v) = v {
-                    finite_pos(&f(field), v)?;
-                }
-            }
-            match &p.safe_within {
-                Some(SafeWithin::Ms(v)) => finite_pos(&f("pass.safe_within"), *v)?,
-                Some(SafeWithin::Derived(s)) if s != "watchdog+period" => bail!(
-                    "{} = {s:?}: must be a number of ms or \"watchdog+period\"",
-                    f("pass.safe_within")
-                ),
-                _ => {}
-            }
-            if p.mae_ratio_max.is_some() && !self.cases.iter().any(|c| c.baseline) {
+            if self.transports(c).contains(&TransportKind::Iceoryx2) {
                 bail!(
-                    "{}: needs a case with baseline = true",
-                    f("pass.mae_ratio_max")
+                    "{}: iceoryx2 connects processes through shared memory, which no network namespace separates; set transports = [\"zenoh\"]",
+                    f("link_partition")
                 );
             }
+        }
+        if c.baseline
+            && (!c.faults.is_empty()
+                || c.kill.is_some()
+                || c.garbage.is_some()
+                || c.link_partition.is_some())
+        {
+            bail!(
+                "{}: a baseline case has no faults, kill, garbage or link partition",
+                f("baseline")
+            );
+        }
+        if let Some(k) = &c.kill {
+            if !(k.at_s.is_finite() && k.at_s >= 0.0) {
+                bail!(
+                    "{} = {}: must be a finite number >= 0",
+                    f("kill.at_s"),
+                    k.at_s
+                );
+            }
+            sbw_schemas::validate_name("node", &k.node)
+                .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("kill.node"), k.node))?;
+        }
+        if let Some(g) = &c.garbage {
+            if !(g.at_s.is_finite() && g.at_s >= 0.0) {
+                bail!(
+                    "{} = {}: must be a finite number >= 0",
+                    f("garbage.at_s"),
+                    g.at_s
+                );
+            }
+            if g.frames == 0 {
+                bail!("{} = 0: must be at least 1", f("garbage.frames"));
+            }
+        }
+        Ok(())
+    }
+
+    /// A case's pass criteria.
+    fn validate_pass(&self, i: usize, c: &Case) -> Result<()> {
+        let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
+        let p = &c.pass;
+        for (field, v) in [
+            ("pass.mae_ratio_max", p.mae_ratio_max),
+            ("pass.mae_max", p.mae_max),
+        ] {
+            if let Some(v) = v {
+                finite_pos(&f(field), v)?;
+            }
+        }
+        match &p.safe_within {
+            Some(SafeWithin::Ms(v)) => finite_pos(&f("pass.safe_within"), *v)?,
+            Some(SafeWithin::Derived(s)) if s != "watchdog+period" => bail!(
+                "{} = {s:?}: must be a number of ms or \"watchdog+period\"",
+                f("pass.safe_within")
+            ),
+            _ => {}
+        }
+        if p.mae_ratio_max.is_some() && !self.cases.iter().any(|c| c.baseline) {
+            bail!(
+                "{}: needs a case with baseline = true",
+                f("pass.mae_ratio_max")
+            );
         }
         Ok(())
     }
@@ -572,7 +591,9 @@ mod tests {
 
     #[test]
     fn shipped_matrix_loads_and_its_plans_exist() {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("faults/matrix.toml");
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(DEFAULT_MATRIX);
         let m = Matrix::load(&path).unwrap_or_else(|e| panic!("{e:#}"));
         for c in &m.cases {
             for (node, plan) in &c.faults {

@@ -1,0 +1,241 @@
+//! The pass criteria of a case against what its run showed.
+
+use std::collections::BTreeMap;
+
+use sbw_bus::{FaultCounts, FaultReport};
+
+use super::observed::{Observed, RunCtx};
+use crate::matrix::{ExitExpect, Pass};
+use crate::observe::Recording;
+
+/// Losses a publisher's fault layer explains on one topic (publisher side).
+fn explained_losses(reports: &BTreeMap<String, FaultReport>, signal: &str) -> u64 {
+    let mut t = FaultCounts::default();
+    for r in reports.values() {
+        for c in &r.counts {
+            if c.side == sbw_bus::ApplySide::Publisher
+                && c.topic.splitn(3, '/').nth(2) == Some(signal)
+            {
+                t.add(&c.counts);
+            }
+        }
+    }
+    t.dropped + t.stalled + t.partitioned + t.damaged() + t.reordered + t.hold_overflow + t.delayed
+}
+
+fn injected_total(c: &FaultCounts) -> u64 {
+    c.dropped
+        + c.delayed
+        + c.duplicated
+        + c.reordered
+        + c.damaged()
+        + c.stalled
+        + c.partitioned
+        + c.value_faulted
+}
+
+/// Every criterion of the case's `pass` that the run broke, in the order of the matrix doc.
+pub(super) fn judge(
+    ctx: &RunCtx<'_>,
+    obs: &Observed,
+    reports: &BTreeMap<String, FaultReport>,
+    rec: Option<&Recording>,
+    rig_is_plant: bool,
+    failures: &mut Vec<String>,
+) {
+    let p = &ctx.case.pass;
+    judge_run(ctx, obs, failures);
+    judge_metrics(p, obs, failures);
+    judge_nodes(p, obs, failures);
+    let needs_rec = p.recorder_complete || p.e2e;
+    let finished = obs.exit_code == Some(0);
+    let Some(rec) = rec else {
+        if needs_rec && finished {
+            failures.push("no recording to check".into());
+        }
+        return;
+    };
+    if p.e2e {
+        judge_e2e(obs, reports, failures);
+    }
+    if p.recorder_complete {
+        judge_recorder(obs, reports, rec, rig_is_plant, failures);
+    }
+}
+
+/// The run itself: it ended in time with the expected status, no panic, nothing left over,
+/// and the faults and the garbage were injected.
+fn judge_run(ctx: &RunCtx<'_>, obs: &Observed, failures: &mut Vec<String>) {
+    let p = &ctx.case.pass;
+    if obs.timed_out {
+        failures.push(format!(
+            "the run did not end within timeout_s = {} s (killed)",
+            ctx.matrix.defaults.timeout_s
+        ));
+    }
+    match (p.exit, obs.exit_code) {
+        (ExitExpect::Success, Some(0)) | (ExitExpect::Any, _) => {}
+        (ExitExpect::Failure, Some(c)) if c != 0 => {}
+        (want, got) => failures.push(format!(
+            "exit: expected {want:?}, got status {got:?} (see {})",
+            obs.log.display()
+        )),
+    }
+    if obs.panics > 0 {
+        failures.push(format!("{} panic(s) in {}", obs.panics, obs.log.display()));
+    }
+    if !obs.leftover.is_empty() {
+        failures.push(format!(
+            "processes left over after the run: {:?}",
+            obs.leftover
+        ));
+    }
+    if !obs.leftover_services.is_empty() {
+        failures.push(format!(
+            "iceoryx2 services left over: {:?}",
+            obs.leftover_services
+        ));
+    }
+    // A case whose plans injected nothing tested nothing (a low-traffic node's layer alone
+    // may well inject nothing: the sum over the case's layers counts).
+    if !obs.injected.is_empty() && obs.injected.values().map(injected_total).sum::<u64>() == 0 {
+        failures.push("the fault layers injected nothing (the case tested nothing)".into());
+    }
+    if ctx.case.garbage.is_some() && obs.garbage.values().sum::<u64>() == 0 {
+        failures.push("no garbage frame could be published".into());
+    }
+}
+
+/// Tracking (MAE, and its ratio to the fault-free run) and the time to the safe state.
+fn judge_metrics(p: &Pass, obs: &Observed, failures: &mut Vec<String>) {
+    if let Some(max) = p.mae_ratio_max {
+        match obs.mae_ratio {
+            Some(r) if r <= max => {}
+            Some(r) => failures.push(format!(
+                "MAE ratio {r:.3} > {max} (MAE {:.3e})",
+                obs.mae.unwrap_or(f64::NAN)
+            )),
+            None => failures.push("MAE ratio: no MAE (run or baseline failed)".into()),
+        }
+    }
+    if let Some(max) = p.mae_max {
+        match obs.mae {
+            Some(m) if m <= max => {}
+            Some(m) => failures.push(format!("MAE {m:.3e} > {max:e}")),
+            None => failures.push("MAE: the run printed no metrics".into()),
+        }
+    }
+    if let Some(bound) = obs.safe_bound_ms {
+        match obs.time_to_safe_ms {
+            Some(t) if t <= bound => {}
+            Some(t) => failures.push(format!("time to safe state {t:.1} ms > {bound:.1} ms")),
+            None => failures.push("the rig side never reported a safe state".into()),
+        }
+    }
+}
+
+/// What the nodes reported: Degraded, input timeouts, restarts.
+fn judge_nodes(p: &Pass, obs: &Observed, failures: &mut Vec<String>) {
+    for n in &p.degraded {
+        if !obs.nodes.get(n).is_some_and(|s| s.degraded) {
+            failures.push(format!("node {n} never reported Degraded"));
+        }
+    }
+    for n in &p.timeouts {
+        if obs.nodes.get(n).is_none_or(|s| s.timeouts == 0) {
+            failures.push(format!("node {n} reported no input timeout"));
+        }
+    }
+    for n in &p.restarted {
+        if !obs.restarted.contains(n) {
+            failures.push(format!("node {n} was not restarted"));
+        }
+    }
+}
+
+/// End-to-end protection: no damaged frame reached the control law, no garbage passed, and
+/// the controller counted what was injected on its inputs.
+fn judge_e2e(obs: &Observed, reports: &BTreeMap<String, FaultReport>, failures: &mut Vec<String>) {
+    if obs.answers_to_rejected > 0 {
+        failures.push(format!(
+            "{} commands/telemetry answer samples the E2E check rejected (a damaged frame reached the control law)",
+            obs.answers_to_rejected
+        ));
+    }
+    if !obs.foreign_sources.is_empty() {
+        failures.push(format!(
+            "recorded frames from unknown sources {:?} (garbage passed the E2E check)",
+            obs.foreign_sources
+        ));
+    }
+    // The controller counted no more damaged frames than were injected on its inputs, and
+    // at least the garbage (sent well before its last status).
+    if let Some(c) = obs.nodes.get("controller") {
+        let inputs = ["sensor", "control", "reference"];
+        let injected: u64 = inputs
+            .iter()
+            .map(|s| {
+                reports
+                    .values()
+                    .flat_map(|r| &r.counts)
+                    .filter(|c| c.topic.splitn(3, '/').nth(2) == Some(*s))
+                    .map(|c| c.counts.damaged())
+                    .sum::<u64>()
+                    + obs.garbage.get(*s).copied().unwrap_or(0)
+            })
+            .sum();
+        // Lower bound: the topics every controller subscribes to (the reference topic only
+        // with `reference = "topic"`).
+        let garbage: u64 = ["sensor", "control"]
+            .iter()
+            .map(|s| obs.garbage.get(*s).copied().unwrap_or(0))
+            .sum();
+        let counted = c.e2e.corrupt + c.e2e.wrong_version;
+        if counted > injected {
+            failures.push(format!(
+                "controller counted {counted} damaged frames, only {injected} were injected"
+            ));
+        }
+        // (only when the run completed: a run stopped early may report before the garbage)
+        if counted < garbage && obs.exit_code == Some(0) {
+            failures.push(format!("controller counted {counted} damaged frames, {garbage} garbage frames were sent to it"));
+        }
+    }
+}
+
+/// The recorder lost nothing that the fault layers do not explain.
+fn judge_recorder(
+    obs: &Observed,
+    reports: &BTreeMap<String, FaultReport>,
+    rec: &Recording,
+    rig_is_plant: bool,
+    failures: &mut Vec<String>,
+) {
+    let finished = obs.exit_code == Some(0);
+    for (signal, c) in &rec.topics {
+        let allowed = explained_losses(reports, signal);
+        if c.missing > allowed {
+            failures.push(format!(
+                "recorder: {signal}: {} sequence numbers missing, the fault layers explain {allowed}",
+                c.missing
+            ));
+        }
+        if c.duplicates > 0 {
+            failures.push(format!(
+                "recorder: {signal}: {} frames recorded twice",
+                c.duplicates
+            ));
+        }
+    }
+    if let (Some(steps), true) = (obs.steps, finished) {
+        let c = rec.topics.get("sensor").cloned().unwrap_or_default();
+        let allowed = explained_losses(reports, "sensor");
+        let expected = steps + u64::from(rig_is_plant);
+        if c.recorded + allowed < expected {
+            failures.push(format!(
+                "recorder: sensor: {} of {expected} samples recorded, the fault layers explain {allowed} losses",
+                c.recorded
+            ));
+        }
+    }
+}

@@ -1,0 +1,114 @@
+//! What one case over one transport is given and what it reports: the run-time context, the
+//! observations and the result (the shape of `sbw faults --json`).
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use sbw_bus::{FaultCounts, TransportKind};
+use sbw_schemas::E2eCounters;
+use serde::Serialize;
+
+use crate::matrix::{Case, Matrix};
+use crate::observe::Continuity;
+
+/// One node's final state as the recording shows it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct NodeSummary {
+    /// Last state reported.
+    pub state: String,
+    /// Whether it ever reported Degraded.
+    pub degraded: bool,
+    /// Whether it ever reported SafeState.
+    pub safe_state: bool,
+    /// Its end-to-end counters (last status).
+    pub e2e: E2eCounters,
+    /// Deadline misses (last status).
+    pub deadline_misses: u64,
+    /// Input timeouts acted on (last status).
+    pub timeouts: u64,
+    /// Interventions of a safety envelope (sum, last status).
+    pub interventions: u64,
+}
+
+/// Everything observed in one run.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Observed {
+    /// Exit status of `sbw run` (none: killed by a signal or timed out).
+    pub exit_code: Option<i32>,
+    /// Wall time of the run (s).
+    pub wall_s: f64,
+    /// Whether it overstayed `timeout_s`.
+    pub timed_out: bool,
+    /// Control steps (from the metrics object).
+    pub steps: Option<u64>,
+    /// Overall MAE of the true tracking error (rad).
+    pub mae: Option<f64>,
+    /// MAE / the fault-free run's MAE over the same transport.
+    pub mae_ratio: Option<f64>,
+    /// Rig side: last command → safe reaction (ms).
+    pub time_to_safe_ms: Option<f64>,
+    /// The bound it was held to (ms).
+    pub safe_bound_ms: Option<f64>,
+    /// Injected by each node's fault layer (every topic and side).
+    pub injected: BTreeMap<String, FaultCounts>,
+    /// Garbage frames this process published, per topic signal.
+    pub garbage: BTreeMap<String, u64>,
+    /// Recorder: continuity per topic.
+    pub recorder: BTreeMap<String, Continuity>,
+    /// Per node, from its last recorded status.
+    pub nodes: BTreeMap<String, NodeSummary>,
+    /// Commands (mode Run) and telemetry answering a sample the E2E check had rejected.
+    pub answers_to_rejected: u64,
+    /// Sources in the recording that are no node of the graph.
+    pub foreign_sources: Vec<u32>,
+    /// Node killed, and when (s after the plant ran).
+    pub killed: Option<String>,
+    /// The namespace link cut, and when (s after the plant ran).
+    pub partitioned: Option<String>,
+    /// Nodes started more than once.
+    pub restarted: Vec<String>,
+    /// `panicked at` lines in the stderr of the run.
+    pub panics: u64,
+    /// Processes of the run still alive after it ended (killed then).
+    pub leftover: Vec<u32>,
+    /// iceoryx2 services of the rig still present after the run.
+    pub leftover_services: Vec<String>,
+    /// The run's stderr.
+    pub log: PathBuf,
+}
+
+/// Result of one case over one transport.
+#[derive(Clone, Debug, Serialize)]
+pub struct CaseResult {
+    /// Case name.
+    pub name: String,
+    /// Transport.
+    pub transport: String,
+    /// Whether every criterion held.
+    pub pass: bool,
+    /// Expected behaviour.
+    pub expect: String,
+    /// Criteria that failed (empty when it passed).
+    pub failures: Vec<String>,
+    /// What was seen.
+    pub observed: Observed,
+}
+
+/// The run-time context of one case.
+#[derive(Debug)]
+pub struct RunCtx<'a> {
+    /// The matrix.
+    pub matrix: &'a Matrix,
+    /// The case.
+    pub case: &'a Case,
+    /// Transport.
+    pub transport: TransportKind,
+    /// Index of the run (unique rig name and port block).
+    pub index: usize,
+    /// Where case directories go.
+    pub out: &'a Path,
+    /// Fault-free MAE over this transport.
+    pub baseline_mae: Option<f64>,
+    /// SIGINT / SIGTERM: the run is killed and the case fails as interrupted.
+    pub stop: &'a sbw_runtime::StopFlag,
+}
