@@ -122,7 +122,7 @@ fn tls_cost_in(
     }
     let t = Timing::of(&mut tcp);
     let s = Timing::of(&mut tls);
-    let scenario = crate::short_scenario(tmp, 1e-4, steps)?;
+    let scenario = crate::files::short_scenario(tmp, 1e-4, steps)?;
     let mut lockstep = Vec::new();
     for (i, secure) in [false, true].into_iter().enumerate() {
         eprintln!(
@@ -267,7 +267,7 @@ fn ping_pong(
     let zbus = |file: Option<PathBuf>, connect: bool| zenoh_bus(file, ep, connect);
     let mut echo_cfg: NodeConfig = toml::from_str(&format!(
         "name = \"controller\"\nrig = \"{rig}\"\nnode_id = 7\nscenario = \"{}\"\n",
-        crate::repo_file("deploy/scenarios/paper-env1.toml").display()
+        crate::files::repo_file("deploy/scenarios/paper-env1.toml").display()
     ))?;
     echo_cfg.bus = zbus(echo_file, true);
     let cfg_path = tmp.join(format!("echo-{}.toml", ep.replace(['/', ':', '.'], "_")));
@@ -313,6 +313,6 @@ fn ping_loop(
     samples: u64,
     stop: &StopFlag,
 ) -> Result<Vec<u32>> {
-    crate::wait_for_echo(status, &*out, children, stop, &format!(" ({ep})"))?;
-    crate::time_round_trips(out, back, bus.config().effective_wait(), samples, stop, ep)
+    crate::echo::wait_for_echo(status, &*out, children, stop, &format!(" ({ep})"))?;
+    crate::echo::time_round_trips(out, back, bus.config().effective_wait(), samples, stop, ep)
 }

@@ -1,0 +1,84 @@
+//! What `sbw bench loop` is asked to measure and the `--json` object it prints.
+
+use sbw_bus::{TransportKind, WaitStrategy};
+use serde::Serialize;
+
+use crate::tls::TlsCost;
+
+/// What `sbw bench loop` measures.
+#[derive(Debug, Clone)]
+pub struct LoopOptions {
+    /// Only this transport (none: iceoryx2 and zenoh).
+    pub transport: Option<TransportKind>,
+    /// Lockstep steps per transport.
+    pub steps: u64,
+    /// Raw round trips per transport.
+    pub samples: u64,
+    /// Skip the realtime runs.
+    pub no_realtime: bool,
+    /// Wait strategy of every node and of the raw ping-pong (none: the default manifest's).
+    pub wait: Option<WaitStrategy>,
+    /// Also measure the latency cost of TLS against plain TCP ([`TlsCost`]).
+    pub tls: bool,
+    /// First Zenoh port.
+    pub zenoh_port: u16,
+}
+
+/// Lockstep figures of one transport.
+#[derive(Clone, Debug, Serialize)]
+pub struct LockstepFigures {
+    /// Transport.
+    pub transport: String,
+    /// Closed-loop steps per second.
+    pub steps_per_s: f64,
+    /// Plant-side round trip p50 (µs).
+    pub rtt_p50_us: f64,
+    /// Plant-side round trip p99 (µs).
+    pub rtt_p99_us: f64,
+    /// Raw transport round trip p50 (µs), same run.
+    pub raw_rtt_p50_us: f64,
+    /// Raw transport round trip p99 (µs).
+    pub raw_rtt_p99_us: f64,
+    /// 0.8 / raw p50.
+    pub target_steps_per_s: f64,
+    /// steps_per_s ≥ target.
+    pub meets_target: bool,
+    /// Steps run.
+    pub steps: u64,
+    /// Realtime runs at 1 kHz and 10 kHz (empty with `--no-realtime`).
+    pub realtime: Vec<RealtimeFigures>,
+}
+
+/// Realtime figures of one transport and rate.
+#[derive(Clone, Debug, Serialize)]
+pub struct RealtimeFigures {
+    /// Rate (Hz).
+    pub rate_hz: f64,
+    /// Steps run.
+    pub steps: u64,
+    /// Missed deadlines.
+    pub deadline_misses: u64,
+    /// Of which the plant overran.
+    pub overruns: u64,
+    /// Late commands.
+    pub late: u64,
+    /// Wake-up jitter p99 (µs).
+    pub jitter_p99_us: f64,
+    /// Wake-up jitter max (µs).
+    pub jitter_max_us: f64,
+    /// Round trip p99 (µs).
+    pub rtt_p99_us: f64,
+}
+
+/// The `sbw bench loop --json` object: per transport `steps_per_s`, `rtt_p50_us`,
+/// `rtt_p99_us`, `raw_rtt_p50_us` (and a few more), and per realtime rate `rate_hz`,
+/// `deadline_misses`, `jitter_p99_us` (and a few more):
+/// `{"transports": [{"transport": "iceoryx2", "steps_per_s": …, "realtime": [{"rate_hz": …}]}]}`.
+#[derive(Clone, Debug, Serialize)]
+pub struct LoopReport {
+    /// Per transport.
+    pub transports: Vec<LockstepFigures>,
+    /// `--tls`: Zenoh over TLS against plain TCP.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tls: Option<TlsCost>,
+}
