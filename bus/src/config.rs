@@ -38,7 +38,7 @@ use std::time::Duration;
 use sbw_schemas::{E2eConfig, MAX_FRAME_LEN};
 use serde::{Deserialize, Serialize};
 
-use crate::BusError;
+use crate::error::BusError;
 
 /// Which backend carries the frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]

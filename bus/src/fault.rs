@@ -32,18 +32,24 @@
 //! Semantics, the TOML schema and determinism are documented in `bus/FAULTS.md`.
 
 mod clock;
+mod compile;
 mod config;
 mod counters;
 mod engine;
-mod hook;
+mod error;
+pub(crate) mod hook;
 mod layer;
+mod report;
 mod ring;
+mod spec;
 
 pub use clock::{FaultClock, ManualClock, MonotonicClock};
 pub use config::{
-    ApplySide, FaultError, FaultPlan, FaultSpec, MAX_HOLD_CAPACITY, Origin, Partition, TopicRule,
-    pattern_matches,
+    ApplySide, FaultPlan, MAX_HOLD_CAPACITY, Origin, Partition, TopicRule, pattern_matches,
 };
 pub use counters::{FaultCounts, TopicFaultCounts};
-pub use hook::{FaultReport, apply_config, load_plan, resolve_paths};
+pub use error::FaultError;
+pub use hook::{apply_config, load_plan, resolve_paths};
 pub use layer::{FaultHandle, FaultTransport};
+pub use report::FaultReport;
+pub use spec::FaultSpec;

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use sbw_schemas::Topic;
 
-use crate::BusError;
+use crate::error::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };

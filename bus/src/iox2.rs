@@ -34,11 +34,12 @@ use iceoryx2::service::builder::publish_subscribe::{
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 use sbw_schemas::Topic;
 
+use crate::config::{BusConfig, Iceoryx2Config};
 use crate::config::{OPEN_RETRY, OPEN_TIMEOUT};
+use crate::error::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };
-use crate::{BusConfig, BusError, Iceoryx2Config};
 
 /// The iceoryx2 service variant used by sbw.
 pub type Iox2Service = ipc_threadsafe::Service;

@@ -9,7 +9,8 @@ use std::time::Instant;
 
 use sbw_schemas::Topic;
 
-use crate::{BusError, WaitStrategy};
+use crate::config::WaitStrategy;
+use crate::error::BusError;
 
 /// Options of a raw publisher.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

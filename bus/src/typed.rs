@@ -6,23 +6,26 @@ use std::time::Instant;
 
 use sbw_schemas::{Checked, E2eChecker, E2eCounters, FrameMeta, Header, Message, Topic, encode};
 
+use crate::config::{BusConfig, TransportKind, WaitStrategy};
+use crate::error::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport, monotonic_ns,
     recv_with,
 };
-use crate::{BusConfig, BusError, TransportKind, WaitStrategy};
 
 /// Builds the backend that `config.transport` names, wrapped in the fault layer when
 /// `config.faults` names a plan.
 pub fn build_transport(config: &BusConfig) -> Result<Arc<dyn Transport>, BusError> {
     config.validate()?;
     let backend: Arc<dyn Transport> = match config.transport {
-        TransportKind::Inproc => Arc::new(crate::InprocTransport::new(&config.inproc.domain)),
-        TransportKind::Iceoryx2 => Arc::new(crate::Iceoryx2Transport::new(config)?),
-        TransportKind::Zenoh => Arc::new(crate::ZenohTransport::new(config)?),
+        TransportKind::Inproc => {
+            Arc::new(crate::inproc::InprocTransport::new(&config.inproc.domain))
+        }
+        TransportKind::Iceoryx2 => Arc::new(crate::iox2::Iceoryx2Transport::new(config)?),
+        TransportKind::Zenoh => Arc::new(crate::zenoh_backend::ZenohTransport::new(config)?),
     };
     // `[bus] faults = "plan.toml"`: the fault layer around the backend (bus/FAULTS.md).
-    crate::fault::apply_config(backend, config)
+    crate::fault::hook::apply_config(backend, config)
 }
 
 /// One node's handle on the bus: a transport (possibly decorated), the config and the node's

@@ -18,10 +18,11 @@ use zenoh::qos::Priority;
 use zenoh::sample::Sample;
 use zenoh::{Session, Wait};
 
+use crate::config::{BusConfig, CongestionControl, ZenohConfig, ZenohMode};
+use crate::error::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };
-use crate::{BusConfig, BusError, CongestionControl, ZenohConfig, ZenohMode};
 
 const NAME: &str = "zenoh";
 

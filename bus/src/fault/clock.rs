@@ -16,7 +16,7 @@ pub struct MonotonicClock;
 
 impl FaultClock for MonotonicClock {
     fn now_ns(&self) -> u64 {
-        crate::monotonic_ns()
+        crate::transport::monotonic_ns()
     }
 }
 

@@ -72,7 +72,7 @@ pub struct TopicFaultCounts {
     /// Full topic name.
     pub topic: String,
     /// Where the faults were applied (`publisher` or `subscriber`).
-    pub side: super::ApplySide,
+    pub side: super::config::ApplySide,
     /// The counts (summed over the ports of this topic and side in this process).
     pub counts: FaultCounts,
 }

@@ -4,259 +4,14 @@
 
 use std::sync::Arc;
 
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
-use sbw_schemas::{FrameMeta, MAX_FRAME_LEN, SensorSample, Signal, Topic, decode, encode};
+use sbw_schemas::{FrameMeta, MAX_FRAME_LEN, SensorSample, Topic, decode, encode};
 
-use super::config::{ApplySide, FaultPlan, FaultSpec, Origin, pattern_matches};
+use super::compile::{Block, Compiled, Fault, Kind, compile};
+use super::config::{ApplySide, FaultPlan, Origin};
 use super::counters::{Counters, bump};
 use super::ring::HoldRing;
-
-const NS_PER_MS: f64 = 1e6;
-
-fn ms_to_ns(ms: f64) -> u64 {
-    // validated finite and >= 0; `as` saturates
-    (ms * NS_PER_MS) as u64
-}
-
-#[derive(Debug, Clone, Copy)]
-struct Window {
-    start: u64,
-    end: u64,
-}
-
-impl Window {
-    fn new(start_ms: f64, end_ms: Option<f64>) -> Window {
-        Window {
-            start: ms_to_ns(start_ms),
-            end: end_ms.map_or(u64::MAX, ms_to_ns),
-        }
-    }
-    fn contains(&self, t: u64) -> bool {
-        self.start <= t && t < self.end
-    }
-}
-
-#[derive(Debug, Clone, Copy)]
-enum Kind {
-    Drop {
-        p: f64,
-    },
-    Burst {
-        p_gb: f64,
-        p_bg: f64,
-        loss_good: f64,
-        loss_bad: f64,
-    },
-    Stuck {
-        value: Option<f64>,
-    },
-    Bias {
-        offset: f64,
-    },
-    Spike {
-        p: f64,
-        amplitude: f64,
-    },
-    Truncate {
-        p: f64,
-    },
-    Corrupt {
-        p: f64,
-        bits: u32,
-    },
-    Duplicate {
-        p: f64,
-    },
-    Reorder {
-        p: f64,
-        window: u32,
-        max_hold: u64,
-    },
-    Delay {
-        p: f64,
-        delay: u64,
-        jitter: u64,
-        keep_order: bool,
-    },
-}
-
-impl Kind {
-    /// Fixed pipeline stage (documented in FAULTS.md): losses first, then value faults on the
-    /// intact frame, then damage, then multiplication and timing.
-    fn stage(&self) -> u8 {
-        match self {
-            Kind::Drop { .. } | Kind::Burst { .. } => 0,
-            Kind::Stuck { .. } | Kind::Bias { .. } | Kind::Spike { .. } => 1,
-            Kind::Truncate { .. } => 2,
-            Kind::Corrupt { .. } => 3,
-            Kind::Duplicate { .. } => 4,
-            Kind::Reorder { .. } => 5,
-            Kind::Delay { .. } => 6,
-        }
-    }
-    fn is_value(&self) -> bool {
-        self.stage() == 1
-    }
-}
-
-#[derive(Debug)]
-struct Fault {
-    window: Window,
-    kind: Kind,
-    rng: ChaCha8Rng,
-    /// Gilbert-Elliott: in the bad state.
-    bad: bool,
-    /// `stuck`: the frozen value while the window is active.
-    stuck_at: Option<f64>,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Block {
-    Stall,
-    Partition,
-}
-
-/// What the current plan says for one topic and side.
-#[derive(Debug)]
-struct Compiled {
-    faults: Vec<Fault>,
-    blocks: Vec<(Window, Block)>,
-    tracks_angle: bool,
-}
-
-/// FNV-1a 64 of a topic name: the topic's stream id.
-fn fnv1a(s: &str) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in s.bytes() {
-        h ^= u64::from(b);
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-fn splitmix(state: &mut u64) -> u64 {
-    *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
-    let mut z = *state;
-    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-    z ^ (z >> 31)
-}
-
-/// The random stream of fault `index` of `topic` under `seed`: depends on nothing else, so
-/// streams are reproducible and independent of other topics and of other faults.
-pub(crate) fn fault_rng(seed: u64, topic: &str, index: usize) -> ChaCha8Rng {
-    let mut st =
-        seed ^ fnv1a(topic).rotate_left(17) ^ (index as u64).wrapping_mul(0xa076_1d64_78bd_642f);
-    let mut key = [0u8; 32];
-    for chunk in key.chunks_exact_mut(8) {
-        chunk.copy_from_slice(&splitmix(&mut st).to_le_bytes());
-    }
-    ChaCha8Rng::from_seed(key)
-}
-
-fn compile(plan: &FaultPlan, topic: &Topic, side: ApplySide) -> Option<Compiled> {
-    let is_sensor = topic.signal() == Signal::Sensor;
-    let rule = plan.rule_for(topic);
-    let rule_side = rule.map_or(ApplySide::Publisher, |r| r.apply);
-    if rule_side != side {
-        return None;
-    }
-    let mut faults = Vec::new();
-    let mut blocks = Vec::new();
-    if let Some(rule) = rule {
-        for (index, spec) in rule.fault.iter().enumerate() {
-            let (start, end) = spec.window_ms();
-            let window = Window::new(start, end);
-            let kind = match *spec {
-                FaultSpec::Drop { probability, .. } => Kind::Drop { p: probability },
-                FaultSpec::BurstDrop {
-                    p_good_to_bad,
-                    p_bad_to_good,
-                    loss_good,
-                    loss_bad,
-                    ..
-                } => Kind::Burst {
-                    p_gb: p_good_to_bad,
-                    p_bg: p_bad_to_good,
-                    loss_good,
-                    loss_bad,
-                },
-                FaultSpec::Delay {
-                    delay_ms,
-                    jitter_ms,
-                    probability,
-                    keep_order,
-                    ..
-                } => Kind::Delay {
-                    p: probability,
-                    delay: ms_to_ns(delay_ms),
-                    jitter: ms_to_ns(jitter_ms),
-                    keep_order,
-                },
-                FaultSpec::Duplicate { probability, .. } => Kind::Duplicate { p: probability },
-                FaultSpec::Reorder {
-                    probability,
-                    window,
-                    max_hold_ms,
-                    ..
-                } => Kind::Reorder {
-                    p: probability,
-                    window,
-                    max_hold: ms_to_ns(max_hold_ms),
-                },
-                FaultSpec::Corrupt {
-                    probability, bits, ..
-                } => Kind::Corrupt {
-                    p: probability,
-                    bits,
-                },
-                FaultSpec::Truncate { probability, .. } => Kind::Truncate { p: probability },
-                FaultSpec::Stall { .. } => {
-                    blocks.push((window, Block::Stall));
-                    continue;
-                }
-                FaultSpec::Stuck { value, .. } => Kind::Stuck { value },
-                FaultSpec::Bias { offset, .. } => Kind::Bias { offset },
-                FaultSpec::Spike {
-                    probability,
-                    amplitude,
-                    ..
-                } => Kind::Spike {
-                    p: probability,
-                    amplitude,
-                },
-            };
-            if kind.is_value() && !is_sensor {
-                continue; // `*` rules: value faults touch sensor topics only
-            }
-            faults.push(Fault {
-                window,
-                kind,
-                rng: fault_rng(plan.seed, topic.as_str(), index),
-                bad: false,
-                stuck_at: None,
-            });
-        }
-    }
-    for p in &plan.partition {
-        if p.topics.iter().any(|pat| pattern_matches(pat, topic)) {
-            blocks.push((Window::new(p.start_ms, p.end_ms), Block::Partition));
-        }
-    }
-    faults.sort_by_key(|f| f.kind.stage());
-    if faults.is_empty() && blocks.is_empty() {
-        return None;
-    }
-    let tracks_angle = faults
-        .iter()
-        .any(|f| matches!(f.kind, Kind::Stuck { value: None }));
-    Some(Compiled {
-        faults,
-        blocks,
-        tracks_angle,
-    })
-}
 
 /// The engine of one port (one publisher, or one subscriber).
 #[derive(Debug)]
@@ -342,22 +97,26 @@ impl Engine {
             push_to(&mut self.ring, &self.counters, frame, full_len, now, true);
             return;
         };
-        for (w, b) in &c.blocks {
-            if w.contains(t) {
-                bump(match b {
-                    Block::Stall => &self.counters.stalled,
-                    Block::Partition => &self.counters.partitioned,
-                });
-                return;
-            }
+        if let Some(b) = c.block_at(t) {
+            bump(match b {
+                Block::Stall => &self.counters.stalled,
+                Block::Partition => &self.counters.partitioned,
+            });
+            return;
         }
-        let mut len = frame.len().min(self.work.len());
+        let len = frame.len().min(self.work.len());
         self.work[..len].copy_from_slice(&frame[..len]);
-        let mut full = full_len;
-        let mut release = now;
-        let mut keep_order = true;
-        let mut copies = 1u32;
-        let mut hold_back = None;
+        let mut fate = Fate {
+            len,
+            full: full_len,
+            release: now,
+            keep_order: true,
+            copies: 1,
+            hold_back: None,
+        };
+        // Nothing enters the ring before the frame is released: whether a frame already waits
+        // for its reorder partner is the same for every fault of this frame.
+        let waiting = self.ring.has_waiting();
         let mut value_done = false;
         for i in 0..c.faults.len() {
             let f = &mut c.faults[i];
@@ -367,120 +126,68 @@ impl Engine {
                 }
                 continue;
             }
-            match f.kind {
-                Kind::Drop { p } => {
-                    if f.rng.random::<f64>() < p {
-                        bump(&self.counters.dropped);
-                        return;
-                    }
+            if !f.kind.is_value() {
+                if f.draw(&mut fate, &mut self.work, waiting, &self.counters) == Verdict::Lost {
+                    return;
                 }
-                Kind::Burst {
-                    p_gb,
-                    p_bg,
-                    loss_good,
-                    loss_bad,
-                } => {
-                    let loss = if f.bad { loss_bad } else { loss_good };
-                    let lost = f.rng.random::<f64>() < loss;
-                    let flip = f.rng.random::<f64>() < if f.bad { p_bg } else { p_gb };
-                    if flip {
-                        f.bad = !f.bad;
-                    }
-                    if lost {
-                        bump(&self.counters.dropped);
-                        bump(&self.counters.burst_dropped);
-                        return;
-                    }
-                }
-                Kind::Stuck { .. } | Kind::Bias { .. } | Kind::Spike { .. } => {
-                    if !value_done {
-                        value_done = true;
-                        if let ValueOutcome::Changed(n) = Self::value_faults(
-                            c,
-                            i,
-                            t,
-                            &mut self.last_angle,
-                            &self.work[..len],
-                            &mut self.value_buf,
-                        ) {
-                            self.work[..n].copy_from_slice(&self.value_buf[..n]);
-                            len = n;
-                            full = n;
-                            bump(&self.counters.value_faulted);
-                        }
-                    }
-                }
-                Kind::Truncate { p } => {
-                    if len > 0 && f.rng.random::<f64>() < p {
-                        len = f.rng.random_range(0..len);
-                        full = len;
-                        bump(&self.counters.truncated);
-                    }
-                }
-                Kind::Corrupt { p, bits } => {
-                    if len > 0 && f.rng.random::<f64>() < p {
-                        flip_bits(&mut f.rng, &mut self.work[..len], bits);
-                        bump(&self.counters.corrupted);
-                    }
-                }
-                Kind::Duplicate { p } => {
-                    if f.rng.random::<f64>() < p {
-                        copies = 2;
-                    }
-                }
-                Kind::Reorder {
-                    p,
-                    window,
-                    max_hold,
-                } => {
-                    if !self.ring.has_waiting() && f.rng.random::<f64>() < p {
-                        hold_back = Some((window, max_hold));
-                    }
-                }
-                Kind::Delay {
-                    p,
-                    delay,
-                    jitter,
-                    keep_order: ko,
-                } => {
-                    if f.rng.random::<f64>() < p {
-                        let j = if jitter > 0 {
-                            f.rng.random_range(0..=jitter)
-                        } else {
-                            0
-                        };
-                        release = release.saturating_add(delay).saturating_add(j);
-                        keep_order &= ko;
-                    }
+                continue;
+            }
+            if !value_done {
+                value_done = true;
+                if let ValueOutcome::Changed(n) = Self::value_faults(
+                    c,
+                    i,
+                    t,
+                    &mut self.last_angle,
+                    &self.work[..fate.len],
+                    &mut self.value_buf,
+                ) {
+                    self.work[..n].copy_from_slice(&self.value_buf[..n]);
+                    fate.len = n;
+                    fate.full = n;
+                    bump(&self.counters.value_faulted);
                 }
             }
         }
         if c.tracks_angle && !value_done {
             // remember the angle a later `stuck` window freezes
-            if let Ok((_, s)) = decode::<SensorSample>(&self.work[..len]) {
+            if let Ok((_, s)) = decode::<SensorSample>(&self.work[..fate.len]) {
                 self.last_angle = Some(s.steering_angle);
             }
         }
-        if release > now {
+        self.release(&fate, now);
+    }
+
+    /// Puts the frame in the work buffer (and its duplicate) into the hold ring as `fate` says.
+    fn release(&mut self, fate: &Fate, now: u64) {
+        let len = fate.len;
+        if fate.release > now {
             bump(&self.counters.delayed);
         }
-        if copies == 2 {
+        if fate.copies == 2 {
             bump(&self.counters.duplicated);
         }
-        for k in 0..copies {
+        for k in 0..fate.copies {
             // the duplicate of a held-back frame goes out in order: only the original is held
-            let wait = if k == 0 { hold_back } else { None };
+            let wait = if k == 0 { fate.hold_back } else { None };
             match wait {
                 Some((window, max_hold)) => {
                     bump(&self.counters.reordered);
-                    let at = release.saturating_add(max_hold);
-                    if !self.ring.insert(&self.work[..len], full, at, window) {
+                    let at = fate.release.saturating_add(max_hold);
+                    if !self.ring.insert(&self.work[..len], fate.full, at, window) {
                         bump(&self.counters.hold_overflow);
                     }
                 }
                 None => {
                     let (work, ring, counters) = (&self.work, &mut self.ring, &self.counters);
-                    push_to(ring, counters, &work[..len], full, release, keep_order);
+                    push_to(
+                        ring,
+                        counters,
+                        &work[..len],
+                        fate.full,
+                        fate.release,
+                        fate.keep_order,
+                    );
                 }
             }
         }
@@ -556,6 +263,114 @@ impl Engine {
     }
 }
 
+/// What the faults decided so far for the frame in the work buffer.
+#[derive(Debug)]
+struct Fate {
+    /// Bytes of the work buffer that are the frame.
+    len: usize,
+    /// The length to report (the backend's, or `len` once a fault rewrote the frame).
+    full: usize,
+    /// Clock time it leaves.
+    release: u64,
+    /// Whether it must not overtake the frames before it.
+    keep_order: bool,
+    /// 1, or 2 when duplicated.
+    copies: u32,
+    /// Reorder: (window, longest hold) when it waits for later frames to pass it.
+    hold_back: Option<(u32, u64)>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Verdict {
+    Kept,
+    Lost,
+}
+
+impl Fault {
+    /// Draws this fault's decision for the frame in `work` (losses, damage, multiplication and
+    /// timing; value faults go through [`Engine::value_faults`]). `waiting`: a held-back frame
+    /// already waits in the hold ring.
+    fn draw(
+        &mut self,
+        fate: &mut Fate,
+        work: &mut [u8],
+        waiting: bool,
+        counters: &Counters,
+    ) -> Verdict {
+        match self.kind {
+            Kind::Drop { p } => {
+                if self.rng.random::<f64>() < p {
+                    bump(&counters.dropped);
+                    return Verdict::Lost;
+                }
+            }
+            Kind::Burst {
+                p_gb,
+                p_bg,
+                loss_good,
+                loss_bad,
+            } => {
+                let loss = if self.bad { loss_bad } else { loss_good };
+                let lost = self.rng.random::<f64>() < loss;
+                let flip = self.rng.random::<f64>() < if self.bad { p_bg } else { p_gb };
+                if flip {
+                    self.bad = !self.bad;
+                }
+                if lost {
+                    bump(&counters.dropped);
+                    bump(&counters.burst_dropped);
+                    return Verdict::Lost;
+                }
+            }
+            Kind::Stuck { .. } | Kind::Bias { .. } | Kind::Spike { .. } => {}
+            Kind::Truncate { p } => {
+                if fate.len > 0 && self.rng.random::<f64>() < p {
+                    fate.len = self.rng.random_range(0..fate.len);
+                    fate.full = fate.len;
+                    bump(&counters.truncated);
+                }
+            }
+            Kind::Corrupt { p, bits } => {
+                if fate.len > 0 && self.rng.random::<f64>() < p {
+                    flip_bits(&mut self.rng, &mut work[..fate.len], bits);
+                    bump(&counters.corrupted);
+                }
+            }
+            Kind::Duplicate { p } => {
+                if self.rng.random::<f64>() < p {
+                    fate.copies = 2;
+                }
+            }
+            Kind::Reorder {
+                p,
+                window,
+                max_hold,
+            } => {
+                if !waiting && self.rng.random::<f64>() < p {
+                    fate.hold_back = Some((window, max_hold));
+                }
+            }
+            Kind::Delay {
+                p,
+                delay,
+                jitter,
+                keep_order,
+            } => {
+                if self.rng.random::<f64>() < p {
+                    let j = if jitter > 0 {
+                        self.rng.random_range(0..=jitter)
+                    } else {
+                        0
+                    };
+                    fate.release = fate.release.saturating_add(delay).saturating_add(j);
+                    fate.keep_order &= keep_order;
+                }
+            }
+        }
+        Verdict::Kept
+    }
+}
+
 fn push_to(
     ring: &mut HoldRing,
     counters: &Counters,
@@ -597,6 +412,7 @@ fn flip_bits(rng: &mut ChaCha8Rng, frame: &mut [u8], bits: u32) {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+    use sbw_schemas::Signal;
 
     fn plan(p: [f64; 6], bits: u32, window: u32, delay: f64, jitter: f64, keep: bool) -> FaultPlan {
         let text = format!(
@@ -673,15 +489,5 @@ end_ms = 41
                 out + c.dropped + c.stalled + c.partitioned + c.hold_overflow + e.ring.len() as u64
             );
         }
-    }
-
-    #[test]
-    fn streams_differ_between_topics_seeds_and_faults() {
-        let draw = |seed, topic: &str, i| fault_rng(seed, topic, i).random::<u64>();
-        let a = draw(1, "sbw/a/sensor", 0);
-        assert_eq!(a, draw(1, "sbw/a/sensor", 0));
-        assert_ne!(a, draw(2, "sbw/a/sensor", 0));
-        assert_ne!(a, draw(1, "sbw/b/sensor", 0));
-        assert_ne!(a, draw(1, "sbw/a/sensor", 1));
     }
 }

@@ -4,53 +4,16 @@
 //! [`apply_config`] on the backend it built, so any node (plant, controller, recorder, bridge)
 //! runs with a fault plan from its config file, and `sbw faults` gives each node of a matrix case
 //! its own plan through the launch manifest. `faults_report` names a JSON file that receives the
-//! layer's counters ([`FaultReport`]) when the bus is closed.
+//! layer's counters ([`FaultReport`](super::report::FaultReport)) when the bus is closed.
 
 use std::path::Path;
 use std::sync::Arc;
 
-use serde::{Deserialize, Serialize};
-
-use super::{FaultPlan, FaultTransport, TopicFaultCounts};
-use crate::{BusConfig, BusError, Transport};
-
-/// What a node's fault layer writes to `faults_report` when its bus closes.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct FaultReport {
-    /// The plan that ran.
-    pub plan: FaultPlan,
-    /// Per topic and side, what the layer did.
-    pub counts: Vec<TopicFaultCounts>,
-}
-
-impl FaultReport {
-    /// Reads a report file.
-    pub fn read(path: &Path) -> Result<FaultReport, String> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|e| format!("reading {}: {e}", path.display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
-    }
-
-    /// Writes it (pretty JSON) through a temporary file, so a reader never sees half a file.
-    pub fn write(&self, path: &Path) -> Result<(), String> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| e.to_string())?;
-        let tmp = path.with_extension("json.tmp");
-        std::fs::write(&tmp, text).map_err(|e| format!("{}: {e}", tmp.display()))?;
-        std::fs::rename(&tmp, path).map_err(|e| format!("{}: {e}", path.display()))
-    }
-
-    /// The counts summed over every topic (and side) whose name ends with `/<signal>`
-    /// (`"sensor"`), or over all topics for `"*"`.
-    pub fn total(&self, signal: &str) -> super::FaultCounts {
-        let mut t = super::FaultCounts::default();
-        for c in &self.counts {
-            if signal == "*" || c.topic.rsplit('/').next() == Some(signal) || c.topic == signal {
-                t.add(&c.counts);
-            }
-        }
-        t
-    }
-}
+use super::config::FaultPlan;
+use super::layer::FaultTransport;
+use crate::config::BusConfig;
+use crate::error::BusError;
+use crate::transport::Transport;
 
 /// Loads the plan that `faults` names (errors name the field and the file).
 pub fn load_plan(path: &Path) -> Result<FaultPlan, BusError> {
@@ -103,6 +66,7 @@ pub fn resolve_paths(config: &mut BusConfig, base: &Path) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fault::FaultReport;
     use crate::{Bus, InprocTransport};
     use sbw_schemas::{SensorSample, Signal, Topic};
     use std::path::PathBuf;

@@ -7,10 +7,12 @@ use std::time::{Duration, Instant};
 use sbw_schemas::Topic;
 
 use super::clock::{FaultClock, MonotonicClock};
-use super::config::{ApplySide, FaultError, FaultPlan};
-use super::counters::{Counters, TopicFaultCounts, bump};
+use super::config::{ApplySide, FaultPlan};
+use super::counters::{Counters, FaultCounts, TopicFaultCounts, bump};
 use super::engine::Engine;
-use crate::BusError;
+use super::error::FaultError;
+use super::report::FaultReport;
+use crate::error::BusError;
 use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };
@@ -211,7 +213,7 @@ impl FaultHandle {
     }
 
     /// Counters of one topic and side (zero if it has no port).
-    pub fn counts_for(&self, topic: &Topic, side: ApplySide) -> super::FaultCounts {
+    pub fn counts_for(&self, topic: &Topic, side: ApplySide) -> FaultCounts {
         lock(&self.shared.counters)
             .iter()
             .find(|(t, s, _)| t == topic.as_str() && *s == side)
@@ -230,7 +232,7 @@ impl FaultHandle {
 impl Drop for FaultTransport {
     fn drop(&mut self) {
         if let Some(path) = &self.report {
-            let report = super::FaultReport {
+            let report = FaultReport {
                 plan: self.handle().plan().as_ref().clone(),
                 counts: self.handle().counts(),
             };
