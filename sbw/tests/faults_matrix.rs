@@ -16,16 +16,14 @@ fn repo() -> PathBuf {
 }
 
 fn plan(name: &str) -> String {
-    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("faults")
-        .join(name);
+    let p = repo().join("deploy/faults").join(name);
     p.canonicalize().unwrap().display().to_string()
 }
 
 /// A matrix over the shipped realtime manifest, `duration_s` per run.
 fn matrix(dir: &Path, port: u16, duration_s: f64, cases: &str) -> PathBuf {
-    let manifest = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("launch/realtime.toml")
+    let manifest = repo()
+        .join("deploy/launch/realtime.toml")
         .canonicalize()
         .unwrap();
     let text = format!(
