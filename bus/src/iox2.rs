@@ -16,15 +16,14 @@
 //! - At start-up the stale resources of dead nodes (killed or crashed processes) are removed
 //!   (`Node::try_cleanup_dead_nodes`), so a restarted process can reopen its services.
 
+pub(crate) mod node;
+mod ports;
+
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, OnceLock};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
-use iceoryx2::port::listener::{Listener, ListenerWaitError};
-use iceoryx2::port::notifier::Notifier;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::*;
 use iceoryx2::service::builder::event::{EventCreateError, EventOpenError, EventOpenOrCreateError};
@@ -41,32 +40,10 @@ use crate::transport::{
     PublisherOptions, RawPublisher, RawSubscriber, SubscriberOptions, Transport,
 };
 
-/// The iceoryx2 service variant used by sbw.
-pub type Iox2Service = ipc_threadsafe::Service;
+pub use node::{Cleanup, Iox2Service, cleanup_dead_nodes, service_exists};
 
-const NAME: &str = "iceoryx2";
-
-/// iceoryx2 logs errors only unless `IOX2_LOG_LEVEL` says otherwise: its warnings (e.g. while a
-/// dead node's service is being reopened) dump whole configurations, and what matters is
-/// reported through `tracing` and `BusError` here.
-pub(crate) fn init_logging() {
-    static ONCE: OnceLock<()> = OnceLock::new();
-    ONCE.get_or_init(|| set_log_level_from_env_or(LogLevel::Error));
-}
-
-fn service_name(topic: &Topic) -> Result<ServiceName, BusError> {
-    ServiceName::new(topic.as_str())
-        .map_err(|e| BusError::backend(NAME, topic.as_str(), "service name", format!("{e:?}")))
-}
-
-/// Result of a dead-node cleanup.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct Cleanup {
-    /// Dead nodes whose resources were removed.
-    pub cleaned: u64,
-    /// Dead nodes that could not be removed (permissions, or another process was at it).
-    pub failed: u64,
-}
+use node::{NAME, create_node, service_name};
+use ports::{IoxPublisher, IoxSubscriber};
 
 /// The iceoryx2 transport.
 #[derive(Debug)]
@@ -75,18 +52,6 @@ pub struct Iceoryx2Transport {
     config: Iceoryx2Config,
     queue_depth: usize,
     startup_cleanup: Cleanup,
-}
-
-fn create_node(config: &Iceoryx2Config) -> Result<Node<Iox2Service>, BusError> {
-    init_logging();
-    let mut b = NodeBuilder::new().signal_handling_mode(SignalHandlingMode::Disabled);
-    if let Some(name) = &config.node_name {
-        let n = NodeName::new(name)
-            .map_err(|e| BusError::config("iceoryx2.node_name", name, format!("{e:?}")))?;
-        b = b.name(&n);
-    }
-    b.create::<Iox2Service>()
-        .map_err(|e| BusError::backend(NAME, "-", "create node", format!("{e:?}")))
 }
 
 impl Iceoryx2Transport {
@@ -319,165 +284,6 @@ impl Transport for Iceoryx2Transport {
             topic: topic.as_str().to_owned(),
         }))
     }
-}
-
-// Field order matters: ports drop before their services, services before the node.
-struct IoxPublisher {
-    publisher: Publisher<Iox2Service, [u8], ()>,
-    notifier: Notifier<Iox2Service>,
-    service: publish_subscribe::PortFactory<Iox2Service, [u8], ()>,
-    events: event::PortFactory<Iox2Service>,
-    _node: Arc<Mutex<Node<Iox2Service>>>,
-    topic: String,
-    max_len: usize,
-    /// Lossless topics: frames given up for a subscriber after `lossless_retry_ms`.
-    gave_up: Arc<AtomicU64>,
-    gave_up_seen: u64,
-}
-
-impl std::fmt::Debug for IoxPublisher {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("IoxPublisher")
-            .field("topic", &self.topic)
-            .finish_non_exhaustive()
-    }
-}
-
-impl RawPublisher for IoxPublisher {
-    fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
-        if frame.len() > self.max_len {
-            return Err(BusError::MessageTooLarge {
-                topic: self.topic.clone(),
-                len: frame.len(),
-                max: self.max_len,
-            });
-        }
-        let sample = self
-            .publisher
-            .loan_slice_uninit(frame.len())
-            .map_err(|e| BusError::backend(NAME, &self.topic, "loan", format!("{e:?}")))?;
-        let sample = sample.write_from_slice(frame);
-        sample
-            .send()
-            .map_err(|e| BusError::backend(NAME, &self.topic, "send", format!("{e:?}")))?;
-        let gave_up = self.gave_up.load(Ordering::Relaxed);
-        if gave_up != self.gave_up_seen {
-            self.gave_up_seen = gave_up;
-            tracing::warn!(
-                topic = %self.topic,
-                total = gave_up,
-                "iceoryx2: a subscriber's buffer stayed full for lossless_retry_ms; frame dropped for it"
-            );
-        }
-        // Only blocking subscribers own listeners; with none, skip the notifier altogether.
-        // A listener created concurrently misses nothing: its owner polls before it first waits.
-        if self.events.dynamic_config().number_of_listeners() > 0 {
-            self.notifier
-                .notify()
-                .map_err(|e| BusError::backend(NAME, &self.topic, "notify", format!("{e:?}")))?;
-        }
-        Ok(())
-    }
-
-    fn has_subscribers(&self) -> Result<bool, BusError> {
-        Ok(self.service.dynamic_config().number_of_subscribers() > 0)
-    }
-}
-
-struct IoxSubscriber {
-    subscriber: Subscriber<Iox2Service, [u8], ()>,
-    listener: Option<Listener<Iox2Service>>,
-    _service: publish_subscribe::PortFactory<Iox2Service, [u8], ()>,
-    _events: event::PortFactory<Iox2Service>,
-    _node: Arc<Mutex<Node<Iox2Service>>>,
-    topic: String,
-}
-
-impl std::fmt::Debug for IoxSubscriber {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("IoxSubscriber")
-            .field("topic", &self.topic)
-            .field("listener", &self.listener.is_some())
-            .finish_non_exhaustive()
-    }
-}
-
-impl RawSubscriber for IoxSubscriber {
-    fn try_recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>, BusError> {
-        match self.subscriber.receive() {
-            Ok(Some(sample)) => {
-                let p = sample.payload();
-                let n = p.len().min(buf.len());
-                buf[..n].copy_from_slice(&p[..n]);
-                Ok(Some(p.len()))
-            }
-            Ok(None) => Ok(None),
-            Err(e) => Err(BusError::backend(
-                NAME,
-                &self.topic,
-                "receive",
-                format!("{e:?}"),
-            )),
-        }
-    }
-
-    fn recv_deadline(
-        &mut self,
-        buf: &mut [u8],
-        deadline: Instant,
-    ) -> Result<Option<usize>, BusError> {
-        loop {
-            if let Some(n) = self.try_recv(buf)? {
-                return Ok(Some(n));
-            }
-            let now = Instant::now();
-            if now >= deadline {
-                return Ok(None);
-            }
-            let left = deadline - now;
-            match &self.listener {
-                // Events are counted, so a sample sent between receive() and here still wakes us.
-                Some(l) => match l.timed_wait(|_| {}, left) {
-                    // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a
-                    // bus failure: poll again and let the caller see its deadline or its flag.
-                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-                    Err(e) => {
-                        return Err(BusError::backend(
-                            NAME,
-                            &self.topic,
-                            "wait",
-                            format!("{e:?}"),
-                        ));
-                    }
-                },
-                // Created for spinning only: poll gently.
-                None => std::thread::sleep(left.min(Duration::from_micros(50))),
-            }
-        }
-    }
-}
-
-/// Removes the resources of dead iceoryx2 nodes of this machine (for supervisors after a child
-/// was killed, or tests).
-pub fn cleanup_dead_nodes() -> Result<Cleanup, BusError> {
-    let node = create_node(&Iceoryx2Config::default())?;
-    let s = node.try_cleanup_dead_nodes();
-    Ok(Cleanup {
-        cleaned: s.cleanups,
-        failed: s.failed_cleanups,
-    })
-}
-
-/// Whether the publish-subscribe service of `topic` exists (any process holds it open, or a
-/// dead one left it behind).
-pub fn service_exists(topic: &Topic) -> Result<bool, BusError> {
-    let name = service_name(topic)?;
-    Iox2Service::does_exist(
-        &name,
-        iceoryx2::config::Config::global_config(),
-        MessagingPattern::PublishSubscribe,
-    )
-    .map_err(|e| BusError::backend(NAME, topic.as_str(), "service details", format!("{e:?}")))
 }
 
 #[cfg(test)]

@@ -20,13 +20,12 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
+use sbw_sim::scenario::Scenario;
 
 pub use output::{csv, plot, table};
 pub use run::{SweepResult, SweepRun, run_sweep, variant_scenario};
 pub use spec::{Axis, Level, SweepError, SweepSpec, controller_level, parse_value, parse_vary};
 pub use tree::{scenario_tree, set_path};
-
-use sbw_sim::scenario::Scenario;
 
 use crate::presets;
 use crate::progress::Progress;

@@ -12,7 +12,7 @@ use crate::config::WaitStrategy;
 use crate::error::BusError;
 
 fn iox_node() -> Result<Node<ipc::Service>, BusError> {
-    crate::iox2::init_logging();
+    crate::iox2::node::init_logging();
     NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::Disabled)
         .create::<ipc::Service>()
