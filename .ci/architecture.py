@@ -865,6 +865,7 @@ def main(root):
 
 if __name__ == "__main__":
     if "--self-test" in sys.argv[1:]:
+        sys.dont_write_bytecode = True
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
         import architecture_test  # noqa: E402
 
