@@ -23,6 +23,7 @@ fn explained_losses(reports: &BTreeMap<String, FaultReport>, signal: &str) -> u6
     t.dropped + t.stalled + t.partitioned + t.damaged() + t.reordered + t.hold_overflow + t.delayed
 }
 
+/// Frames a fault layer did something to.
 fn injected_total(c: &FaultCounts) -> u64 {
     c.dropped
         + c.delayed
@@ -34,7 +35,7 @@ fn injected_total(c: &FaultCounts) -> u64 {
         + c.value_faulted
 }
 
-/// Every criterion of the case's `pass` that the run broke, in the order of the matrix doc.
+/// Adds a failure for every criterion of the case's `pass` that the run broke.
 pub(super) fn judge(
     ctx: &RunCtx<'_>,
     obs: &Observed,
