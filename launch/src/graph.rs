@@ -15,9 +15,10 @@ use sbw_runtime::StopFlag;
 use sbw_schemas::{Control, ControlCommand, NodeState, NodeStatus, Signal, Topic};
 use sbw_studies::progress::Progress;
 
+use crate::manifest::{Manifest, RestartPolicy};
+use crate::options::{LAUNCHER_NODE_ID, LaunchOptions, Outcome};
 use crate::plan::Plan;
 use crate::supervisor::Children;
-use crate::{LAUNCHER_NODE_ID, LaunchOptions, Manifest, Outcome, RestartPolicy};
 
 const START: Control = Control {
     command: ControlCommand::Start,

@@ -10,7 +10,8 @@ use sbw_runtime::Sources;
 use sbw_sim::Scenario;
 
 use crate::hil::PlannedEmulator;
-use crate::{LaunchOptions, Manifest, ManifestNode};
+use crate::manifest::{Manifest, ManifestNode};
+use crate::options::LaunchOptions;
 
 /// The completed node configs of a launch, written into `run_dir`.
 #[derive(Debug)]

@@ -53,8 +53,8 @@ use sbw_schemas::{
 };
 use sbw_sim::{ControlCore, Measurement};
 
+use crate::config::{NodeConfig, ReferenceSource};
 use crate::watchdog::{FrozenSensor, SampleWatchdog, WatchAction, WatchState};
-use crate::{NodeConfig, ReferenceSource};
 
 /// The controller node: its law, its ports and its input monitors.
 #[derive(Debug)]

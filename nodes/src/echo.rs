@@ -9,7 +9,7 @@ use sbw_bus::{RawPublisher, RawSubscriber, WaitStrategy, recv_with};
 use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Start, StopFlag};
 use sbw_schemas::{NodeRole, Signal};
 
-use crate::NodeConfig;
+use crate::config::NodeConfig;
 
 /// The echo node: its two raw ports.
 #[derive(Debug)]

@@ -23,7 +23,7 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use sbw_controller::{ControlOutput, Reference};
 use sbw_runtime::{
     Flow, LoopSummary, NodeError, Pacing, RigLoop, RigLoopConfig, RigSide, Runtime, Start,
@@ -32,8 +32,10 @@ use sbw_runtime::{
 use sbw_schemas::{ActuatorCommand, CommandMode, NodeRole, NodeStatus, SensorSample, SensorStatus};
 use sbw_sim::{ControllerKind, Divergence, Measurement, PlantCore, Scenario, Scorer, Truth};
 
+use crate::config::{NodeConfig, PlantMode, PlantNodeConfig};
+use crate::result::write_result;
 use crate::result::{DivergenceRecord, PlantResult, RealtimeStats};
-use crate::{EXIT_DIVERGED, EXIT_TIMEOUT, NodeConfig, PlantMode, PlantNodeConfig};
+use crate::role::{EXIT_DIVERGED, EXIT_TIMEOUT};
 
 /// The simulated plant as the rig side.
 #[derive(Debug)]
@@ -253,15 +255,6 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     } else {
         ExitCode::SUCCESS
     })
-}
-
-/// Writes a result file (JSON), creating its folder.
-pub fn write_result(path: &std::path::Path, result: &impl serde::Serialize) -> Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-    }
-    let text = serde_json::to_string_pretty(result)?;
-    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

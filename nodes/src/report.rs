@@ -43,7 +43,17 @@ fn put<T>(v: &mut Vec<Option<T>>, k: usize, x: T) {
 /// Reads a recording into a sim-shaped result (with trace).
 pub fn analyse(path: &Path) -> Result<RunResult> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let summary = mcap::Summary::read(&bytes)
+    let (scenario, kind) = metadata(&bytes, path)?;
+    let s = samples(&bytes)?;
+    if s.delta.is_empty() {
+        bail!("{}: no sensor samples recorded", path.display());
+    }
+    score(&scenario, kind, &s)
+}
+
+/// The scenario and controller of the recording's `sbw` metadata record.
+fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind)> {
+    let summary = mcap::Summary::read(bytes)
         .with_context(|| format!("{}: not an MCAP file", path.display()))?
         .with_context(|| {
             format!(
@@ -53,7 +63,7 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         })?;
     let mut meta = None;
     for idx in &summary.metadata_indexes {
-        let m = mcap::read::metadata(&bytes, idx)?;
+        let m = mcap::read::metadata(bytes, idx)?;
         if m.name == METADATA_NAME {
             meta = Some(m.metadata);
         }
@@ -75,45 +85,43 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
             .with_context(|| format!("metadata controller = {c:?}: unknown"))?,
         None => scenario.controller.default,
     };
+    Ok((scenario, kind))
+}
 
+/// The recorded angles, torques and telemetry by sample index.
+fn samples(bytes: &[u8]) -> Result<Samples> {
     let mut s = Samples::default();
     let (mut last_sensor, mut last_cmd, mut last_tel) = (None, None, None);
     let mut bad = 0u64;
-    for msg in mcap::MessageStream::new(&bytes)? {
+    for msg in mcap::MessageStream::new(bytes)? {
         let msg = msg?;
         let topic = msg.channel.topic.as_str();
-        if topic.ends_with("/sensor") {
-            match serde_json::from_slice::<Envelope<SensorSample>>(&msg.data) {
-                Ok(e) => {
-                    let k = extend_sequence(last_sensor, e.header.sequence);
-                    last_sensor = Some(k);
-                    put(&mut s.delta, k as usize, e.message.steering_angle);
-                }
-                Err(_) => bad += 1,
-            }
+        let ok = if topic.ends_with("/sensor") {
+            serde_json::from_slice::<Envelope<SensorSample>>(&msg.data).map(|e| {
+                let k = extend_sequence(last_sensor, e.header.sequence);
+                last_sensor = Some(k);
+                put(&mut s.delta, k as usize, e.message.steering_angle);
+            })
         } else if topic.ends_with("/command") {
-            match serde_json::from_slice::<Envelope<ActuatorCommand>>(&msg.data) {
-                Ok(e) => {
-                    let k = extend_sequence(last_cmd, e.message.answers);
-                    last_cmd = Some(k);
-                    let tau = match e.message.mode {
-                        CommandMode::Run => e.message.torque,
-                        CommandMode::SafeStop | CommandMode::Disable => 0.0,
-                    };
-                    put(&mut s.torque, k as usize, tau);
-                }
-                Err(_) => bad += 1,
-            }
+            serde_json::from_slice::<Envelope<ActuatorCommand>>(&msg.data).map(|e| {
+                let k = extend_sequence(last_cmd, e.message.answers);
+                last_cmd = Some(k);
+                let tau = match e.message.mode {
+                    CommandMode::Run => e.message.torque,
+                    CommandMode::SafeStop | CommandMode::Disable => 0.0,
+                };
+                put(&mut s.torque, k as usize, tau);
+            })
         } else if topic.ends_with("/telemetry") {
-            match serde_json::from_slice::<Envelope<ControllerTelemetry>>(&msg.data) {
-                Ok(e) => {
-                    let k = extend_sequence(last_tel, e.message.answers);
-                    last_tel = Some(k);
-                    put(&mut s.telemetry, k as usize, e.message);
-                }
-                Err(_) => bad += 1,
-            }
-        }
+            serde_json::from_slice::<Envelope<ControllerTelemetry>>(&msg.data).map(|e| {
+                let k = extend_sequence(last_tel, e.message.answers);
+                last_tel = Some(k);
+                put(&mut s.telemetry, k as usize, e.message);
+            })
+        } else {
+            Ok(())
+        };
+        bad += u64::from(ok.is_err());
     }
     if bad > 0 {
         tracing::warn!(
@@ -121,9 +129,11 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
             "messages that did not decode were skipped (non-finite values are recorded as null)"
         );
     }
-    if s.delta.is_empty() {
-        bail!("{}: no sensor samples recorded", path.display());
-    }
+    Ok(s)
+}
+
+/// The metrics of the recorded samples, as `sbw sim` scores a run.
+fn score(scenario: &Scenario, kind: ControllerKind, s: &Samples) -> Result<RunResult> {
     let theta_len = s
         .telemetry
         .iter()
@@ -133,7 +143,7 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         .unwrap_or(0);
     let reference = ReferenceGenerator::new(&scenario.reference)
         .map_err(|e| anyhow::anyhow!("reference: {e}"))?;
-    let mut rec = Scorer::new(&scenario, theta_len, true)
+    let mut rec = Scorer::new(scenario, theta_len, true)
         .map_err(|e| anyhow::anyhow!("scenario: field `{}`: {}", e.field, e.message()))?;
     let last_k = s.delta.len() - 1;
     let mut held = ControlOutput::default();
@@ -147,14 +157,14 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         let t = k as f64 * scenario.ts;
         let r = reference.sample(t);
         // The final sample (t_N) is recorded with the last command, as sim does.
-        if k < last_k {
-            if let Some(tau) = s.torque.get(k).copied().flatten() {
-                let tel = s.telemetry.get(k).copied().flatten();
-                held = output_of(tau, tel.as_ref());
-                if let Some(tel) = tel {
-                    theta.clear();
-                    theta.extend_from_slice(tel.theta.as_slice());
-                }
+        if k < last_k
+            && let Some(tau) = s.torque.get(k).copied().flatten()
+        {
+            let tel = s.telemetry.get(k).copied().flatten();
+            held = output_of(tau, tel.as_ref());
+            if let Some(tel) = tel {
+                theta.clear();
+                theta.extend_from_slice(tel.theta.as_slice());
             }
         }
         let truth = Truth {
@@ -179,7 +189,7 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
         metrics: rec.report(),
         step_results: rec.step_results(),
         diverged: None,
-        theta: theta.clone(),
+        theta,
         trace: rec.into_trace(),
         wall_s: 0.0,
     })

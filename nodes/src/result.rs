@@ -6,7 +6,9 @@ use sbw_sim::{ControllerKind, Divergence, RunResult};
 pub use sbw_stats::Timing;
 use serde::{Deserialize, Serialize};
 
-use crate::PlantMode;
+use anyhow::Context as _;
+
+use crate::config::PlantMode;
 
 /// Realtime-mode counters.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -102,4 +104,13 @@ impl PlantResult {
             0.0
         }
     }
+}
+
+/// Writes a result file (JSON), creating its folder.
+pub fn write_result(path: &std::path::Path, result: &impl serde::Serialize) -> anyhow::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let text = serde_json::to_string_pretty(result)?;
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }

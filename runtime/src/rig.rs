@@ -186,7 +186,7 @@ impl<R: RigSide> RigLoop<R> {
         rig: R,
         config: RigLoopConfig,
         bus: &sbw_bus::Bus,
-        header: &crate::NodeHeader,
+        header: &crate::header::NodeHeader,
     ) -> Result<Self, NodeError> {
         let command = header.subscriber::<ActuatorCommand>(bus)?;
         let sensor = bus.publisher::<SensorSample>(&header.topic(Signal::Sensor)?)?;

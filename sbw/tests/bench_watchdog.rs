@@ -105,36 +105,8 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     let ctrl_proc = Guard::spawn(c, "sbw node controller");
 
     // Launcher's part: both Ready, then Start until the bridge runs.
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let (mut b_ready, mut c_ready, mut running) = (false, false, false);
-    let mut last_start = Instant::now() - Duration::from_secs(1);
+    start_loop(&mut st_bridge, &mut st_ctrl, &mut control);
     let mut last_bridge_status = None;
-    while !running {
-        assert!(
-            Instant::now() < deadline,
-            "not running: bridge ready {b_ready}, controller ready {c_ready}"
-        );
-        while let Some(s) = st_bridge.try_recv().unwrap() {
-            b_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
-            running |= s.message.state == NodeState::Running;
-        }
-        while let Some(s) = st_ctrl.try_recv().unwrap() {
-            c_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
-        }
-        if b_ready && c_ready && last_start.elapsed() >= Duration::from_millis(100) {
-            control
-                .publish(
-                    &Control {
-                        command: ControlCommand::Start,
-                        target: None,
-                    },
-                    0,
-                )
-                .unwrap();
-            last_start = Instant::now();
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
     // Let the loop run a second with torque flowing.
     let t_run = emu.elapsed_s();
     until(&emu, "torque commanded for 1 s", |s| {
@@ -144,48 +116,8 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
             && s.enabled
     });
 
-    // 1. Stall: SIGSTOP for 100 ms (beyond the zero stage, short of the disable stage).
-    let t_stop = emu.elapsed_s();
-    signal(ctrl_proc.pid(), Signal::STOP);
-    std::thread::sleep(Duration::from_millis(100));
-    let at_cont = emu.snapshot();
-    signal(ctrl_proc.pid(), Signal::CONT);
-    let t_cont = emu.elapsed_s();
-    let zero_stall = at_cont
-        .torque_zero_since_s
-        .unwrap_or_else(|| panic!("torque not zero 100 ms into the stall: {at_cont:?}"))
-        - t_stop;
-    if at_cont.wall_s - t_stop < DISABLE_S - 0.01 {
-        assert!(
-            at_cont.disabled_since_s.is_none(),
-            "disabled before the second stage: {at_cont:?}"
-        );
-    }
-    // Commands resume: torque flows again, the drive stayed enabled.
-    let resumed = until(&emu, "torque after the stall", |s| {
-        s.last_torque_command_s.is_some_and(|t| t > t_cont) && s.torque_zero_since_s.is_none()
-    });
-    assert!(
-        resumed.enabled && resumed.disabled_since_s.is_none(),
-        "{resumed:?}"
-    );
-
-    // 2. Kill.
-    let t_before = emu.elapsed_s();
-    until(&emu, "torque flowing before the kill", |s| {
-        s.wall_s > t_before + 0.5
-            && s.last_torque_command_s.is_some_and(|t| t > t_before + 0.4)
-            && s.torque_zero_since_s.is_none()
-    });
-    let t_kill = emu.elapsed_s();
-    signal(ctrl_proc.pid(), Signal::KILL);
-    // The write log stamps the disable when the register is written; the drive model takes it
-    // over at its next step: wait for both.
-    let dead = until(&emu, "drive disabled after the kill", |s| {
-        s.disabled_since_s.is_some_and(|t| t > t_kill) && !s.enabled
-    });
-    let zero_kill = dead.torque_zero_since_s.expect("torque zero") - t_kill;
-    let disable_kill = dead.disabled_since_s.unwrap() - t_kill;
+    let zero_stall = stall(&emu, ctrl_proc.pid());
+    let (dead, zero_kill, disable_kill) = kill(&emu, ctrl_proc.pid());
     eprintln!(
         "watchdog at the drive: stall → zero torque after {:.1} ms; kill → zero torque after {:.1} ms, drive disabled after {:.1} ms (stages {} / {} ms, period {} ms)",
         zero_stall * 1e3,
@@ -237,4 +169,95 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     );
     drop(ctrl_proc);
     emu.stop();
+}
+
+/// The launcher's part: both nodes Ready, then Start until the bridge runs.
+fn start_loop(
+    st_bridge: &mut sbw_bus::Subscriber<NodeStatus>,
+    st_ctrl: &mut sbw_bus::Subscriber<NodeStatus>,
+    control: &mut sbw_bus::Publisher<Control>,
+) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let (mut b_ready, mut c_ready, mut running) = (false, false, false);
+    let mut last_start = Instant::now() - Duration::from_secs(1);
+    while !running {
+        assert!(
+            Instant::now() < deadline,
+            "not running: bridge ready {b_ready}, controller ready {c_ready}"
+        );
+        while let Some(s) = st_bridge.try_recv().unwrap() {
+            b_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
+            running |= s.message.state == NodeState::Running;
+        }
+        while let Some(s) = st_ctrl.try_recv().unwrap() {
+            c_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
+        }
+        if b_ready && c_ready && last_start.elapsed() >= Duration::from_millis(100) {
+            control
+                .publish(
+                    &Control {
+                        command: ControlCommand::Start,
+                        target: None,
+                    },
+                    0,
+                )
+                .unwrap();
+            last_start = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+/// SIGSTOP of the controller for 100 ms (beyond the zero stage, short of the disable stage):
+/// the time to zero torque; commands resume afterwards and the drive stayed enabled.
+fn stall(emu: &sbw_bridge::emulator::EmulatorHandle, pid: u32) -> f64 {
+    let t_stop = emu.elapsed_s();
+    signal(pid, Signal::STOP);
+    std::thread::sleep(Duration::from_millis(100));
+    let at_cont = emu.snapshot();
+    signal(pid, Signal::CONT);
+    let t_cont = emu.elapsed_s();
+    let zero_stall = at_cont
+        .torque_zero_since_s
+        .unwrap_or_else(|| panic!("torque not zero 100 ms into the stall: {at_cont:?}"))
+        - t_stop;
+    if at_cont.wall_s - t_stop < DISABLE_S - 0.01 {
+        assert!(
+            at_cont.disabled_since_s.is_none(),
+            "disabled before the second stage: {at_cont:?}"
+        );
+    }
+    // Commands resume: torque flows again, the drive stayed enabled.
+    let resumed = until(emu, "torque after the stall", |s| {
+        s.last_torque_command_s.is_some_and(|t| t > t_cont) && s.torque_zero_since_s.is_none()
+    });
+    assert!(
+        resumed.enabled && resumed.disabled_since_s.is_none(),
+        "{resumed:?}"
+    );
+
+    zero_stall
+}
+
+/// SIGKILL of the controller: the drive disabled; the times to zero torque and to disabled.
+fn kill(
+    emu: &sbw_bridge::emulator::EmulatorHandle,
+    pid: u32,
+) -> (sbw_bridge::emulator::EmulatorSnapshot, f64, f64) {
+    let t_before = emu.elapsed_s();
+    until(emu, "torque flowing before the kill", |s| {
+        s.wall_s > t_before + 0.5
+            && s.last_torque_command_s.is_some_and(|t| t > t_before + 0.4)
+            && s.torque_zero_since_s.is_none()
+    });
+    let t_kill = emu.elapsed_s();
+    signal(pid, Signal::KILL);
+    // The write log stamps the disable when the register is written; the drive model takes it
+    // over at its next step: wait for both.
+    let dead = until(emu, "drive disabled after the kill", |s| {
+        s.disabled_since_s.is_some_and(|t| t > t_kill) && !s.enabled
+    });
+    let zero_kill = dead.torque_zero_since_s.expect("torque zero") - t_kill;
+    let disable_kill = dead.disabled_since_s.unwrap() - t_kill;
+    (dead, zero_kill, disable_kill)
 }

@@ -773,9 +773,6 @@ fn shipped_node(rel: &str, out: &Path, edit: impl FnOnce(&mut sbw_nodes::NodeCon
 
 #[test]
 fn closed_loop_over_mutual_tls() {
-    use sbw_bridge::modbus::Endpoint;
-    use sbw_nodes::bridge::BridgeNodeConfig;
-    use sbw_runtime::StartPolicy;
     let Some(ns) = namespaces_or_skip("closed_loop_over_mutual_tls") else {
         return;
     };
@@ -807,22 +804,8 @@ fn closed_loop_over_mutual_tls() {
     probe(&ns, &ns.a, &modbus, dir);
 
     // Netns A: the bridge, from the shipped bench-PC config, listening on A's veth address.
-    let (mut bc, _map) = BridgeNodeConfig::load(&shipped("deploy/systemd/bridge-tls.toml"))
-        .unwrap_or_else(|e| panic!("deploy/systemd/bridge-tls.toml: {e}"));
-    bc.rig = rig.clone();
-    bc.drive.endpoint = Endpoint::Tcp { address: modbus };
-    bc.bus.zenoh.listen = vec![ep.clone()];
-    bc.bus.zenoh.config_file = Some(b.identity("bridge").unwrap().zenoh_peer.clone());
-    // Started by the operator's Control::Start, which also arms the drive: the run is scored
-    // from sample 0 with the drive enabled (with start = "immediately" the periods before the
-    // operator's Enable would be scored with the drive off).
-    bc.start = StartPolicy::Control;
-    bc.enable_on_start = true;
-    bc.start_timeout_s = 120.0;
-    bc.scenario = Some(scenario.clone());
-    bc.controller = Some("ait2fls".into());
-    bc.result = Some(result.clone());
-    let bridge_cfg = write_text(&dir.join("bridge.toml"), &toml::to_string(&bc).unwrap());
+    let zenoh = b.identity("bridge").unwrap().zenoh_peer.clone();
+    let bridge_cfg = bridge_tls_config(dir, &rig, modbus, &ep, zenoh, &scenario, &result);
     let bridge = spawn(
         &ns.a,
         &["node", "bridge"],
@@ -899,52 +882,7 @@ fn closed_loop_over_mutual_tls() {
     );
     drop(emulator);
 
-    let text = std::fs::read_to_string(&result).expect("bridge result");
-    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-    let f = |path: &[&str]| {
-        path.iter()
-            .fold(&v, |x, p| &x[*p])
-            .as_f64()
-            .unwrap_or_else(|| panic!("{path:?} missing: {text}"))
-    };
-    let steps = f(&["steps"]);
-    let (mae, rmse) = (
-        f(&["metrics", "overall", "mae"]),
-        f(&["metrics", "overall", "rmse"]),
-    );
-    let commands = f(&["bridge", "commands"]);
-    eprintln!(
-        "bridge + emulator (netns A) and controller (netns B) over mTLS, {SECONDS} s of hil-sine at 1 kHz: \
-         {steps} periods, MAE {mae:.4} rad, RMSE {rmse:.4} rad (measured angle); {commands} commands received, \
-         {} late, {} deadline misses; command round trip over TLS p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; \
-         Modbus read_angle p50 {:.0} µs; final state {}",
-        f(&["bridge", "late_commands"]),
-        f(&["bridge", "deadline_misses"]),
-        f(&["bridge", "command_rtt", "p50_us"]),
-        f(&["bridge", "command_rtt", "p99_us"]),
-        f(&["bridge", "command_rtt", "max_us"]),
-        f(&["bridge", "drive_modbus", "read_angle", "p50_us"]),
-        v["bridge"]["final_state"]
-    );
-    assert_eq!(v["scenario"], "hil-sine");
-    assert_eq!(v["controller"], "ait2fls");
-    assert_eq!(
-        steps,
-        SECONDS / 1e-3,
-        "every period of the scenario: {text}"
-    );
-    assert_eq!(v["interrupted"], false, "{text}");
-    assert!(
-        commands > 0.9 * steps,
-        "the bridge received {commands} commands in {steps} periods: {text}"
-    );
-    assert_eq!(f(&["bridge", "e2e", "corrupt"]), 0.0, "{text}");
-    assert!(mae < MAE_BOUND, "MAE {mae} rad (bound {MAE_BOUND}): {text}");
-    assert!(
-        rmse < RMSE_BOUND,
-        "RMSE {rmse} rad (bound {RMSE_BOUND}): {text}"
-    );
-    assert!(rmse > 0.0 && rmse <= mae);
+    check_closed_loop(&result);
     drop(ns);
 }
 
@@ -1027,4 +965,86 @@ fn simulated_plant_over_mutual_tls_equals_sbw_sim() {
     got.as_object_mut().unwrap().remove("wall_s");
     assert_eq!(got, sim, "the loop over TLS differs from sbw sim");
     drop(ns);
+}
+
+/// The shipped bench-PC bridge config (deploy/systemd/bridge-tls.toml) for this rig: the drive
+/// at `modbus`, listening on `ep` with the bridge's Zenoh identity, scored against `scenario`.
+fn bridge_tls_config(
+    dir: &Path,
+    rig: &str,
+    modbus: String,
+    ep: &str,
+    zenoh: PathBuf,
+    scenario: &Path,
+    result: &Path,
+) -> PathBuf {
+    use sbw_bridge::modbus::Endpoint;
+    use sbw_nodes::bridge::BridgeNodeConfig;
+    use sbw_runtime::StartPolicy;
+    let (mut bc, _map) = BridgeNodeConfig::load(&shipped("deploy/systemd/bridge-tls.toml"))
+        .unwrap_or_else(|e| panic!("deploy/systemd/bridge-tls.toml: {e}"));
+    bc.rig = rig.to_owned();
+    bc.drive.endpoint = Endpoint::Tcp { address: modbus };
+    bc.bus.zenoh.listen = vec![ep.to_owned()];
+    bc.bus.zenoh.config_file = Some(zenoh);
+    // Started by the operator's Control::Start, which also arms the drive: the run is scored
+    // from sample 0 with the drive enabled (with start = "immediately" the periods before the
+    // operator's Enable would be scored with the drive off).
+    bc.start = StartPolicy::Control;
+    bc.enable_on_start = true;
+    bc.start_timeout_s = 120.0;
+    bc.scenario = Some(scenario.to_owned());
+    bc.controller = Some("ait2fls".into());
+    bc.result = Some(result.to_owned());
+    write_text(&dir.join("bridge.toml"), &toml::to_string(&bc).unwrap())
+}
+
+/// The bridge's result of the closed loop over mTLS: every period, within the bounds.
+fn check_closed_loop(result: &Path) {
+    let text = std::fs::read_to_string(result).expect("bridge result");
+    let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+    let f = |path: &[&str]| {
+        path.iter()
+            .fold(&v, |x, p| &x[*p])
+            .as_f64()
+            .unwrap_or_else(|| panic!("{path:?} missing: {text}"))
+    };
+    let steps = f(&["steps"]);
+    let (mae, rmse) = (
+        f(&["metrics", "overall", "mae"]),
+        f(&["metrics", "overall", "rmse"]),
+    );
+    let commands = f(&["bridge", "commands"]);
+    eprintln!(
+        "bridge + emulator (netns A) and controller (netns B) over mTLS, {SECONDS} s of hil-sine at 1 kHz: \
+         {steps} periods, MAE {mae:.4} rad, RMSE {rmse:.4} rad (measured angle); {commands} commands received, \
+         {} late, {} deadline misses; command round trip over TLS p50 {:.0} µs, p99 {:.0} µs, max {:.0} µs; \
+         Modbus read_angle p50 {:.0} µs; final state {}",
+        f(&["bridge", "late_commands"]),
+        f(&["bridge", "deadline_misses"]),
+        f(&["bridge", "command_rtt", "p50_us"]),
+        f(&["bridge", "command_rtt", "p99_us"]),
+        f(&["bridge", "command_rtt", "max_us"]),
+        f(&["bridge", "drive_modbus", "read_angle", "p50_us"]),
+        v["bridge"]["final_state"]
+    );
+    assert_eq!(v["scenario"], "hil-sine");
+    assert_eq!(v["controller"], "ait2fls");
+    assert_eq!(
+        steps,
+        SECONDS / 1e-3,
+        "every period of the scenario: {text}"
+    );
+    assert_eq!(v["interrupted"], false, "{text}");
+    assert!(
+        commands > 0.9 * steps,
+        "the bridge received {commands} commands in {steps} periods: {text}"
+    );
+    assert_eq!(f(&["bridge", "e2e", "corrupt"]), 0.0, "{text}");
+    assert!(mae < MAE_BOUND, "MAE {mae} rad (bound {MAE_BOUND}): {text}");
+    assert!(
+        rmse < RMSE_BOUND,
+        "RMSE {rmse} rad (bound {RMSE_BOUND}): {text}"
+    );
+    assert!(rmse > 0.0 && rmse <= mae);
 }

@@ -317,14 +317,14 @@ pub fn bridge_node(path: &Path) -> Result<ExitCode> {
     eprintln!("sbw node bridge: {}", summary_line(&run.report));
     if let Some(out) = &result_path {
         match run.scored {
-            Some(plant) => crate::plant::write_result(
+            Some(plant) => crate::result::write_result(
                 out,
                 &BridgeResult {
                     plant,
                     bridge: run.report.clone(),
                 },
             )?,
-            None => crate::plant::write_result(out, &run.report)?,
+            None => crate::result::write_result(out, &run.report)?,
         }
     }
     Ok(ExitCode::SUCCESS)

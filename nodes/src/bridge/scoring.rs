@@ -9,7 +9,7 @@ use sbw_sim::{ControllerKind, Scenario, Scorer, Truth};
 use serde::Serialize;
 
 use super::config::BridgeReport;
-use crate::PlantMode;
+use crate::config::PlantMode;
 use crate::result::{PlantResult, RealtimeStats};
 
 /// One period as the scoring sees it.
@@ -71,7 +71,10 @@ impl Scoring {
     }
 
     /// The scoring a bridge config asks for: its `scenario` (at `path`) and `controller`.
-    pub fn for_config(cfg: &super::BridgeNodeConfig, path: &std::path::Path) -> Result<Self> {
+    pub fn for_config(
+        cfg: &super::config::BridgeNodeConfig,
+        path: &std::path::Path,
+    ) -> Result<Self> {
         let scenario = Scenario::load(path)
             .map_err(anyhow::Error::new)
             .context("scenario")?;

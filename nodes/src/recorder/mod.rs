@@ -19,354 +19,37 @@
 //! and the log at the end).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::fs::File;
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, sync_channel};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, sync_channel};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use sbw_bus::{Bus, Subscriber, monotonic_ns};
+use sbw_bus::{Bus, Subscriber};
 use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Sources, Start, StopFlag};
 use sbw_schemas::{
-    ActuatorCommand, Control, ControlCommand, ControllerTelemetry, E2eCounters, Header, Message,
-    NodeRole, NodeStatus, ReferenceSample, SensorSample, Signal, Topic,
+    ActuatorCommand, Control, ControlCommand, ControllerTelemetry, E2eCounters, Message, NodeRole,
+    NodeStatus, ReferenceSample, SensorSample, Signal, Topic,
 };
 
+mod channels;
 pub mod format;
+mod frames;
+mod readers;
 
 pub use format::{
     Envelope, HeaderJson, METADATA_NAME, Recordable, RecordingSummary, TopicSummary, csv_path,
 };
 
-use crate::NodeConfig;
-
-/// One recorded topic: its MCAP channel and CSV file (the subscriber lives in the reader).
-#[derive(Debug)]
-struct Channel {
-    channel_id: u16,
-    csv: Option<BufWriter<File>>,
-    recorded: u64,
-}
-
-/// Buffers reused for every message (no allocation once warm).
-#[derive(Debug, Default)]
-struct Scratch {
-    json: Vec<u8>,
-    line: String,
-}
-
-impl Channel {
-    fn open<T: Recordable>(
-        writer: &mut mcap::Writer<BufWriter<File>>,
-        topic: &Topic,
-        csv_path: Option<PathBuf>,
-    ) -> Result<Self> {
-        let schema =
-            writer.add_schema(T::SCHEMA_NAME, "jsonschema", T::json_schema().as_bytes())?;
-        let channel_id = writer.add_channel(schema, topic.as_str(), "json", &BTreeMap::new())?;
-        let csv = match csv_path {
-            Some(p) => {
-                let mut w = BufWriter::new(
-                    File::create(&p).with_context(|| format!("creating {}", p.display()))?,
-                );
-                writeln!(
-                    w,
-                    "sequence,source,sim_time_s,mono_time_ns,{}",
-                    T::CSV_COLUMNS
-                )?;
-                Some(w)
-            }
-            None => None,
-        };
-        Ok(Self {
-            channel_id,
-            csv,
-            recorded: 0,
-        })
-    }
-
-    fn write<T: Recordable>(
-        &mut self,
-        writer: &mut mcap::Writer<BufWriter<File>>,
-        s: &mut Scratch,
-        f: &Framed<T>,
-    ) -> Result<()> {
-        let header = &f.header;
-        let env = Envelope {
-            header: HeaderJson::from(header),
-            message: &f.message,
-        };
-        s.json.clear();
-        serde_json::to_writer(&mut s.json, &env)?;
-        writer.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: self.channel_id,
-                sequence: header.sequence,
-                log_time: f.received_ns,
-                publish_time: header.mono_time_ns,
-            },
-            &s.json,
-        )?;
-        if let Some(csv) = &mut self.csv {
-            s.line.clear();
-            let _ = write!(
-                s.line,
-                "{},{},{},{}",
-                header.sequence,
-                header.source,
-                header.sim_time_ns as f64 * 1e-9,
-                header.mono_time_ns
-            );
-            f.message.csv_cells(&mut s.line);
-            s.line.push('\n');
-            csv.write_all(s.line.as_bytes())?;
-        }
-        self.recorded += 1;
-        Ok(())
-    }
-
-    fn finish(&mut self) -> Result<()> {
-        if let Some(csv) = &mut self.csv {
-            csv.flush()?;
-        }
-        Ok(())
-    }
-}
-
-/// A received message with its header and reception time.
-#[derive(Debug, Clone)]
-struct Framed<T> {
-    header: Header,
-    message: T,
-    /// CLOCK_MONOTONIC at reception (the MCAP log time).
-    received_ns: u64,
-}
-
-/// What the reader thread hands to the writer.
-// Unboxed on purpose: boxing the large variants would allocate once per frame.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug)]
-enum Frame {
-    Sensor(Framed<SensorSample>),
-    Command(Framed<ActuatorCommand>),
-    Reference(Framed<ReferenceSample>),
-    Telemetry(Framed<ControllerTelemetry>),
-    Control(Framed<Control>),
-    /// Status of node `.0` (index into `recorder.nodes`).
-    Status(usize, Framed<NodeStatus>),
-    /// E2E counts of the data and control topics so far, in [`TOPICS`] order.
-    Counters([E2eCounters; 5]),
-}
-
-/// The data and control topics, in the order of their counters.
-const TOPICS: [&str; 5] = ["sensor", "command", "reference", "telemetry", "control"];
-
-/// The subscribers, owned by the reader thread.
-#[derive(Debug)]
-struct Readers {
-    sensor: Subscriber<SensorSample>,
-    command: Subscriber<ActuatorCommand>,
-    reference: Subscriber<ReferenceSample>,
-    telemetry: Subscriber<ControllerTelemetry>,
-    control: Subscriber<Control>,
-    statuses: Vec<Subscriber<NodeStatus>>,
-}
-
-/// Moves every OK frame of `sub` available now into `tx`; returns how many frames were read.
-/// Blocks while the writer's queue is full: with lossless topics that backpressure reaches
-/// the publishers instead of dropping frames.
-fn pump<T: Message>(
-    sub: &mut Subscriber<T>,
-    tx: &SyncSender<Frame>,
-    wrap: impl Fn(Framed<T>) -> Frame,
-) -> Result<u64> {
-    let mut n = 0;
-    while let Some(c) = sub.try_recv_checked()? {
-        n += 1;
-        if let Some((header, message)) = c.ok() {
-            let f = Framed {
-                header,
-                message,
-                received_ns: monotonic_ns(),
-            };
-            if tx.send(wrap(f)).is_err() {
-                break; // the writer is gone (it failed): nothing left to do
-            }
-        }
-    }
-    Ok(n)
-}
-
-impl Readers {
-    fn counters(&self) -> [E2eCounters; 5] {
-        [
-            *self.sensor.counters(),
-            *self.command.counters(),
-            *self.reference.counters(),
-            *self.telemetry.counters(),
-            *self.control.counters(),
-        ]
-    }
-
-    fn pass(&mut self, tx: &SyncSender<Frame>) -> Result<u64> {
-        let mut n = pump(&mut self.sensor, tx, Frame::Sensor)?;
-        n += pump(&mut self.command, tx, Frame::Command)?;
-        n += pump(&mut self.telemetry, tx, Frame::Telemetry)?;
-        n += pump(&mut self.reference, tx, Frame::Reference)?;
-        n += pump(&mut self.control, tx, Frame::Control)?;
-        for (i, st) in self.statuses.iter_mut().enumerate() {
-            n += pump(st, tx, |f| Frame::Status(i, f))?;
-        }
-        Ok(n)
-    }
-
-    /// The reader loop: drain every topic, sleep on the busiest (sensor) when all are empty,
-    /// until `quit`; then one last pass.
-    fn run(mut self, tx: SyncSender<Frame>, quit: &AtomicBool) -> Result<()> {
-        let mut reported = Instant::now();
-        let mut last = [E2eCounters::default(); 5];
-        while !quit.load(Ordering::Relaxed) {
-            let n = self.pass(&tx)?;
-            if n == 0 {
-                let deadline = Instant::now() + Duration::from_millis(1);
-                if let Some(c) = self.sensor.recv_checked_deadline(deadline)? {
-                    if let Some((header, message)) = c.ok() {
-                        let f = Framed {
-                            header,
-                            message,
-                            received_ns: monotonic_ns(),
-                        };
-                        if tx.send(Frame::Sensor(f)).is_err() {
-                            return Ok(());
-                        }
-                    }
-                }
-            }
-            if reported.elapsed() >= Duration::from_millis(50) {
-                reported = Instant::now();
-                let c = self.counters();
-                if c != last {
-                    last = c;
-                    let _ = tx.send(Frame::Counters(c));
-                }
-            }
-        }
-        self.pass(&tx)?;
-        let _ = tx.send(Frame::Counters(self.counters()));
-        Ok(())
-    }
-}
-
-/// The writer's side: MCAP channels and CSV files.
-#[derive(Debug)]
-struct Channels {
-    sensor: Channel,
-    command: Channel,
-    reference: Channel,
-    telemetry: Channel,
-    control: Channel,
-    statuses: Vec<Channel>,
-    e2e: [E2eCounters; 5],
-}
-
-impl Channels {
-    /// Writes one frame; returns whether it counts as traffic for the linger (heartbeats and
-    /// counters do not: ours never stop).
-    fn write(
-        &mut self,
-        w: &mut mcap::Writer<BufWriter<File>>,
-        s: &mut Scratch,
-        f: &Frame,
-    ) -> Result<bool> {
-        match f {
-            Frame::Sensor(f) => self.sensor.write(w, s, f)?,
-            Frame::Command(f) => self.command.write(w, s, f)?,
-            Frame::Reference(f) => self.reference.write(w, s, f)?,
-            Frame::Telemetry(f) => self.telemetry.write(w, s, f)?,
-            Frame::Control(f) => self.control.write(w, s, f)?,
-            Frame::Status(i, f) => {
-                if let Some(c) = self.statuses.get_mut(*i) {
-                    c.write(w, s, f)?;
-                }
-                return Ok(false);
-            }
-            Frame::Counters(c) => {
-                self.e2e = *c;
-                return Ok(false);
-            }
-        }
-        Ok(true)
-    }
-
-    /// The E2E counts of every data and control topic, summed.
-    fn e2e_total(&self) -> E2eCounters {
-        let mut sum = E2eCounters::default();
-        for c in &self.e2e {
-            sum.add(c);
-        }
-        sum
-    }
-
-    /// What was written and lost per topic.
-    fn summary(&self, file: &std::path::Path, complete: bool) -> RecordingSummary {
-        let written = [
-            self.sensor.recorded,
-            self.command.recorded,
-            self.reference.recorded,
-            self.telemetry.recorded,
-            self.control.recorded,
-        ];
-        let topics = TOPICS
-            .iter()
-            .zip(written)
-            .zip(&self.e2e)
-            .map(|((name, written), e)| {
-                let t = TopicSummary {
-                    written,
-                    lost: e.lost,
-                    rejected: e.rejected() - e.foreign,
-                    foreign: e.foreign,
-                };
-                ((*name).to_owned(), t)
-            })
-            .collect();
-        RecordingSummary {
-            file: file.to_owned(),
-            complete,
-            topics,
-        }
-    }
-
-    fn recorded(&self) -> u64 {
-        self.sensor.recorded
-            + self.command.recorded
-            + self.telemetry.recorded
-            + self.reference.recorded
-            + self.control.recorded
-    }
-
-    fn finish(&mut self) -> Result<()> {
-        for c in [
-            &mut self.sensor,
-            &mut self.command,
-            &mut self.telemetry,
-            &mut self.reference,
-            &mut self.control,
-        ] {
-            c.finish()?;
-        }
-        for c in &mut self.statuses {
-            c.finish()?;
-        }
-        Ok(())
-    }
-}
+use self::channels::{Channel, Channels, Scratch};
+use self::frames::Frame;
+use self::readers::Readers;
+use crate::config::NodeConfig;
 
 /// The recorder node: the writer's side (this thread) and the reader thread it feeds on.
 pub struct RecorderNode {
@@ -632,7 +315,7 @@ impl Node for RecorderNode {
             eprintln!("recorder: {}", summary.loss_line());
         }
         if let Some(path) = &self.report {
-            crate::plant::write_result(path, &summary)
+            crate::result::write_result(path, &summary)
                 .map_err(|e| NodeError::node(format!("{e:#}")))?;
         }
         Ok(summary)
