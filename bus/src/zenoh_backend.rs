@@ -53,6 +53,25 @@ pub fn zenoh_config(c: &ZenohConfig) -> Result<zenoh::Config, BusError> {
         "scouting/multicast/enabled",
         serde_json::json!(c.multicast_scouting),
     )?;
+    // The transmission queue of a link holds 2 batches per priority by default; the control
+    // path is express (a batch per frame), so a tx task that a loaded machine holds up for a
+    // moment fills it at once. 16 (Zenoh's largest) absorbs such a moment; a realtime
+    // publisher (`Drop`) then waits at most 100 µs for room instead of Zenoh's 1 ms.
+    set(
+        &mut z,
+        "transport/link/tx/queue/size/real_time",
+        serde_json::json!(16),
+    )?;
+    set(
+        &mut z,
+        "transport/link/tx/queue/size/data",
+        serde_json::json!(16),
+    )?;
+    set(
+        &mut z,
+        "transport/link/tx/queue/congestion_control/drop/wait_before_drop",
+        serde_json::json!(100),
+    )?;
     Ok(z)
 }
 
@@ -61,7 +80,8 @@ fn key_field(key: &str) -> &'static str {
         "mode" => "zenoh.mode",
         "connect/endpoints" => "zenoh.connect",
         "listen/endpoints" => "zenoh.listen",
-        _ => "zenoh.multicast_scouting",
+        "scouting/multicast/enabled" => "zenoh.multicast_scouting",
+        _ => "zenoh.config_file",
     }
 }
 

@@ -267,10 +267,18 @@ pub struct Matrix {
     pub cases: Vec<Case>,
 }
 
+/// The longest time a matrix may name (s): a day.
+const MAX_S: f64 = 86_400.0;
+
+/// A finite time > 0 and at most a day (no `Duration` arithmetic can overflow on it).
 fn finite_pos(field: &str, v: f64) -> Result<()> {
-    if !(v.is_finite() && v > 0.0) {
-        bail!("{field} = {v}: must be a finite number > 0");
-    }
+    sbw_config::seconds(field, v, MAX_S).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(())
+}
+
+/// A finite time ≥ 0 and at most a day.
+fn at_time(field: &str, v: f64) -> Result<()> {
+    sbw_config::in_range(field, v, 0.0..=MAX_S).map_err(|e| anyhow::anyhow!("{e}"))?;
     Ok(())
 }
 
@@ -397,13 +405,7 @@ impl Matrix {
     fn validate_interventions(&self, i: usize, c: &Case) -> Result<()> {
         let f = |what: &str| format!("case[{i}] ({}).{what}", c.name);
         if let Some(l) = &c.link_partition {
-            if !(l.at_s.is_finite() && l.at_s >= 0.0) {
-                bail!(
-                    "{} = {}: must be a finite number >= 0",
-                    f("link_partition.at_s"),
-                    l.at_s
-                );
-            }
+            at_time(&f("link_partition.at_s"), l.at_s)?;
             finite_pos(&f("link_partition.ms"), l.ms)?;
             if l.nodes.is_empty() {
                 bail!(
@@ -430,24 +432,12 @@ impl Matrix {
             );
         }
         if let Some(k) = &c.kill {
-            if !(k.at_s.is_finite() && k.at_s >= 0.0) {
-                bail!(
-                    "{} = {}: must be a finite number >= 0",
-                    f("kill.at_s"),
-                    k.at_s
-                );
-            }
+            at_time(&f("kill.at_s"), k.at_s)?;
             sbw_schemas::validate_name("node", &k.node)
                 .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("kill.node"), k.node))?;
         }
         if let Some(g) = &c.garbage {
-            if !(g.at_s.is_finite() && g.at_s >= 0.0) {
-                bail!(
-                    "{} = {}: must be a finite number >= 0",
-                    f("garbage.at_s"),
-                    g.at_s
-                );
-            }
+            at_time(&f("garbage.at_s"), g.at_s)?;
             if g.frames == 0 {
                 bail!("{} = 0: must be at least 1", f("garbage.frames"));
             }

@@ -26,6 +26,7 @@ use anyhow::{Context, Result, bail};
 use sbw_bus::{BusConfig, TransportKind};
 use serde::{Deserialize, Serialize};
 
+use sbw_nodes::config::MAX_WAIT_S;
 use sbw_nodes::{PlantMode, Role};
 use sbw_sim::ControllerKind;
 
@@ -187,9 +188,7 @@ impl Manifest {
             ("start_timeout_s", self.start_timeout_s),
             ("stop_timeout_s", self.stop_timeout_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("{field} = {v}: must be a finite number > 0");
-            }
+            sbw_config::seconds(field, v, MAX_WAIT_S).map_err(|e| anyhow::anyhow!("{e}"))?;
         }
         let plants = self
             .nodes

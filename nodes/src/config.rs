@@ -17,12 +17,15 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result, bail};
+use std::time::Duration;
+
+use anyhow::{Context, Result};
 use sbw_bus::BusConfig;
+use sbw_config::{FieldError, at_least, at_most, in_range, positive, seconds};
 use serde::{Deserialize, Serialize};
 
 pub use sbw_runtime::StartPolicy;
-use sbw_runtime::{NodeHeader, Sources};
+use sbw_runtime::{NodeHeader, Sources, Start};
 use sbw_sim::{ControllerKind, Scenario};
 
 /// How the rig side advances.
@@ -96,6 +99,32 @@ impl Default for PlantNodeConfig {
     }
 }
 
+/// The longest wait a node config may ask for (s): a day.
+pub const MAX_WAIT_S: f64 = 86_400.0;
+/// The longest pause a node config may ask for (ms): a minute.
+pub const MAX_PAUSE_MS: u64 = 60_000;
+
+impl PlantNodeConfig {
+    /// Every time bounded (no `Duration` arithmetic can overflow), every count in range.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        seconds("plant.start_timeout_s", self.start_timeout_s, MAX_WAIT_S)?;
+        seconds(
+            "plant.command_timeout_s",
+            self.command_timeout_s,
+            MAX_WAIT_S,
+        )?;
+        in_range("plant.command_hold_s", self.command_hold_s, 0.0..=60.0)?;
+        // A command answers the sample before the one being published: at least 1.
+        in_range("plant.max_command_lag", self.max_command_lag, 1..=1 << 20)?;
+        at_most("plant.settle_ms", self.settle_ms, MAX_PAUSE_MS)?;
+        at_most("plant.spin_us", self.spin_us, 100_000)?;
+        if let Some(m) = self.max_steps {
+            at_least("plant.max_steps", m, 1)?;
+        }
+        Ok(())
+    }
+}
+
 /// Where the controller takes δ_d from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -145,6 +174,21 @@ impl Default for ControllerNodeConfig {
     }
 }
 
+impl ControllerNodeConfig {
+    /// Counts in range, the output limit positive.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        at_most(
+            "controller.safe_after_missed",
+            self.safe_after_missed,
+            1_000_000,
+        )?;
+        if let Some(m) = self.max_torque {
+            positive("controller.max_torque", m)?;
+        }
+        Ok(())
+    }
+}
+
 /// The `[recorder]` section.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -179,6 +223,15 @@ impl Default for RecorderNodeConfig {
             buffer: 65_536,
             report: None,
         }
+    }
+}
+
+impl RecorderNodeConfig {
+    /// The queue and the linger bounded.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        in_range("recorder.buffer", self.buffer, 1..=1 << 24)?;
+        at_most("recorder.linger_ms", self.linger_ms, MAX_PAUSE_MS)?;
+        Ok(())
     }
 }
 
@@ -259,55 +312,24 @@ impl NodeConfig {
 
     /// Rejects values that cannot work, naming the field and the value.
     pub fn validate(&self) -> Result<()> {
-        sbw_schemas::validate_name("rig", &self.rig)
-            .map_err(|e| anyhow::anyhow!("rig = {:?}: {e}", self.rig))?;
-        sbw_schemas::validate_name("name", &self.name)
-            .map_err(|e| anyhow::anyhow!("name = {:?}: {e}", self.name))?;
-        if self.heartbeat_ms == 0 {
-            bail!("heartbeat_ms = 0: must be at least 1");
-        }
-        self.bus
-            .validate()
-            .map_err(|e| anyhow::anyhow!("bus: {e}"))?;
-        let p = &self.plant;
-        for (field, v) in [
-            ("plant.start_timeout_s", p.start_timeout_s),
-            ("plant.command_timeout_s", p.command_timeout_s),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                bail!("{field} = {v}: must be a finite number > 0");
-            }
-        }
-        if !(p.command_hold_s.is_finite() && p.command_hold_s >= 0.0) {
-            bail!(
-                "plant.command_hold_s = {}: must be a finite number >= 0",
-                p.command_hold_s
-            );
-        }
-        if p.max_command_lag == 0 {
-            bail!(
-                "plant.max_command_lag = 0: must be at least 1 (a command answers the sample before the one being published)"
-            );
-        }
-        if !(1..=(1 << 24)).contains(&self.recorder.buffer) {
-            bail!(
-                "recorder.buffer = {}: must be in 1..=16777216",
-                self.recorder.buffer
-            );
-        }
-        if let Some(m) = self.controller.max_torque
-            && !(m.is_finite() && m > 0.0)
-        {
-            bail!("controller.max_torque = {m}: must be a finite number > 0");
-        }
-        if p.max_steps == Some(0) {
-            bail!("plant.max_steps = 0: must be at least 1");
-        }
-        for n in p.wait_for.iter().chain(&self.recorder.nodes) {
+        self.header().validate()?;
+        for n in self.plant.wait_for.iter().chain(&self.recorder.nodes) {
             sbw_schemas::validate_name("node", n)
                 .map_err(|e| anyhow::anyhow!("node name {n:?}: {e}"))?;
         }
+        self.plant.validate()?;
+        self.controller.validate()?;
+        self.recorder.validate()?;
         Ok(())
+    }
+
+    /// How the plant node starts.
+    pub fn start(&self) -> Start {
+        Start {
+            policy: self.plant.start,
+            wait_for: self.plant.wait_for.clone(),
+            timeout: Duration::from_secs_f64(self.plant.start_timeout_s),
+        }
     }
 
     /// The header the runtime reads (name, rig, node id, heartbeat, bus).
@@ -386,6 +408,62 @@ mod tests {
         assert!(e.contains("rig = \"a/b\""), "{e}");
         assert!(toml::from_str::<NodeConfig>(&format!("{MIN}colour = 1\n")).is_err());
         assert!(toml::from_str::<NodeConfig>(&format!("{MIN}[plant]\nmode = \"fast\"\n")).is_err());
+    }
+
+    /// A valid-looking but huge time would panic in `Duration`/`Instant` arithmetic later: every
+    /// time and count is bounded, and what the node builds from a valid file never panics.
+    #[test]
+    fn huge_times_and_counts_are_refused_and_valid_files_build() {
+        for (section, line, field) in [
+            ("plant", "start_timeout_s = 1e20", "plant.start_timeout_s"),
+            (
+                "plant",
+                "command_timeout_s = 1e300",
+                "plant.command_timeout_s",
+            ),
+            ("plant", "command_hold_s = 1e20", "plant.command_hold_s"),
+            (
+                "plant",
+                "settle_ms = 18446744073709551615",
+                "plant.settle_ms",
+            ),
+            ("plant", "spin_us = 18446744073709551615", "plant.spin_us"),
+            (
+                "plant",
+                "max_command_lag = 4294967295",
+                "plant.max_command_lag",
+            ),
+            (
+                "controller",
+                "safe_after_missed = 4294967295",
+                "controller.safe_after_missed",
+            ),
+            (
+                "recorder",
+                "linger_ms = 18446744073709551615",
+                "recorder.linger_ms",
+            ),
+        ] {
+            let c: NodeConfig = toml::from_str(&format!("{MIN}[{section}]\n{line}\n")).unwrap();
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{line}: {e}");
+        }
+        let c: NodeConfig =
+            toml::from_str(&format!("{MIN}heartbeat_ms = 18446744073709551615\n")).unwrap();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("heartbeat_ms")
+        );
+        // The largest accepted values build their durations.
+        let c: NodeConfig = toml::from_str(&format!(
+            "{MIN}[plant]\nstart_timeout_s = 86400\ncommand_timeout_s = 86400\ncommand_hold_s = 60\n"
+        ))
+        .unwrap();
+        c.validate().unwrap();
+        let _ = c.start();
+        let _ = crate::plant::loop_config(&c.plant, 1.0, u64::MAX);
     }
 
     #[test]

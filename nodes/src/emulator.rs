@@ -114,10 +114,9 @@ pub fn command(
     duration_s: Option<f64>,
     json: bool,
 ) -> Result<ExitCode> {
-    if let Some(d) = duration_s
-        && !(d.is_finite() && d > 0.0)
-    {
-        anyhow::bail!("--duration {d}: must be a finite number of seconds > 0");
+    if let Some(d) = duration_s {
+        sbw_config::seconds("--duration", d, crate::config::MAX_WAIT_S)
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
     }
     let stop = Arc::new(AtomicBool::new(false));
     for sig in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {

@@ -26,8 +26,8 @@ use std::time::{Duration, Instant};
 use anyhow::Result;
 use sbw_controller::{ControlOutput, Reference};
 use sbw_runtime::{
-    Flow, LoopSummary, NodeError, Pacing, RigLoop, RigLoopConfig, RigSide, Runtime, Start,
-    StopFlag, sim_ns,
+    Flow, LoopSummary, NodeError, Pacing, RigLoop, RigLoopConfig, RigSide, Runtime, StopFlag,
+    sim_ns,
 };
 use sbw_schemas::{ActuatorCommand, CommandMode, NodeRole, NodeStatus, SensorSample, SensorStatus};
 use sbw_sim::{ControllerKind, Divergence, Measurement, PlantCore, Scenario, Scorer, Truth};
@@ -190,8 +190,9 @@ impl RigSide for SimulatedPlant {
     }
 }
 
-/// The loop settings of a plant node running `steps` steps of period `ts`.
-fn loop_config(p: &PlantNodeConfig, ts: f64, steps: u64) -> RigLoopConfig {
+/// The loop settings of a plant node running `steps` steps of period `ts` (a validated config
+/// and a period of at most 1 s: no `Duration` arithmetic here can overflow).
+pub fn loop_config(p: &PlantNodeConfig, ts: f64, steps: u64) -> RigLoopConfig {
     let period = Duration::from_secs_f64(ts);
     let spin = Duration::from_micros(p.spin_us);
     let (pacing, steps) = match p.mode {
@@ -232,12 +233,7 @@ pub fn run(cfg: &NodeConfig, stop: &StopFlag) -> Result<ExitCode> {
     let config = loop_config(&cfg.plant, scenario.ts, scenario.steps());
     let mut node = RigLoop::open(plant, config, runtime.bus(), runtime.header())?;
     tracing::info!(steps = scenario.steps(), mode = ?cfg.plant.mode, "plant ready");
-    let start = Start {
-        policy: cfg.plant.start,
-        wait_for: cfg.plant.wait_for.clone(),
-        timeout: Duration::from_secs_f64(cfg.plant.start_timeout_s),
-    };
-    let result = match runtime.run(&mut node, &start) {
+    let result = match runtime.run(&mut node, &cfg.start()) {
         Ok((result, _)) => result,
         Err(e @ NodeError::CommandTimeout { .. }) => {
             tracing::error!("plant loop failed: {e}");

@@ -110,9 +110,9 @@ impl NodeHeader {
     /// Rejects names that cannot form topics, a heartbeat outside 1..=60 000 ms and a bad bus.
     pub fn validate(&self) -> Result<(), NodeError> {
         Topic::new(&self.rig, Signal::Sensor)
-            .map_err(|e| NodeError::config("rig", &self.rig, e))?;
+            .map_err(|e| NodeError::config("rig", format!("{:?}", self.rig), e))?;
         Topic::status(&self.rig, &self.name)
-            .map_err(|e| NodeError::config("name", &self.name, e))?;
+            .map_err(|e| NodeError::config("name", format!("{:?}", self.name), e))?;
         if !(1..=MAX_HEARTBEAT_MS).contains(&self.heartbeat_ms) {
             return Err(NodeError::config(
                 "heartbeat_ms",

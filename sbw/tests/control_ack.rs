@@ -14,17 +14,12 @@ use support::*;
 /// `sbw control COMMAND --config CONFIG ARGS...`.
 fn control(config: &Path, command: &str, args: &[&str]) -> Output {
     let mut c = sbw();
-    c.args([
-        "control",
-        command,
-        "--wait-s",
-        "60",
-        "--timeout-s",
-        "30",
-        "--config",
-    ])
-    .arg(config)
-    .args(args);
+    c.args(["control", command, "--wait-s", "60", "--config"])
+        .arg(config)
+        .args(args);
+    if !args.contains(&"--timeout-s") {
+        c.args(["--timeout-s", "30"]);
+    }
     c.output().expect("sbw control runs")
 }
 

@@ -1,5 +1,5 @@
-//! Any text as a launch manifest: parsing and validation never panic.
 #![no_main]
+//! Launch manifests: parse and validate; a valid one's times build durations without panic.
 
 use libfuzzer_sys::fuzz_target;
 
@@ -8,6 +8,9 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     if let Ok(m) = toml::from_str::<sbw_launch::Manifest>(text) {
-        let _ = m.validate();
+        if m.validate().is_ok() {
+            let _ = std::time::Duration::from_secs_f64(m.start_timeout_s);
+            let _ = std::time::Duration::from_secs_f64(m.stop_timeout_s);
+        }
     }
 });

@@ -1,5 +1,6 @@
-//! Any text as a node config file: parsing and validation never panic.
 #![no_main]
+//! Node config files: parse, validate, and build what a node builds from a valid file (its start,
+//! its rig loop, its heartbeat): none of it may panic.
 
 use libfuzzer_sys::fuzz_target;
 
@@ -9,6 +10,12 @@ fuzz_target!(|data: &[u8]| {
     };
     if let Ok(mut c) = toml::from_str::<sbw_nodes::NodeConfig>(text) {
         c.resolve_paths(std::path::Path::new("/fuzz"));
-        let _ = c.validate();
+        if c.validate().is_ok() {
+            let _ = c.start();
+            let _ = c.header().heartbeat();
+            for ts in [1e-6, 1e-3, 1.0] {
+                let _ = sbw_nodes::plant::loop_config(&c.plant, ts, u64::MAX);
+            }
+        }
     }
 });

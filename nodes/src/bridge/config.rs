@@ -126,7 +126,14 @@ impl BridgeNodeConfig {
         if let Some(s) = &self.sensor {
             s.validate("sensor")?;
         }
-        sbw_config::positive("start_timeout_s", self.start_timeout_s)?;
+        sbw_config::seconds(
+            "start_timeout_s",
+            self.start_timeout_s,
+            crate::config::MAX_WAIT_S,
+        )?;
+        if let Some(m) = self.max_steps {
+            sbw_config::at_least("max_steps", m, 1)?;
+        }
         self.header().validate().map_err(|e| match e {
             NodeError::Config {
                 field,

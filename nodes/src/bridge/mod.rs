@@ -206,8 +206,8 @@ impl<D: Drive, S: AngleSensor> RigSide for BridgeRig<D, S> {
     }
 }
 
-/// The realtime loop of a bridge config.
-fn loop_config(config: &BridgeNodeConfig) -> RigLoopConfig {
+/// The realtime loop of a bridge config (validated: no `Duration` arithmetic here can overflow).
+pub fn loop_config(config: &BridgeNodeConfig) -> RigLoopConfig {
     let period = Duration::from_secs_f64(config.bench.safety.period_s);
     RigLoopConfig {
         pacing: Pacing::Realtime {
