@@ -10,15 +10,23 @@
 //! Fault injection (for the bridge's tests): Modbus exceptions on every n-th request, silence
 //! (no answer at all) after a time, a fixed answer delay, and a drive fault at a time (the drive
 //! then drops its power stage until `fault_reset` is written).
+//!
+//! Modules: `settings` ([`EmulatorSettings`]), `snapshot` ([`EmulatorSnapshot`]), `registers` (the
+//! four Modbus tables and the lock around them), `service` (the Modbus service of a connection),
+//! `physics` ([`BenchModel`] and one model step with the drive's logic). This file opens the ports
+//! and runs the server and physics threads behind an [`EmulatorHandle`].
 
 mod physics;
 mod registers;
 mod service;
 mod settings;
+mod snapshot;
 
+pub use physics::BenchModel;
 pub use settings::{
     DriveEmulation, EmulatorSettings, FaultInjection, RtuServerConfig, SensorEmulation,
 };
+pub use snapshot::EmulatorSnapshot;
 
 use std::net::SocketAddr;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -27,61 +35,11 @@ use std::time::{Duration, Instant};
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
-use serde::Serialize;
 
 use crate::error::ConfigError;
 use crate::regmap::RegisterMap;
 use registers::{Bank, Shared, lock};
 use service::Service;
-
-/// The mechanics the emulator steps: Eq. 5 in `sbw emulator`, anything in tests.
-pub trait BenchModel: Send + 'static {
-    /// Advances by `dt` [s] with motor torque τ_sm [N·m].
-    fn step(&mut self, torque: f64, dt: f64);
-    /// True steering angle δ_f [rad].
-    fn angle(&self) -> f64;
-}
-
-/// What the emulator has done, for tests and the final report.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct EmulatorSnapshot {
-    /// Emulated time [s].
-    pub t: f64,
-    /// True angle δ_f [rad].
-    pub angle: f64,
-    /// Last reading written to the sensor register [rad] (noisy, clamped, before quantisation).
-    pub reading: f64,
-    /// Torque applied to the model [N·m].
-    pub applied_torque: f64,
-    /// The drive's power stage.
-    pub enabled: bool,
-    /// Drive fault active.
-    pub fault: bool,
-    /// Model steps.
-    pub steps: u64,
-    /// Steps that started later than one period after their due time.
-    pub late_steps: u64,
-    /// Requests served.
-    pub requests: u64,
-    /// Exceptions answered (injected or genuine).
-    pub exceptions: u64,
-    /// Requests left unanswered (silence).
-    pub unanswered: u64,
-    /// Times the bridge enabled the drive (rising edges seen by the model).
-    pub enables: u64,
-    /// Wall time since the emulator started [s] (monotonic clock), when the snapshot was taken.
-    pub wall_s: f64,
-    /// Wall time [s] of the last write after which the drive was commanded a non-zero torque
-    /// (enable coil on and set-point ≠ 0). None: never.
-    pub last_torque_command_s: Option<f64>,
-    /// Wall time [s] of the write that made the commanded torque zero (set-point 0 or enable
-    /// off) after it was non-zero; None while it is non-zero. With the kill time of a
-    /// controller, this gives the watchdog's firing time as the drive sees it.
-    pub torque_zero_since_s: Option<f64>,
-    /// Wall time [s] of the write that switched the enable coil off after it was on; None while
-    /// it is on.
-    pub disabled_since_s: Option<f64>,
-}
 
 /// A running emulator. Dropping it stops everything.
 #[derive(Debug)]

@@ -38,218 +38,28 @@
 //!
 //! Non-finite measurements: a NaN or infinite δ or reference is replaced by the last valid
 //! error (and δ̈_d by 0) so the states never become NaN; the step is otherwise normal.
+//!
+//! # Modules
+//! [`config`] holds the configuration, its presets and validation and [`ConfigError`];
+//! [`continuous`] the continuous-time law; `law` the parts of the law both controllers share.
+//! This file holds the sampled controller, [`Ait2fls`].
 
 pub mod config;
 pub mod continuous;
+mod law;
 
-pub use config::{AdaptationRule, Ait2flsConfig, Discretisation};
+pub use config::{AdaptationRule, Ait2flsConfig, ConfigError, Discretisation};
 pub use continuous::ContinuousAit2fls;
 
-use sbw_config::{FieldError, finite, non_negative, positive, require};
+use law::Law;
 
-use crate::design::{self, DesignError, DesignInputs, DesignReport};
-use crate::fuzzy::{FuzzyError, FuzzyType, TskFls};
+use sbw_config::positive;
+
+use crate::design::{self, DesignReport};
+use crate::fuzzy::FuzzyType;
 use crate::nussbaum::nussbaum;
 use crate::observer::{ErrorObserver, ObserverDesign};
 use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
-
-/// Why a configuration was refused.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ConfigError {
-    /// A scalar parameter or Θ(0) is out of range.
-    #[error(transparent)]
-    Field(#[from] FieldError),
-    /// The fuzzy system is invalid.
-    #[error("rule_base: {0}")]
-    Fuzzy(#[from] FuzzyError),
-    /// A design condition of Section 4 fails.
-    #[error("design check: {0}")]
-    Design(#[from] DesignError),
-}
-
-impl From<ConfigError> for FieldError {
-    /// The refusal as a complaint about one field of the controller's section: the scalar or
-    /// set parameter itself, `rule_base` for a structural problem of the rules, or the gains
-    /// and weights a failed design condition is built from.
-    fn from(e: ConfigError) -> Self {
-        match e {
-            ConfigError::Field(f) | ConfigError::Fuzzy(FuzzyError::Field(f)) => f,
-            ConfigError::Fuzzy(other) => FieldError::without_value("rule_base", other.to_string()),
-            ConfigError::Design(d) => d.into(),
-        }
-    }
-}
-
-impl Ait2flsConfig {
-    /// Checks every scalar (finite, in range) and Θ(0); the rule base and the design conditions
-    /// are checked by [`Ait2fls::new`].
-    pub fn validate(&self) -> Result<(), FieldError> {
-        for (field, v) in [
-            ("g", self.g),
-            ("sigma0", self.sigma0),
-            ("projection_bound", self.projection_bound),
-            ("zeta_max", self.zeta_max),
-        ] {
-            positive(field, v)?;
-        }
-        // γ1 = 0 freezes Θ (adaptation switched off, for fair comparisons); allowed.
-        for (field, v) in [
-            ("gamma1", self.gamma1),
-            ("gamma2", self.gamma2),
-            ("gamma3", self.gamma3),
-            ("epsilon", self.epsilon),
-            ("varpi0", self.varpi0),
-        ] {
-            non_negative(field, v)?;
-        }
-        finite("zeta0", self.zeta0)?;
-        require(
-            self.zeta0.abs() <= self.zeta_max,
-            "zeta0",
-            self.zeta0,
-            "must be within ±zeta_max",
-        )?;
-        if let Some(l) = self.torque_limit {
-            positive("torque_limit", l)?;
-        }
-        for (i, &t) in self.theta0.iter().enumerate() {
-            finite(&format!("theta0[{i}]"), t)?;
-        }
-        let norm = self.theta0.iter().map(|t| t * t).sum::<f64>().sqrt();
-        require(
-            norm <= self.projection_bound,
-            "projection_bound",
-            self.projection_bound,
-            "must be at least ‖theta0‖ (Θ starts inside the ball ‖Θ‖ ≤ M)",
-        )
-    }
-
-    /// The design-check inputs of this configuration at period `ts`.
-    pub fn design_inputs(&self, ts: f64) -> DesignInputs {
-        DesignInputs {
-            kc: self.kc,
-            ko: self.ko,
-            q1: self.q1,
-            q2: self.q2,
-            l_b1: self.l_b1,
-            ts,
-        }
-    }
-}
-
-/// The parts of the law shared by the sampled controller and the continuous-time reference.
-#[derive(Debug, Clone)]
-pub(crate) struct Law {
-    pub(crate) kc: [f64; 2],
-    pub(crate) ko: [f64; 2],
-    pub(crate) ko_p1: [f64; 2],
-    pub(crate) inv_g: f64,
-    pub(crate) half_gamma1: f64,
-    pub(crate) gamma2: f64,
-    pub(crate) gamma3: f64,
-    pub(crate) epsilon: f64,
-    pub(crate) bound: f64,
-    pub(crate) zeta_max: f64,
-    pub(crate) fls: TskFls,
-    /// ξ_l + ξ_r of the last fuzzy evaluation (original rule order).
-    pub(crate) xi_sum: Vec<f64>,
-}
-
-/// Robust-term pieces at one instant.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct Robust {
-    /// ỹϖ̂²/(ϖ̂|ỹ| + σ²).
-    pub(crate) adaptive: f64,
-    /// KoᵀP1ê.
-    pub(crate) linear: f64,
-}
-
-impl Law {
-    pub(crate) fn new(config: &Ait2flsConfig, report: &DesignReport) -> Result<Self, ConfigError> {
-        let fls = TskFls::new(&config.rule_base, config.type_reducer, config.fuzzy_type)?;
-        if config.theta0.len() != fls.rules() {
-            return Err(FieldError::without_value(
-                "theta0",
-                format!(
-                    "has {} entries but the rule base has {} rules",
-                    config.theta0.len(),
-                    fls.rules()
-                ),
-            )
-            .into());
-        }
-        let m = fls.rules();
-        Ok(Law {
-            kc: config.kc,
-            ko: config.ko,
-            ko_p1: [report.ko_p1[0], report.ko_p1[1]],
-            inv_g: 1.0 / config.g,
-            half_gamma1: 0.5 * config.gamma1,
-            gamma2: config.gamma2,
-            gamma3: config.gamma3,
-            epsilon: config.epsilon,
-            bound: config.projection_bound,
-            zeta_max: config.zeta_max,
-            fls,
-            xi_sum: vec![0.0; m],
-        })
-    }
-
-    /// Evaluates the fuzzy system at ê, fills `xi_sum`; returns false if it could not (only
-    /// on non-finite ê, which the callers prevent), leaving ξ = 0.
-    #[inline]
-    pub(crate) fn fuzzy(&mut self, e_hat: [f64; 2], theta: &[f64]) -> bool {
-        match self.fls.eval(&e_hat, theta) {
-            Ok(_) => {
-                let (l, r) = (self.fls.xi_l(), self.fls.xi_r());
-                for i in 0..self.xi_sum.len() {
-                    self.xi_sum[i] = l[i] + r[i];
-                }
-                true
-            }
-            Err(_) => {
-                self.xi_sum.fill(0.0);
-                false
-            }
-        }
-    }
-
-    /// ½Θᵀ(ξ_l + ξ_r) with the last ξ.
-    #[inline]
-    pub(crate) fn tau_hat(&self, theta: &[f64]) -> f64 {
-        0.5 * theta
-            .iter()
-            .zip(&self.xi_sum)
-            .map(|(t, x)| t * x)
-            .sum::<f64>()
-    }
-
-    #[inline]
-    pub(crate) fn robust(&self, y: f64, e_hat: [f64; 2], varpi: f64, sigma: f64) -> Robust {
-        let den = varpi * y.abs() + sigma * sigma;
-        // ϖ̂ = 0 and σ = 0 together: the term's limit is 0 (ϖ̂ → 0 first).
-        let adaptive = if den > 0.0 {
-            y * varpi * varpi / den
-        } else {
-            0.0
-        };
-        Robust {
-            adaptive,
-            linear: self.ko_p1[0] * e_hat[0] + self.ko_p1[1] * e_hat[1],
-        }
-    }
-
-    #[inline]
-    pub(crate) fn gate(&self, e: f64) -> bool {
-        e.abs() >= self.epsilon
-    }
-
-    /// τ_c of Eq. 26.
-    #[inline]
-    pub(crate) fn tau_c(&self, ddot_d: f64, e_hat: [f64; 2], tau_hat: f64) -> f64 {
-        (ddot_d - self.kc[0] * e_hat[0] - self.kc[1] * e_hat[1] - tau_hat) * self.inv_g
-    }
-}
 
 /// Sampled AIT2FLSC / AT1FLSC.
 #[derive(Debug, Clone)]
@@ -536,6 +346,8 @@ impl Controller for Ait2fls {
 
 #[cfg(test)]
 mod tests {
+    use sbw_config::FieldError;
+
     use super::*;
     use crate::Reference;
 

@@ -23,11 +23,11 @@ use sbw_config::{FieldError, finite, positive, require};
 use serde::{Deserialize, Serialize};
 
 mod step_response;
+mod tolerance;
 
 pub use step_response::{Band, StepMetrics, StepResponse, StepResult};
 
-/// Tolerance (s) when comparing a sample time with a window boundary.
-const TIME_TOL: f64 = 1e-9;
+use tolerance::TIME_TOL;
 
 /// Statistics of the tracking error over one window (serialised by `sbw sim --json`).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]

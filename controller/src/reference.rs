@@ -18,50 +18,23 @@
 //!   formula on the (possibly non-uniform) grid, one-sided differences at both ends; δ̈_d is the
 //!   same operator applied to δ̇_d. Between nodes every column is interpolated linearly.
 
-use std::path::PathBuf;
-
-use sbw_config::FieldError;
 use serde::{Deserialize, Serialize};
-use thiserror::Error;
 
 use crate::Reference;
 
 mod chirp;
+mod error;
 mod ramp;
 mod sine;
 mod steps;
 mod table;
 
 pub use chirp::{Chirp, ChirpConfig};
+pub use error::ReferenceError;
 pub use ramp::{Ramp, RampConfig};
 pub use sine::{Sine, SineConfig};
 pub use steps::{StepSchedule, StepsConfig, Transition};
 pub use table::{CsvConfig, TableReference};
-
-/// Why a reference could not be built.
-#[derive(Debug, Error)]
-pub enum ReferenceError {
-    /// A parameter is outside its range or not finite (its path is relative to the reference
-    /// table: `omega`, `transition.rate`, `steps[2]`).
-    #[error("reference: {0}")]
-    Field(#[from] FieldError),
-    /// A line of a CSV reference could not be used.
-    #[error("reference CSV, line {line}: {message}")]
-    Csv {
-        /// 1-based line number in the file.
-        line: usize,
-        /// What is wrong with it.
-        message: String,
-    },
-    /// The CSV file could not be read.
-    #[error("reference CSV {}: {source}", path.display())]
-    Io {
-        /// The path as configured.
-        path: PathBuf,
-        /// The underlying error.
-        source: std::io::Error,
-    },
-}
 
 /// A reference in TOML, tagged by `kind`.
 ///

@@ -7,10 +7,19 @@
 //! as a fixed-size [`FrictionState`]: integrators evaluate the models at trial states (Runge–Kutta
 //! stages), recorders read the state vector, and the [`crate::Plant`] carries the bristle state across
 //! friction-schedule switches, also through segments whose model has no state.
+//!
+//! - `model`: the [`FrictionModel`] trait, [`FrictionState`], [`FrictionStiffness`] and the
+//!   helpers every model shares;
+//! - `bristle`: the exact bristle update of LuGre and Dahl;
+//! - [`Coulomb`], [`Viscous`], [`Stribeck`], [`LuGre`] (Eq. 6) and [`Dahl`], one module each;
+//! - here: the [`Friction`] enum over all of them.
 
 use serde::{Deserialize, Serialize};
 
 use sbw_config::FieldError;
+
+mod bristle;
+mod model;
 
 mod coulomb;
 mod dahl;
@@ -18,146 +27,13 @@ mod lugre;
 mod stribeck;
 mod viscous;
 
+pub use model::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
+
 pub use coulomb::Coulomb;
 pub use dahl::Dahl;
 pub use lugre::LuGre;
 pub use stribeck::Stribeck;
 pub use viscous::Viscous;
-
-/// Largest number of internal states any friction model here has (LuGre and Dahl: the bristle `z`).
-pub const MAX_FRICTION_STATES: usize = 1;
-
-/// Internal state vector of a friction model; a model uses the first [`FrictionModel::state_dim`]
-/// entries and leaves the others untouched.
-pub type FrictionState = [f64; MAX_FRICTION_STATES];
-
-/// Bounds on how stiff a friction model can make the mechanics, used to pick safe substeps.
-///
-/// `damping` bounds ∂τ_fric/∂v (N·m·s/rad), `spring` bounds the pre-sliding stiffness ∂τ_fric/∂δ
-/// (N·m/rad). For LuGre these are the pre-sliding values σ1 + σ2 and σ0; the bristle rate
-/// σ0|v|/g(v) is *not* included, since it is the stiff-safe integrator's job.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct FrictionStiffness {
-    /// Upper bound of ∂τ_fric/∂v.
-    pub damping: f64,
-    /// Upper bound of the pre-sliding stiffness.
-    pub spring: f64,
-}
-
-/// A friction model: torque, internal-state derivative and a stiff-safe state update.
-pub trait FrictionModel {
-    /// Number of internal states this model uses (0 for static maps, 1 for LuGre and Dahl).
-    fn state_dim(&self) -> usize;
-
-    /// Names of the internal states, for recorders (`["z"]` for bristle models).
-    fn state_names(&self) -> &'static [&'static str];
-
-    /// Friction torque τ_fric at velocity `v` (rad/s) and internal state `state`.
-    fn torque(&self, v: f64, state: &FrictionState) -> f64;
-
-    /// Time derivative of the internal state at velocity `v`.
-    fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState;
-
-    /// Advances the internal state over `dt` with `v` held constant, stably for any `dt`.
-    ///
-    /// For the bristle models ż = v − a(v) z is linear in z at constant v, so this is the exact
-    /// exponential solution; it never overshoots the steady state, whatever a·dt is.
-    fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64);
-
-    /// [`Self::torque`] and [`Self::state_derivative`] together (models share work between them).
-    fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
-        (self.torque(v, state), self.state_derivative(v, state))
-    }
-
-    /// [`Self::advance_state`] from `state0`, then [`Self::torque`] at the advanced state.
-    /// Models override it to share work (the Stribeck level) between the two.
-    fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
-        let mut s = *state0;
-        self.advance_state(v, &mut s, dt);
-        (s, self.torque(v, &s))
-    }
-
-    /// Torque in steady sliding at constant `v` (internal state at its equilibrium): the model's
-    /// static friction curve.
-    fn steady_state_torque(&self, v: f64) -> f64;
-
-    /// Internal state in steady sliding at constant `v`.
-    fn steady_state(&self, v: f64) -> FrictionState;
-
-    /// Stiffness bounds, see [`FrictionStiffness`].
-    fn stiffness(&self) -> FrictionStiffness;
-
-    /// Upper bound of the bristle decay rate per unit speed, max over v of a(v)/|v|
-    /// (σ0/F_c for LuGre and Dahl, 0 without state). [`crate::Integrator::Hybrid`] uses it.
-    fn bristle_rate_per_velocity(&self) -> f64 {
-        0.0
-    }
-}
-
-/// F_s ≥ F_c: the break-away level is never below the sliding one (Stribeck, LuGre).
-pub(crate) fn static_not_below_coulomb(field: &str, fs: f64, fc: f64) -> Result<(), FieldError> {
-    sbw_config::require(
-        fs >= fc,
-        &format!("{field}.fs"),
-        fs,
-        format!("must not be below fc = {fc}"),
-    )
-}
-
-/// sign(v) with sign(0) = 0 (the steady-state maps are odd and vanish at rest).
-#[inline]
-pub(crate) fn sign0(v: f64) -> f64 {
-    if v > 0.0 {
-        1.0
-    } else if v < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
-
-/// Exact solution of ż = v − a z over `dt` at constant `v` and `a ≥ 0`:
-/// z(dt) = z + (v − a z)·dt·φ(a dt), φ(x) = (1 − e^{−x})/x, φ(0) = 1.
-#[inline]
-pub(crate) fn bristle_advance(z: f64, v: f64, a: f64, dt: f64) -> f64 {
-    z + (v - a * z) * dt * phi1(a * dt)
-}
-
-/// φ(x) = (1 − e^{−x})/x for x ≥ 0, φ(0) = 1.
-///
-/// Below x = 0.2 (the usual case: Section 5 at 1e-4 s has x ≈ 0.01) a Taylor polynomial
-/// Σ (−x)^n/(n+1)!, n ≤ 10, is used: truncation error < 4e-17 relative, and about twice as fast as
-/// `exp_m1` plus a division on the step's critical path.
-#[inline]
-pub(crate) fn phi1(x: f64) -> f64 {
-    if x < 0.2 {
-        // Coefficients (−1)^n/(n+1)!, highest first.
-        const C: [f64; 11] = [
-            1.0 / 39_916_800.0,
-            -1.0 / 3_628_800.0,
-            1.0 / 362_880.0,
-            -1.0 / 40_320.0,
-            1.0 / 5040.0,
-            -1.0 / 720.0,
-            1.0 / 120.0,
-            -1.0 / 24.0,
-            1.0 / 6.0,
-            -0.5,
-            1.0,
-        ];
-        let mut acc = C[0];
-        for &c in &C[1..] {
-            acc = acc * x + c;
-        }
-        acc
-    } else {
-        -(-x).exp_m1() / x
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// The enum over all models
-// ---------------------------------------------------------------------------------------------
 
 /// Any of the friction models (static dispatch, no allocation).
 ///
@@ -393,16 +269,6 @@ mod tests {
             prop_assert_eq!(z1, z2);
             prop_assert_eq!(tau1, f.torque(v, &z2));
         }
-    }
-
-    #[test]
-    fn phi1_is_accurate_on_both_branches() {
-        for i in 0..=4000 {
-            let x = f64::from(i) * 1e-4;
-            let exact = if x == 0.0 { 1.0 } else { -(-x).exp_m1() / x };
-            assert!((phi1(x) - exact).abs() <= 4e-16 * exact, "x = {x}");
-        }
-        assert_eq!(phi1(1e300), 1e-300);
     }
 
     #[test]

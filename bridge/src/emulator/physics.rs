@@ -1,15 +1,23 @@
-//! The physics thread: the model stepped in real time with the drive's logic around it (enable,
-//! fault, torque limit) and the sensor's reading written back (noise, travel, quantisation).
+//! The physics thread: the model ([`BenchModel`]) stepped in real time with the drive's logic
+//! around it (enable, fault, torque limit) and the sensor's reading written back (noise, travel,
+//! quantisation).
 
 use std::sync::Mutex;
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::BenchModel;
 use super::registers::{Shared, apply_fault_reset, lock};
 use super::settings::EmulatorSettings;
 use crate::regmap::RegisterMap;
+
+/// The mechanics the emulator steps: Eq. 5 in `sbw emulator`, anything in tests.
+pub trait BenchModel: Send + 'static {
+    /// Advances by `dt` [s] with motor torque τ_sm [N·m].
+    fn step(&mut self, torque: f64, dt: f64);
+    /// True steering angle δ_f [rad].
+    fn angle(&self) -> f64;
+}
 
 /// One model step with the drive logic; runs on the physics thread.
 pub(super) fn physics_step<M: BenchModel>(

@@ -4,7 +4,7 @@
 use std::sync::{Mutex, MutexGuard};
 use std::time::Instant;
 
-use super::EmulatorSnapshot;
+use super::snapshot::EmulatorSnapshot;
 use crate::regmap::{FlagField, NumberField, RegisterKind, RegisterMap};
 
 /// The four Modbus tables.

@@ -1,10 +1,13 @@
-//! Configuration of the adaptive fuzzy controllers, with the paper's presets.
+//! Configuration of the adaptive fuzzy controllers, with the paper's presets, its validation
+//! and the error that refuses one.
 
+use sbw_config::{FieldError, finite, non_negative, positive, require};
 use serde::{Deserialize, Serialize};
 
+use crate::design::{DesignError, DesignInputs};
 use crate::fuzzy::{
-    FuzzyType, InputConfig, It2Set, LowerPolicy, MembershipFunction, RuleBaseConfig, RuleLayout,
-    TNorm, TypeReducer,
+    FuzzyError, FuzzyType, InputConfig, It2Set, LowerPolicy, MembershipFunction, RuleBaseConfig,
+    RuleLayout, TNorm, TypeReducer,
 };
 use crate::observer::ObserverHold;
 
@@ -234,4 +237,88 @@ impl Ait2flsConfig {
     /// Names accepted by [`Self::preset`].
     pub const PRESETS: [&'static str; 4] =
         ["section5", "section5_at1fls", "section6", "section6_at1fls"];
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// A scalar parameter or Θ(0) is out of range.
+    #[error(transparent)]
+    Field(#[from] FieldError),
+    /// The fuzzy system is invalid.
+    #[error("rule_base: {0}")]
+    Fuzzy(#[from] FuzzyError),
+    /// A design condition of Section 4 fails.
+    #[error("design check: {0}")]
+    Design(#[from] DesignError),
+}
+
+impl From<ConfigError> for FieldError {
+    /// The refusal as a complaint about one field of the controller's section: the scalar or
+    /// set parameter itself, `rule_base` for a structural problem of the rules, or the gains
+    /// and weights a failed design condition is built from.
+    fn from(e: ConfigError) -> Self {
+        match e {
+            ConfigError::Field(f) | ConfigError::Fuzzy(FuzzyError::Field(f)) => f,
+            ConfigError::Fuzzy(other) => FieldError::without_value("rule_base", other.to_string()),
+            ConfigError::Design(d) => d.into(),
+        }
+    }
+}
+
+impl Ait2flsConfig {
+    /// Checks every scalar (finite, in range) and Θ(0); the rule base and the design conditions
+    /// are checked by [`Ait2fls::new`](super::Ait2fls::new).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        for (field, v) in [
+            ("g", self.g),
+            ("sigma0", self.sigma0),
+            ("projection_bound", self.projection_bound),
+            ("zeta_max", self.zeta_max),
+        ] {
+            positive(field, v)?;
+        }
+        // γ1 = 0 freezes Θ (adaptation switched off, for fair comparisons); allowed.
+        for (field, v) in [
+            ("gamma1", self.gamma1),
+            ("gamma2", self.gamma2),
+            ("gamma3", self.gamma3),
+            ("epsilon", self.epsilon),
+            ("varpi0", self.varpi0),
+        ] {
+            non_negative(field, v)?;
+        }
+        finite("zeta0", self.zeta0)?;
+        require(
+            self.zeta0.abs() <= self.zeta_max,
+            "zeta0",
+            self.zeta0,
+            "must be within ±zeta_max",
+        )?;
+        if let Some(l) = self.torque_limit {
+            positive("torque_limit", l)?;
+        }
+        for (i, &t) in self.theta0.iter().enumerate() {
+            finite(&format!("theta0[{i}]"), t)?;
+        }
+        let norm = self.theta0.iter().map(|t| t * t).sum::<f64>().sqrt();
+        require(
+            norm <= self.projection_bound,
+            "projection_bound",
+            self.projection_bound,
+            "must be at least ‖theta0‖ (Θ starts inside the ball ‖Θ‖ ≤ M)",
+        )
+    }
+
+    /// The design-check inputs of this configuration at period `ts`.
+    pub fn design_inputs(&self, ts: f64) -> DesignInputs {
+        DesignInputs {
+            kc: self.kc,
+            ko: self.ko,
+            q1: self.q1,
+            q2: self.q2,
+            l_b1: self.l_b1,
+            ts,
+        }
+    }
 }

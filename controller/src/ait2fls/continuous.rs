@@ -2,7 +2,8 @@
 //! integrate it jointly with the plant (e.g. RK4 at 1e-5 s) to get the closed loop the paper's
 //! equations describe, with no sampling and no hold.
 
-use super::{Ait2flsConfig, ConfigError, Law};
+use super::config::{Ait2flsConfig, ConfigError};
+use super::law::Law;
 use crate::design::{self, DesignReport};
 use crate::nussbaum::nussbaum;
 use crate::observer::ErrorObserver;

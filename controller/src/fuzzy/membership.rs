@@ -8,7 +8,7 @@
 use sbw_config::{FieldError, require};
 use serde::{Deserialize, Serialize};
 
-use super::FuzzyError;
+use super::error::FuzzyError;
 
 /// A type-1 membership function μ(x) ∈ [0, 1].
 ///

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::FuzzyError;
+use super::error::FuzzyError;
 use super::membership::{It2Set, LowerPolicy, PreparedMf};
 use super::type_reduction::{TypeReduced, TypeReducer, TypeReductionWorkspace};
 

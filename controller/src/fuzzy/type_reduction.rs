@@ -25,15 +25,17 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::FuzzyError;
+use super::error::FuzzyError;
 
 mod eiasc;
 mod enhanced_karnik_mendel;
 mod karnik_mendel;
+mod switch_point;
 
 use eiasc::{eiasc_left, eiasc_right};
 use enhanced_karnik_mendel::{ekm_left, ekm_right};
 use karnik_mendel::{km_left, km_right};
+use switch_point::split_sums;
 
 /// Algorithm for the end points of the interval weighted average.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -287,49 +289,6 @@ impl TypeReductionWorkspace {
     }
 }
 
-/// Σ over the weighting "first `k` rules use `first`, the rest `rest`".
-#[inline]
-fn split_sums(b: &[f64], first: &[f64], rest: &[f64], k: usize) -> (f64, f64) {
-    let (mut num, mut den) = (0.0, 0.0);
-    // Two branch-free loops (same summation order as one loop with a branch).
-    for i in 0..k {
-        num += b[i] * first[i];
-        den += first[i];
-    }
-    for i in k..b.len() {
-        num += b[i] * rest[i];
-        den += rest[i];
-    }
-    (num, den)
-}
-
-/// y from the mid firing (f̲ + f̄)/2; its denominator is positive when Σ f̄ > 0.
-#[inline]
-fn mid_point(b: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
-    let (mut num, mut den) = (0.0, 0.0);
-    for i in 0..b.len() {
-        let w = 0.5 * (lo[i] + hi[i]);
-        num += b[i] * w;
-        den += w;
-    }
-    num / den
-}
-
-/// Switch point for y_l given a current estimate y: every rule with b_i ≤ y takes f̄.
-///
-/// Counting ties as "upper" guarantees a positive denominator: y is a weighted average with
-/// positive weights only on rules with f̄ > 0, so some such rule has b_i ≤ y.
-#[inline]
-fn left_switch(b: &[f64], y: f64, min_l: usize) -> usize {
-    b.partition_point(|&v| v <= y).max(min_l)
-}
-
-/// Switch point for y_r: every rule with b_i < y takes f̲ (ties take f̄, same argument).
-#[inline]
-fn right_switch(b: &[f64], y: f64, max_r: usize) -> usize {
-    b.partition_point(|&v| v < y).min(max_r)
-}
-
 /// Local check of a switch point with fresh sums: walk towards a better neighbour (smaller y
 /// for y_l, larger for y_r) and return the best switch point seen.
 ///
@@ -406,11 +365,6 @@ fn polish(
         }
     }
     best.0
-}
-
-/// Iteration cap: KM converges in at most M iterations; the cap only guards rounding cycles.
-fn cap(m: usize) -> usize {
-    m + 2
 }
 
 /// Reference end points by exhaustive search over all switch points 0..=M, with fresh sums

@@ -3,7 +3,7 @@
 use sbw_config::{FieldError, finite, positive, require};
 use serde::{Deserialize, Serialize};
 
-use super::TIME_TOL;
+use super::tolerance::TIME_TOL;
 
 /// The band around the final value within which a response counts as settled.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]

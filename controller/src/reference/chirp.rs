@@ -3,7 +3,7 @@
 use sbw_config::{finite, positive};
 use serde::{Deserialize, Serialize};
 
-use super::ReferenceError;
+use super::error::ReferenceError;
 use crate::Reference;
 
 /// offset + amplitude · sin(φ(t)) with the instantaneous frequency sweeping linearly from

@@ -3,7 +3,7 @@
 use sbw_config::{finite, require};
 use serde::{Deserialize, Serialize};
 
-use super::ReferenceError;
+use super::error::ReferenceError;
 use crate::Reference;
 
 /// `start_value` until `start_s`, then slope · (t − start_s) added until `end_s` (if any),

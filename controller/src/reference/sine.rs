@@ -4,7 +4,7 @@
 use sbw_config::finite;
 use serde::{Deserialize, Serialize};
 
-use super::ReferenceError;
+use super::error::ReferenceError;
 use crate::Reference;
 
 /// offset + amplitude · sin(omega · t + phase).

@@ -3,7 +3,7 @@
 use sbw_config::{finite, positive, require};
 use serde::{Deserialize, Serialize};
 
-use super::ReferenceError;
+use super::error::ReferenceError;
 use crate::Reference;
 
 /// How a step schedule moves from one set-point to the next.

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use super::ReferenceError;
+use super::error::ReferenceError;
 use crate::Reference;
 
 /// A CSV file: columns `time, delta_d[, delta_d_dot[, delta_d_ddot]]`.

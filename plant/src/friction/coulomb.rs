@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use sbw_config::{FieldError, non_negative, positive};
 
-use super::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
+use super::model::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
 
 /// Coulomb friction with a smoothed sign: τ = F_c tanh(v / width).
 ///

@@ -4,7 +4,8 @@ use serde::{Deserialize, Serialize};
 
 use sbw_config::{FieldError, positive};
 
-use super::{FrictionModel, FrictionState, FrictionStiffness, bristle_advance, sign0};
+use super::bristle::bristle_advance;
+use super::model::{FrictionModel, FrictionState, FrictionStiffness, sign0};
 
 /// Dahl friction (exponent α = 1): τ = σ0 z, ż = v − σ0 |v| z / F_c.
 ///

@@ -4,9 +4,9 @@ use serde::{Deserialize, Serialize};
 
 use sbw_config::{FieldError, non_negative, positive};
 
-use super::{
-    FrictionModel, FrictionState, FrictionStiffness, bristle_advance, sign0,
-    static_not_below_coulomb,
+use super::bristle::bristle_advance;
+use super::model::{
+    FrictionModel, FrictionState, FrictionStiffness, sign0, static_not_below_coulomb,
 };
 
 /// LuGre dynamic friction, Eq. 6, with σ2 on the *velocity*:

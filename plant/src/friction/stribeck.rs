@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use sbw_config::{FieldError, non_negative, positive};
 
-use super::{
+use super::model::{
     FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES, static_not_below_coulomb,
 };
 

@@ -4,7 +4,7 @@ use serde::{Deserialize, Serialize};
 
 use sbw_config::{FieldError, non_negative};
 
-use super::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
+use super::model::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
 
 /// Viscous friction: τ = σ2 v.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -3,7 +3,7 @@
 //! initial switch point and sums updated over the rules that change side only.
 
 use super::eiasc::{eiasc_left, eiasc_right};
-use super::{cap, left_switch, mid_point, right_switch, split_sums};
+use super::switch_point::{cap, left_switch, mid_point, right_switch, split_sums};
 
 /// EKM's initial switch point round(M / ratio), as a rule count in [1, M − 1] (or 0/M for
 /// degenerate M).

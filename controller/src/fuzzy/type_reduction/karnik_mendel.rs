@@ -3,7 +3,7 @@
 //! among the sorted consequents, repeat until it stays.
 
 use super::eiasc::{eiasc_left, eiasc_right};
-use super::{cap, left_switch, mid_point, right_switch, split_sums};
+use super::switch_point::{cap, left_switch, mid_point, right_switch, split_sums};
 
 pub(super) fn km_left(b: &[f64], lo: &[f64], hi: &[f64], min_l: usize) -> usize {
     let mut k = left_switch(b, mid_point(b, lo, hi), min_l);
