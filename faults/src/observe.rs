@@ -204,9 +204,10 @@ impl Recording {
             .is_some_and(|v| v.iter().any(|s| s.status.state == state))
     }
 
-    /// Commands in mode Run and telemetry that answer a sample the recorder did not accept
-    /// (an E2E-rejected frame that reached the control law would show up here).
-    pub fn answers_to_rejected(&self) -> u64 {
+    /// Commands in mode Run and telemetry that answer a sensor sample the recording does not
+    /// hold (an E2E-rejected frame that reached the control law shows up here, and so does a
+    /// sample lost on the way to the recorder alone).
+    pub fn answers_to_unrecorded(&self) -> u64 {
         let run = self
             .commands
             .iter()

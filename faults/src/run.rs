@@ -69,6 +69,7 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     let recording = collect::recording(ctx, &prepared, failures);
     if let Some(r) = &recording {
         collect::from_recording(ctx, &prepared, r, obs);
+        obs.answers_to_rejected = judge::answers_to_rejected(obs, &reports, r);
     }
     judge::judge(
         ctx,

@@ -51,12 +51,32 @@ pub(super) fn metrics(stdout: &str, baseline_mae: Option<f64>, obs: &mut Observe
             .get("overall")
             .and_then(|o| o.get("mae"))
             .and_then(serde_json::Value::as_f64);
+        obs.recorder_reported = recorder_reported(&v);
     }
     if let (Some(mae), Some(b)) = (obs.mae, baseline_mae) {
         if b > 0.0 {
             obs.mae_ratio = Some(mae / b);
         }
     }
+}
+
+/// Per topic signal, the frames the recorder reported lost or refused.
+fn recorder_reported(v: &serde_json::Value) -> BTreeMap<String, u64> {
+    let Some(topics) = v
+        .get("recording")
+        .and_then(|r| r.get("topics"))
+        .and_then(serde_json::Value::as_object)
+    else {
+        return BTreeMap::new();
+    };
+    let count = |t: &serde_json::Value, k: &str| t.get(k).and_then(serde_json::Value::as_u64);
+    topics
+        .iter()
+        .map(|(name, t)| {
+            let n = count(t, "lost").unwrap_or(0) + count(t, "rejected").unwrap_or(0);
+            (name.clone(), n)
+        })
+        .collect()
 }
 
 /// The fault report of every node with a plan (a killed node may have none).
@@ -149,7 +169,7 @@ pub(super) fn from_recording(
             );
         }
     }
-    obs.answers_to_rejected = r.answers_to_rejected();
+    obs.answers_to_unrecorded = r.answers_to_unrecorded();
     let known: BTreeSet<u32> = (1..=names.len() as u32).chain([LAUNCHER_NODE_ID]).collect();
     obs.foreign_sources = r.sources.difference(&known).copied().collect();
     let rig_node = &prepared.rig_node;

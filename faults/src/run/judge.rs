@@ -23,6 +23,27 @@ fn explained_losses(reports: &BTreeMap<String, FaultReport>, signal: &str) -> u6
     t.dropped + t.stalled + t.partitioned + t.damaged() + t.reordered + t.hold_overflow + t.delayed
 }
 
+/// Frames of `signal` missing from the recording that the recorder accounted for: the larger
+/// of what the fault layers explain and what the recorder reported lost or refused (a realtime
+/// loop does not wait for the recorder; only a silent loss is a failure).
+fn accounted_losses(obs: &Observed, reports: &BTreeMap<String, FaultReport>, signal: &str) -> u64 {
+    let reported = obs.recorder_reported.get(signal).copied().unwrap_or(0);
+    explained_losses(reports, signal).max(reported)
+}
+
+/// Answers to sensor samples the E2E check rejected: the answers to unrecorded samples less
+/// the samples that only the recorder missed (gaps beyond what the fault layers explain; the
+/// controller may well have received those).
+pub(super) fn answers_to_rejected(
+    obs: &Observed,
+    reports: &BTreeMap<String, FaultReport>,
+    rec: &Recording,
+) -> u64 {
+    let missing = rec.topics.get("sensor").map_or(0, |c| c.missing);
+    let recorder_only = missing.saturating_sub(explained_losses(reports, "sensor"));
+    obs.answers_to_unrecorded.saturating_sub(recorder_only)
+}
+
 /// Frames a fault layer did something to.
 fn injected_total(c: &FaultCounts) -> u64 {
     c.dropped
@@ -214,10 +235,10 @@ fn judge_recorder(
 ) {
     let finished = obs.exit_code == Some(0);
     for (signal, c) in &rec.topics {
-        let allowed = explained_losses(reports, signal);
+        let allowed = accounted_losses(obs, reports, signal);
         if c.missing > allowed {
             failures.push(format!(
-                "recorder: {signal}: {} sequence numbers missing, the fault layers explain {allowed}",
+                "recorder: {signal}: {} sequence numbers missing, the fault layers and the recorder's report account for {allowed}",
                 c.missing
             ));
         }
@@ -230,11 +251,11 @@ fn judge_recorder(
     }
     if let (Some(steps), true) = (obs.steps, finished) {
         let c = rec.topics.get("sensor").cloned().unwrap_or_default();
-        let allowed = explained_losses(reports, "sensor");
+        let allowed = accounted_losses(obs, reports, "sensor");
         let expected = steps + u64::from(rig_is_plant);
         if c.recorded + allowed < expected {
             failures.push(format!(
-                "recorder: sensor: {} of {expected} samples recorded, the fault layers explain {allowed} losses",
+                "recorder: sensor: {} of {expected} samples recorded, the fault layers and the recorder's report account for {allowed} losses",
                 c.recorded
             ));
         }

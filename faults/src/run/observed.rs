@@ -57,7 +57,18 @@ pub struct Observed {
     pub recorder: BTreeMap<String, Continuity>,
     /// Per node, from its last recorded status.
     pub nodes: BTreeMap<String, NodeSummary>,
-    /// Commands (mode Run) and telemetry answering a sample the E2E check had rejected.
+    /// What the recorder itself reported per topic signal (`recording` of `sbw run --json`):
+    /// frames lost on the bus before it (sequence gaps) plus frames its E2E check refused. A
+    /// realtime loop never waits for the recorder, so under load it may lose frames; the judge
+    /// accepts every loss the recorder reported and fails on silent ones.
+    pub recorder_reported: BTreeMap<String, u64>,
+    /// Commands (mode Run) and telemetry answering a sensor sample that is not in the
+    /// recording (rejected by the E2E check, or lost on the way to the recorder).
+    pub answers_to_unrecorded: u64,
+    /// Of those, the ones that answer a sample the E2E check rejected (a damaged frame that
+    /// reached the control law): `answers_to_unrecorded` less the sensor samples lost on the
+    /// way to the recorder alone (gaps the fault layers do not explain). A lower bound, exact
+    /// when the recorder lost nothing.
     pub answers_to_rejected: u64,
     /// Sources in the recording that are no node of the graph.
     pub foreign_sources: Vec<u32>,
