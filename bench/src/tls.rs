@@ -223,10 +223,17 @@ fn lockstep_over(
     let mut children = Children::default();
     children.start(&exe, "plant", Role::Plant, &plant_path)?;
     children.start(&exe, "controller", Role::Controller, &ctrl_path)?;
-    // The plant's Control::Stop at the end ends the controller; both are bounded.
+    // The plant ends at the scenario's end; the controller then gets SIGTERM (the access
+    // control admits `control` from the operator only, so the plant's Stop does not reach it
+    // over TLS). Both are bounded.
     let deadline = Instant::now() + Duration::from_secs(600);
+    let mut terminated = false;
     while !children.all_exited() {
         children.poll();
+        if !terminated && children.procs[0].status.is_some() {
+            children.terminate_all();
+            terminated = true;
+        }
         if stop.is_set() {
             children.shut_down(Duration::from_secs(2));
             bail!("{ep}: interrupted");

@@ -148,6 +148,11 @@ impl Children {
         }
     }
 
+    /// SIGTERM to every child still running: each stops as on `systemctl stop`.
+    pub fn terminate_all(&self) {
+        self.signal_all(Signal::TERM);
+    }
+
     /// Waits until every child exited or `timeout` passed; true if all exited.
     pub fn wait_all(&mut self, timeout: Duration) -> bool {
         let deadline = Instant::now() + timeout;

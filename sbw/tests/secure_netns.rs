@@ -43,151 +43,18 @@ mod support;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use sbw_bus::{Bus, BusConfig, TransportKind, ZenohMode, ZenohTransport, recv_with};
-use sbw_launch::netns::{End, VethLink};
+use sbw_bus::{Bus, BusConfig, ZenohTransport, recv_with};
 use sbw_schemas::{ActuatorCommand, HEADER_LEN, Header, Signal, Topic};
-use sbw_secure::{Bundle, CertOptions, generate, render, templates};
+use sbw_secure::{Bundle, render, templates};
 use support::*;
 
-// ---------------------------------------------------------------------------------------------
-// Namespaces
-
-/// Two namespaces and a veth pair (A = 10.232.S.1, B = 10.232.S.2); deleted on drop.
-struct Netns {
-    a: String,
-    b: String,
-    addr_a: String,
-    _link: VethLink,
-}
-
-impl Netns {
-    fn create() -> Result<Netns, String> {
-        use std::sync::atomic::{AtomicU32, Ordering};
-        static N: AtomicU32 = AtomicU32::new(0);
-        let n = N.fetch_add(1, Ordering::Relaxed);
-        let tag = format!("{}{n}", std::process::id() % 100_000);
-        let subnet = (std::process::id().wrapping_mul(7).wrapping_add(n * 31)) % 250 + 1;
-        let end = |side: &str, host: u8| End {
-            netns: Some(format!("sbwS{}{tag}", side.to_uppercase())),
-            dev: format!("vs{side}{tag}"),
-            addr: format!("10.232.{subnet}.{host}"),
-        };
-        // On failure the link guard removes what was made.
-        let link = VethLink::create(end("a", 1), end("b", 2)).map_err(|e| format!("{e:#}"))?;
-        Ok(Netns {
-            a: link.a.netns.clone().unwrap_or_default(),
-            b: link.b.netns.clone().unwrap_or_default(),
-            addr_a: link.a.addr.clone(),
-            _link: link,
-        })
-    }
-
-    /// `ip netns exec NS program args...`
-    fn command(&self, which: &str, program: &Path) -> Command {
-        let mut c = Command::new("ip");
-        c.args(["netns", "exec", which]).arg(program);
-        c.stdin(Stdio::null());
-        c
-    }
-}
-
-/// The namespaces, or None (and a SKIPPED message) where they cannot be made.
-fn namespaces_or_skip(test: &str) -> Option<Netns> {
-    match Netns::create() {
-        Ok(ns) => Some(ns),
-        Err(e) => {
-            eprintln!(
-                "SKIPPED {test}: network namespaces unavailable here ({e}; needs root and iproute2)"
-            );
-            None
-        }
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// Certificates and configs
-
-const PORT: u16 = 7447;
-
-/// A bundle for `rig` in `dir/name`, the bridge's and the router's certificates valid for
-/// `bridge_addr` (both run in netns A).
-fn bundle(dir: &Path, name: &str, rig: &str, bridge_addr: &str) -> Bundle {
-    let d = dir.join(name);
-    let mut o = CertOptions::new(rig, &d);
-    o.days = 2;
-    o.sans = vec![
-        (Some("bridge".into()), bridge_addr.into()),
-        (Some("router".into()), bridge_addr.into()),
-    ];
-    generate(&d, &o).expect("sbw certs")
-}
-
-/// A bus TOML section for Zenoh with a config file and endpoints.
-fn zenoh_bus(config_file: Option<&Path>, connect: &[String], listen: &[String]) -> BusConfig {
-    let mut b = BusConfig {
-        transport: TransportKind::Zenoh,
-        queue_depth: 4096,
-        ..BusConfig::default()
-    };
-    b.zenoh.config_file = config_file.map(Path::to_owned);
-    b.zenoh.connect = connect.to_vec();
-    b.zenoh.listen = listen.to_vec();
-    b
-}
-
-fn write_text(path: &Path, text: &str) -> PathBuf {
-    std::fs::write(path, text).unwrap_or_else(|e| panic!("writing {}: {e}", path.display()));
-    path.to_owned()
-}
-
-/// `text` without the lines that contain any of `needles`.
-fn without_lines(text: &str, needles: &[&str]) -> String {
-    text.lines()
-        .filter(|l| !needles.iter().any(|n| l.contains(n)))
-        .collect::<Vec<_>>()
-        .join("\n")
-}
-
-// ---------------------------------------------------------------------------------------------
-// Helper processes (this binary re-executed in a namespace)
-
-const ROLE: &str = "SBW_SECURE_ROLE";
-const BUS: &str = "SBW_SECURE_BUS";
-const RIG: &str = "SBW_SECURE_RIG";
-const OUT: &str = "SBW_SECURE_OUT";
-const SOURCE: &str = "SBW_SECURE_SOURCE";
-const STOP: &str = "SBW_SECURE_STOP";
-const ADDR: &str = "SBW_SECURE_ADDR";
-
-fn helper_command(
-    ns: &Netns,
-    which: &str,
-    role: &str,
-    bus: &Path,
-    rig: &str,
-    out: &Path,
-) -> Command {
-    let exe = std::env::current_exe().expect("test executable");
-    let mut c = ns.command(which, &exe);
-    c.args([
-        "--exact",
-        "helper",
-        "--ignored",
-        "--nocapture",
-        "--test-threads=1",
-    ]);
-    c.env(ROLE, role)
-        .env(BUS, bus)
-        .env(RIG, rig)
-        .env(OUT, out)
-        .env("RUST_LOG", "warn");
-    c.stdout(Stdio::null());
-    c
-}
+#[path = "support/secure.rs"]
+mod secure;
+use secure::*;
 
 /// Not a test of its own: the listener and publisher processes of the tests below.
 #[test]
@@ -195,14 +62,8 @@ fn helper_command(
 fn helper() {
     let role = std::env::var(ROLE).expect("SBW_SECURE_ROLE: run only by the secure_netns tests");
     let env = |k: &str| std::env::var(k).unwrap_or_else(|_| panic!("{k} not set"));
-    // A TCP port probe inside a namespace: exits 0 once ADDR accepts a connection (60 s).
     if role == "probe" {
-        let addr: std::net::SocketAddr = env(ADDR).parse().unwrap();
-        let end = Instant::now() + Duration::from_secs(60);
-        while std::net::TcpStream::connect_timeout(&addr, Duration::from_millis(200)).is_err() {
-            assert!(Instant::now() < end, "{addr} not reachable within 60 s");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        probe_role();
         return;
     }
     let bus_cfg = BusConfig::from_toml(&std::fs::read_to_string(env(BUS)).unwrap()).unwrap();
@@ -578,13 +439,6 @@ fn give_up_after_3_s(text: &str) -> String {
     text.replace("timeout_ms: -1", "timeout_ms: 3000")
 }
 
-/// A client of the router at `ep` with `file`.
-fn client_bus(file: &Path, ep: &str) -> BusConfig {
-    let mut b = zenoh_bus(Some(file), &[ep.to_owned()], &[]);
-    b.zenoh.mode = ZenohMode::Client;
-    b
-}
-
 #[test]
 fn router_topology_carries_the_authorised_identities_only() {
     let Some(ns) = namespaces_or_skip("router_topology_carries_the_authorised_identities_only")
@@ -675,22 +529,6 @@ fn router_topology_carries_the_authorised_identities_only() {
 
 // ---------------------------------------------------------------------------------------------
 // The closed loop
-
-/// Waits (60 s) until `addr` accepts TCP connections, seen from namespace `which`.
-fn probe(ns: &Netns, which: &str, addr: &str, dir: &Path) {
-    let exe = std::env::current_exe().expect("test executable");
-    let mut c = ns.command(which, &exe);
-    c.args(["--exact", "helper", "--ignored", "--test-threads=1"]);
-    c.env(ROLE, "probe").env(ADDR, addr).current_dir(dir);
-    c.stdout(Stdio::null());
-    let st = Guard::spawn(c, "port probe")
-        .wait(Duration::from_secs(90))
-        .status;
-    assert!(
-        st.success(),
-        "{addr} (netns {which}) never accepted a connection"
-    );
-}
 
 fn node_config(
     name: &str,
@@ -949,6 +787,9 @@ fn simulated_plant_over_mutual_tls_equals_sbw_sim() {
 
     let out = plant.wait(Duration::from_secs(600));
     assert!(out.status.success(), "plant failed: {:?}", out.status);
+    // The plant's Stop does not pass the access control (only the operator may put
+    // `control`): the controller is stopped as `systemctl stop` would.
+    controller.signal("TERM");
     let out = controller.wait(Duration::from_secs(60));
     assert!(out.status.success(), "controller failed: {:?}", out.status);
 
