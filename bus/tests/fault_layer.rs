@@ -484,6 +484,55 @@ fn stall_window_passes_nothing() {
 }
 
 #[test]
+fn fail_window_makes_every_port_return_disconnected() {
+    let r = rig("[[topic]]\nmatch = \"*\"\nfault = [{ kind = \"fail\", start_ms = 10 }]");
+    let sub_rule = "[[topic]]\nmatch = \"*\"\napply = \"subscriber\"\nfault = [{ kind = \"fail\", start_ms = 10 }]";
+    let (mut p, mut s) = r.ports();
+    let meta = |k: u32| FrameMeta {
+        source: 7,
+        sequence: k,
+        ..FrameMeta::default()
+    };
+    for k in 0..10 {
+        p.publish_with_meta(&SensorSample::default(), &meta(k))
+            .unwrap();
+        r.clock.advance_ms(1);
+    }
+    assert_eq!(
+        drain(&mut s).len(),
+        10,
+        "before the window everything passes"
+    );
+    let err = p
+        .publish_with_meta(&SensorSample::default(), &meta(10))
+        .unwrap_err();
+    assert!(
+        matches!(err, sbw_bus::BusError::Disconnected { .. }),
+        "{err}"
+    );
+    assert_eq!(
+        r.handle.counts_for(&sensor(), ApplySide::Publisher).failed,
+        1
+    );
+    // Subscriber side: the receive fails, also with nothing queued.
+    r.handle
+        .set_plan(FaultPlan::from_toml(sub_rule).unwrap())
+        .unwrap();
+    let err = s.try_recv_checked().unwrap_err();
+    assert!(
+        matches!(err, sbw_bus::BusError::Disconnected { .. }),
+        "{err}"
+    );
+    // The plan's text names the kind in its errors.
+    let e = FaultPlan::from_toml(
+        "[[topic]]\nmatch = \"*\"\nfault = [{ kind = \"fail\", start_ms = 5, end_ms = 1 }]",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("end_ms"), "{e}");
+}
+
+#[test]
 fn partition_blocks_every_listed_topic() {
     let r =
         rig("[[partition]]\ntopics = [\"sensor\", \"sbw/f/command\"]\nstart_ms = 10\nend_ms = 20");

@@ -6,6 +6,9 @@
 mod run_support;
 
 use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use sbw_schemas::{Control, ControlCommand, NodeState, NodeStatus};
 
 pub use run_support::*;
 
@@ -126,4 +129,61 @@ fn written_configs_load() {
     assert_eq!(cfg.rig, "r");
     let m = manifest(dir.path(), "r", &s, &e, &b);
     sbw_launch::Manifest::load(&m).unwrap();
+}
+
+/// Polls `f` on the emulator's snapshot until it is true (generous deadline).
+pub fn until(
+    emu: &sbw_bridge::emulator::EmulatorHandle,
+    what: &str,
+    f: impl Fn(&sbw_bridge::emulator::EmulatorSnapshot) -> bool,
+) -> sbw_bridge::emulator::EmulatorSnapshot {
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        let s = emu.snapshot();
+        if f(&s) {
+            return s;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "timed out waiting for {what}: {s:?}"
+        );
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+/// The launcher's part: both nodes Ready, then Start until the bridge runs.
+pub fn start_loop(
+    st_bridge: &mut sbw_bus::Subscriber<NodeStatus>,
+    st_ctrl: &mut sbw_bus::Subscriber<NodeStatus>,
+    control: &mut sbw_bus::Publisher<Control>,
+) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    let (mut b_ready, mut c_ready, mut running) = (false, false, false);
+    let mut last_start = Instant::now() - Duration::from_secs(1);
+    while !running {
+        assert!(
+            Instant::now() < deadline,
+            "not running: bridge ready {b_ready}, controller ready {c_ready}"
+        );
+        while let Some(s) = st_bridge.try_recv().unwrap() {
+            b_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
+            running |= s.message.state == NodeState::Running;
+        }
+        while let Some(s) = st_ctrl.try_recv().unwrap() {
+            c_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
+        }
+        if b_ready && c_ready && last_start.elapsed() >= Duration::from_millis(100) {
+            control
+                .publish(
+                    &Control {
+                        command: ControlCommand::Start,
+                        target: None,
+                    },
+                    0,
+                )
+                .unwrap();
+            last_start = Instant::now();
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
 }

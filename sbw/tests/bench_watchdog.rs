@@ -12,7 +12,7 @@
 #[path = "bench_support.rs"]
 mod support;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use rustix::process::{Pid, Signal, kill_process};
 use sbw_bus::{Bus, BusConfig, TransportKind};
@@ -29,26 +29,6 @@ const SLACK_S: f64 = 0.080;
 fn signal(pid: u32, sig: Signal) {
     if let Some(p) = Pid::from_raw(pid as i32) {
         let _ = kill_process(p, sig);
-    }
-}
-
-/// Polls `f` on the emulator's snapshot until it is true (generous deadline).
-fn until(
-    emu: &sbw_bridge::emulator::EmulatorHandle,
-    what: &str,
-    f: impl Fn(&sbw_bridge::emulator::EmulatorSnapshot) -> bool,
-) -> sbw_bridge::emulator::EmulatorSnapshot {
-    let deadline = Instant::now() + Duration::from_secs(60);
-    loop {
-        let s = emu.snapshot();
-        if f(&s) {
-            return s;
-        }
-        assert!(
-            Instant::now() < deadline,
-            "timed out waiting for {what}: {s:?}"
-        );
-        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
@@ -169,43 +149,6 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     );
     drop(ctrl_proc);
     emu.stop();
-}
-
-/// The launcher's part: both nodes Ready, then Start until the bridge runs.
-fn start_loop(
-    st_bridge: &mut sbw_bus::Subscriber<NodeStatus>,
-    st_ctrl: &mut sbw_bus::Subscriber<NodeStatus>,
-    control: &mut sbw_bus::Publisher<Control>,
-) {
-    let deadline = Instant::now() + Duration::from_secs(120);
-    let (mut b_ready, mut c_ready, mut running) = (false, false, false);
-    let mut last_start = Instant::now() - Duration::from_secs(1);
-    while !running {
-        assert!(
-            Instant::now() < deadline,
-            "not running: bridge ready {b_ready}, controller ready {c_ready}"
-        );
-        while let Some(s) = st_bridge.try_recv().unwrap() {
-            b_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
-            running |= s.message.state == NodeState::Running;
-        }
-        while let Some(s) = st_ctrl.try_recv().unwrap() {
-            c_ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
-        }
-        if b_ready && c_ready && last_start.elapsed() >= Duration::from_millis(100) {
-            control
-                .publish(
-                    &Control {
-                        command: ControlCommand::Start,
-                        target: None,
-                    },
-                    0,
-                )
-                .unwrap();
-            last_start = Instant::now();
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 /// SIGSTOP of the controller for 100 ms (beyond the zero stage, short of the disable stage):

@@ -111,6 +111,8 @@ pub(super) struct Fault {
 pub(super) enum Block {
     Stall,
     Partition,
+    /// The port fails (`fail`): an error, not a silent loss.
+    Fail,
 }
 
 /// What the current plan says for one topic and side.
@@ -126,8 +128,15 @@ impl Compiled {
     pub(super) fn block_at(&self, t: u64) -> Option<Block> {
         self.blocks
             .iter()
-            .find(|(w, _)| w.contains(t))
+            .find(|(w, b)| *b != Block::Fail && w.contains(t))
             .map(|(_, b)| *b)
+    }
+
+    /// Whether a `fail` window is in force at schedule time `t`.
+    pub(super) fn fails_at(&self, t: u64) -> bool {
+        self.blocks
+            .iter()
+            .any(|(w, b)| *b == Block::Fail && w.contains(t))
     }
 }
 
@@ -221,6 +230,10 @@ pub(super) fn compile(plan: &FaultPlan, topic: &Topic, side: ApplySide) -> Optio
                 FaultSpec::Truncate { probability, .. } => Kind::Truncate { p: probability },
                 FaultSpec::Stall { .. } => {
                     blocks.push((window, Block::Stall));
+                    continue;
+                }
+                FaultSpec::Fail { .. } => {
+                    blocks.push((window, Block::Fail));
                     continue;
                 }
                 FaultSpec::Stuck { value, .. } => Kind::Stuck { value },

@@ -34,6 +34,9 @@ pub struct FaultCounts {
     pub value_faulted: u64,
     /// Dropped because the hold ring was full.
     pub hold_overflow: u64,
+    /// Publishes and receives refused by a `fail` window (each returned an error).
+    #[serde(default)]
+    pub failed: u64,
 }
 
 impl FaultCounts {
@@ -53,6 +56,7 @@ impl FaultCounts {
             (&mut self.partitioned, o.partitioned),
             (&mut self.value_faulted, o.value_faulted),
             (&mut self.hold_overflow, o.hold_overflow),
+            (&mut self.failed, o.failed),
         ];
         for (a, b) in pairs {
             *a = a.saturating_add(b);
@@ -93,6 +97,7 @@ pub(crate) struct Counters {
     pub partitioned: AtomicU64,
     pub value_faulted: AtomicU64,
     pub hold_overflow: AtomicU64,
+    pub failed: AtomicU64,
 }
 
 pub(crate) fn bump(c: &AtomicU64) {
@@ -116,6 +121,7 @@ impl Counters {
             partitioned: l(&self.partitioned),
             value_faulted: l(&self.value_faulted),
             hold_overflow: l(&self.hold_overflow),
+            failed: l(&self.failed),
         }
     }
 
@@ -134,6 +140,7 @@ impl Counters {
             &self.partitioned,
             &self.value_faulted,
             &self.hold_overflow,
+            &self.failed,
         ] {
             c.store(0, Ordering::Relaxed);
         }

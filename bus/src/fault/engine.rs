@@ -72,6 +72,24 @@ impl Engine {
         (enabled && self.compiled.is_some()) || !self.ring.is_empty()
     }
 
+    /// Whether a `fail` window is in force now (counted): the port must return an error.
+    pub fn failing(&self, now: u64, origin_ns: u64, enabled: bool) -> bool {
+        let t = self.schedule_time(now, origin_ns);
+        let fails = enabled && self.compiled.as_ref().is_some_and(|c| c.fails_at(t));
+        if fails {
+            bump(&self.counters.failed);
+        }
+        fails
+    }
+
+    /// The error a port returns in a `fail` window.
+    pub fn disconnected(&self) -> crate::BusError {
+        crate::BusError::Disconnected {
+            backend: "fault layer (fail)",
+            topic: self.topic.as_str().to_owned(),
+        }
+    }
+
     /// Time within the schedule.
     fn schedule_time(&self, now: u64, origin_ns: u64) -> u64 {
         match self.origin {
@@ -101,6 +119,7 @@ impl Engine {
             bump(match b {
                 Block::Stall => &self.counters.stalled,
                 Block::Partition => &self.counters.partitioned,
+                Block::Fail => &self.counters.failed,
             });
             return;
         }

@@ -311,6 +311,9 @@ impl RawPublisher for FaultPublisher {
             return Ok(());
         }
         let (now, origin, enabled) = self.shared.refresh(&mut self.engine);
+        if self.engine.failing(now, origin, enabled) {
+            return Err(self.engine.disconnected());
+        }
         self.engine
             .process(now, origin, enabled, frame, frame.len());
         // Release everything due; the first backend error is returned after the ring is
@@ -363,6 +366,9 @@ impl FaultSubscriber {
     fn pump(&mut self, buf: &mut [u8]) -> Result<Option<usize>, BusError> {
         loop {
             let (now, origin, enabled) = self.shared.refresh(&mut self.engine);
+            if self.engine.failing(now, origin, enabled) {
+                return Err(self.engine.disconnected());
+            }
             if let Some(n) = self.take_due(now, buf) {
                 return Ok(Some(n));
             }

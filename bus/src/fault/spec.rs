@@ -136,6 +136,16 @@ pub enum FaultSpec {
         /// Window end [ms] (required: a stall must end).
         end_ms: f64,
     },
+    /// The bus is gone: in the window every publish and every receive of the port fails with
+    /// [`crate::BusError::Disconnected`] (a transport that died under the node), nothing passes.
+    Fail {
+        /// Window start [ms].
+        #[serde(default)]
+        start_ms: f64,
+        /// Window end [ms]; default: the bus never comes back.
+        #[serde(default)]
+        end_ms: Option<f64>,
+    },
     /// Sensor value fault: the steering angle is frozen (at `value`, or at the last angle seen
     /// before the window), CRC recomputed.
     Stuck {
@@ -210,7 +220,8 @@ impl FaultSpec {
             }
             | Spike {
                 start_ms, end_ms, ..
-            } => (start_ms, end_ms),
+            }
+            | Fail { start_ms, end_ms } => (start_ms, end_ms),
             Stall { start_ms, end_ms } => (start_ms, Some(end_ms)),
         }
     }
@@ -227,6 +238,7 @@ impl FaultSpec {
             Corrupt { .. } => "corrupt",
             Truncate { .. } => "truncate",
             Stall { .. } => "stall",
+            Fail { .. } => "fail",
             Stuck { .. } => "stuck",
             Bias { .. } => "bias",
             Spike { .. } => "spike",
@@ -317,7 +329,7 @@ impl FaultSpec {
                 }
                 Ok(())
             }
-            Stall { .. } => Ok(()),
+            Stall { .. } | Fail { .. } => Ok(()),
             Stuck { value, .. } => value.map_or(Ok(()), |v| finite("value", v)),
             Bias { offset, .. } => finite("offset", offset),
             Spike {
