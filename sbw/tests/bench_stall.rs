@@ -10,6 +10,7 @@
 #[path = "bench_support.rs"]
 mod support;
 
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use rustix::process::{Pid, Signal as Sig, kill_process};
@@ -46,48 +47,7 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
     let emu = sbw_nodes::emulator::start(&emu_cfg, None).expect("emulator");
     let port = emu.tcp_addr().unwrap().port();
     let ep = format!("tcp/127.0.0.1:{}", free_ports(1));
-    let small = d.join("small-buffers.json5");
-    std::fs::write(
-        &small,
-        "{ transport: { link: { tcp: { so_sndbuf: 4096, so_rcvbuf: 4096 } } } }\n",
-    )
-    .unwrap();
-    let bridge = bridge_config(d, &Link::Tcp(port), &rig, "");
-    let text = std::fs::read_to_string(&bridge).unwrap();
-    let zenoh = text.replace(
-        "[bus]\ntransport = \"iceoryx2\"\n",
-        &zenoh_bus(&ep, true, &small),
-    );
-    assert_ne!(text, zenoh, "bench-emulated.toml's [bus] changed");
-    std::fs::write(&bridge, zenoh).unwrap();
-    let node = |name: &str, id: u32, extra: &str| {
-        let p = d.join(format!("{name}.toml"));
-        std::fs::write(
-            &p,
-            format!(
-                "name = {name:?}\nrig = {rig:?}\nnode_id = {id}\nscenario = {:?}\nheartbeat_ms = 100\n{}{extra}",
-                scenario.display().to_string(),
-                zenoh_bus(&ep, false, &small)
-            ),
-        )
-        .unwrap();
-        p
-    };
-    let controller = node(
-        "controller",
-        2,
-        "[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
-    );
-    let report = d.join("recording-report.json");
-    let recorder = node(
-        "recorder",
-        3,
-        &format!(
-            "[recorder]\noutput = {:?}\nreport = {:?}\nnodes = [\"bridge\", \"controller\", \"recorder\"]\n",
-            d.join("rec.mcap").display().to_string(),
-            report.display().to_string()
-        ),
-    );
+    let (bridge, controller, recorder, report) = configs(d, &rig, &scenario, port, &ep);
     let mut bc = BusConfig {
         transport: TransportKind::Zenoh,
         queue_depth: 4096,
@@ -121,17 +81,7 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
         s.wall_s > t_run + 1.0 && s.last_torque_command_s.is_some_and(|t| t > t_run + 0.9)
     });
 
-    // The recorder stops reading for 1 s; the drive is watched meanwhile.
-    signal(rec_proc.pid(), Sig::STOP);
-    let end = Instant::now() + Duration::from_secs(1);
-    let mut max_gap: f64 = 0.0;
-    while Instant::now() < end {
-        let s = emu.snapshot();
-        let last = s.last_torque_command_s.unwrap_or(0.0);
-        max_gap = max_gap.max(s.wall_s - last);
-        std::thread::sleep(Duration::from_millis(2));
-    }
-    signal(rec_proc.pid(), Sig::CONT);
+    let max_gap = stop_for_a_second(&emu, rec_proc.pid());
     let after = until(&emu, "torque flowing after the stall", |s| {
         s.last_torque_command_s.is_some_and(|t| t > s.wall_s - 0.05)
     });
@@ -172,4 +122,74 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
         "the stopped recorder lost nothing: the test did not stall a link ({summary})"
     );
     emu.stop();
+}
+
+/// SIGSTOP of `pid` for 1 s while the drive is watched; SIGCONT. The longest time the drive
+/// went without a torque write meanwhile (s).
+fn stop_for_a_second(emu: &sbw_bridge::emulator::EmulatorHandle, pid: u32) -> f64 {
+    signal(pid, Sig::STOP);
+    let end = Instant::now() + Duration::from_secs(1);
+    let mut max_gap: f64 = 0.0;
+    while Instant::now() < end {
+        let s = emu.snapshot();
+        let last = s.last_torque_command_s.unwrap_or(0.0);
+        max_gap = max_gap.max(s.wall_s - last);
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    signal(pid, Sig::CONT);
+    max_gap
+}
+
+/// The bridge (listening on `ep`), controller and recorder configs in `d`, and the recorder's
+/// report path.
+fn configs(
+    d: &std::path::Path,
+    rig: &str,
+    scenario: &std::path::Path,
+    port: u16,
+    ep: &str,
+) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let small = d.join("small-buffers.json5");
+    std::fs::write(
+        &small,
+        "{ transport: { link: { tcp: { so_sndbuf: 4096, so_rcvbuf: 4096 } } } }\n",
+    )
+    .unwrap();
+    let bridge = bridge_config(d, &Link::Tcp(port), rig, "");
+    let text = std::fs::read_to_string(&bridge).unwrap();
+    let zenoh = text.replace(
+        "[bus]\ntransport = \"iceoryx2\"\n",
+        &zenoh_bus(ep, true, &small),
+    );
+    assert_ne!(text, zenoh, "bench-emulated.toml's [bus] changed");
+    std::fs::write(&bridge, zenoh).unwrap();
+    let node = |name: &str, id: u32, extra: &str| {
+        let p = d.join(format!("{name}.toml"));
+        std::fs::write(
+            &p,
+            format!(
+                "name = {name:?}\nrig = {rig:?}\nnode_id = {id}\nscenario = {:?}\nheartbeat_ms = 100\n{}{extra}",
+                scenario.display().to_string(),
+                zenoh_bus(ep, false, &small)
+            ),
+        )
+        .unwrap();
+        p
+    };
+    let controller = node(
+        "controller",
+        2,
+        "[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
+    );
+    let report = d.join("recording-report.json");
+    let recorder = node(
+        "recorder",
+        3,
+        &format!(
+            "[recorder]\noutput = {:?}\nreport = {:?}\nnodes = [\"bridge\", \"controller\", \"recorder\"]\n",
+            d.join("rec.mcap").display().to_string(),
+            report.display().to_string()
+        ),
+    );
+    (bridge, controller, recorder, report)
 }

@@ -83,8 +83,8 @@ impl Engine {
     }
 
     /// The error a port returns in a `fail` window.
-    pub fn disconnected(&self) -> crate::BusError {
-        crate::BusError::Disconnected {
+    pub fn disconnected(&self) -> crate::error::BusError {
+        crate::error::BusError::Disconnected {
             backend: "fault layer (fail)",
             topic: self.topic.as_str().to_owned(),
         }

@@ -137,7 +137,7 @@ pub enum FaultSpec {
         end_ms: f64,
     },
     /// The bus is gone: in the window every publish and every receive of the port fails with
-    /// [`crate::BusError::Disconnected`] (a transport that died under the node), nothing passes.
+    /// [`crate::error::BusError::Disconnected`] (a transport that died under the node), nothing passes.
     Fail {
         /// Window start [ms].
         #[serde(default)]
