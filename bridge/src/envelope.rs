@@ -494,7 +494,8 @@ mod tests {
                 ..SafetyConfig::default()
             };
             let e = bad.validate("s").unwrap_err().to_string();
-            assert!(e.starts_with(&format!("s.period_s = {period_s}: ")), "{e}");
+            let shown = sbw_config::Number::shown(period_s);
+            assert!(e.starts_with(&format!("s.period_s = {shown}: ")), "{e}");
         }
     }
 

@@ -323,6 +323,32 @@ mod tests {
         }
     }
 
+    /// A deadline less than 1 µs away is a short wait, not an endless one (iceoryx2 turns a
+    /// sub-microsecond timeout into "no timeout"); nothing is ever published here.
+    #[test]
+    fn a_deadline_a_few_hundred_nanoseconds_away_returns() {
+        let c = config(&[], 4);
+        let topic = Topic::new(&rig(), Signal::Sensor).unwrap();
+        let (tx, rx) = std::sync::mpsc::channel();
+        std::thread::spawn(move || {
+            let bus = Bus::new(&c, 1).unwrap();
+            let mut sub = bus.subscriber::<SensorSample>(&topic).unwrap();
+            let _p = bus.publisher::<SensorSample>(&topic).unwrap();
+            for i in 0..2_000u64 {
+                let deadline = Instant::now() + Duration::from_nanos(100 + i % 900);
+                assert!(sub.recv_deadline(deadline).unwrap().is_none());
+            }
+            tx.send(()).unwrap();
+        });
+        match rx.recv_timeout(Duration::from_secs(60)) {
+            Ok(()) => {}
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {
+                panic!("a wait with a sub-microsecond deadline never returned")
+            }
+            Err(e) => panic!("the waiting thread failed: {e}"),
+        }
+    }
+
     #[test]
     fn lossless_same_thread_smoke() {
         let c = config(&["sensor"], 4);

@@ -115,6 +115,22 @@ pub trait Number: Copy + PartialOrd + fmt::Display {
     fn is_finite(self) -> bool {
         true
     }
+
+    /// The value as an error message shows it (as written, where the type allows).
+    fn shown(self) -> String {
+        self.to_string()
+    }
+}
+
+/// `1e20` rather than `100000000000000000000`: very large and very small floats in exponent
+/// form, the way a config file would write them.
+fn shown_f64(v: f64) -> String {
+    let a = v.abs();
+    if a.is_finite() && a != 0.0 && !(1e-6..1e9).contains(&a) {
+        format!("{v:e}")
+    } else {
+        v.to_string()
+    }
 }
 
 impl Number for f64 {
@@ -122,12 +138,18 @@ impl Number for f64 {
     fn is_finite(self) -> bool {
         f64::is_finite(self)
     }
+    fn shown(self) -> String {
+        shown_f64(self)
+    }
 }
 
 impl Number for f32 {
     const ZERO: Self = 0.0;
     fn is_finite(self) -> bool {
         f32::is_finite(self)
+    }
+    fn shown(self) -> String {
+        shown_f64(f64::from(self))
     }
 }
 
@@ -158,35 +180,45 @@ pub fn require(
 
 /// `v` when it is finite (not NaN, not infinite).
 pub fn finite<T: Number>(field: &str, v: T) -> Result<T, FieldError> {
-    require(v.is_finite(), field, v, "must be a finite number")?;
+    require(v.is_finite(), field, v.shown(), "must be a finite number")?;
     Ok(v)
 }
 
 /// `v` when it is finite and > 0.
 pub fn positive<T: Number>(field: &str, v: T) -> Result<T, FieldError> {
     finite(field, v)?;
-    require(v > T::ZERO, field, v, "must be positive")?;
+    require(v > T::ZERO, field, v.shown(), "must be positive")?;
     Ok(v)
 }
 
 /// `v` when it is finite and ≥ 0.
 pub fn non_negative<T: Number>(field: &str, v: T) -> Result<T, FieldError> {
     finite(field, v)?;
-    require(v >= T::ZERO, field, v, "must not be negative")?;
+    require(v >= T::ZERO, field, v.shown(), "must not be negative")?;
     Ok(v)
 }
 
 /// `v` when it is finite and ≥ `min`.
 pub fn at_least<T: Number>(field: &str, v: T, min: T) -> Result<T, FieldError> {
     finite(field, v)?;
-    require(v >= min, field, v, format!("must be at least {min}"))?;
+    require(
+        v >= min,
+        field,
+        v.shown(),
+        format!("must be at least {}", min.shown()),
+    )?;
     Ok(v)
 }
 
 /// `v` when it is finite and ≤ `max`.
 pub fn at_most<T: Number>(field: &str, v: T, max: T) -> Result<T, FieldError> {
     finite(field, v)?;
-    require(v <= max, field, v, format!("must be at most {max}"))?;
+    require(
+        v <= max,
+        field,
+        v.shown(),
+        format!("must be at most {}", max.shown()),
+    )?;
     Ok(v)
 }
 
@@ -197,8 +229,8 @@ pub fn in_range<T: Number>(field: &str, v: T, range: RangeInclusive<T>) -> Resul
     require(
         range.contains(&v),
         field,
-        v,
-        format!("must be in [{lo}, {hi}]"),
+        v.shown(),
+        format!("must be in [{}, {}]", lo.shown(), hi.shown()),
     )?;
     Ok(v)
 }
@@ -210,9 +242,14 @@ pub fn in_range<T: Number>(field: &str, v: T, range: RangeInclusive<T>) -> Resul
 /// `Duration` is reported as an error rather than a panic.
 pub fn seconds(field: &str, v: f64, max_s: f64) -> Result<Duration, FieldError> {
     positive(field, v)?;
-    require(v <= max_s, field, v, format!("must be at most {max_s} s"))?;
+    require(
+        v <= max_s,
+        field,
+        v.shown(),
+        format!("must be at most {} s", max_s.shown()),
+    )?;
     Duration::try_from_secs_f64(v)
-        .map_err(|e| FieldError::new(field, v, format!("is not a duration: {e}")))
+        .map_err(|e| FieldError::new(field, v.shown(), format!("is not a duration: {e}")))
 }
 
 #[cfg(test)]
@@ -281,10 +318,7 @@ mod tests {
         assert_eq!(seconds("period_s", 1e-3, 1.0), Ok(Duration::from_millis(1)));
         assert_eq!(seconds("period_s", 1.0, 1.0), Ok(Duration::from_secs(1)));
         let e = seconds("period_s", 1e20, 1.0).unwrap_err();
-        assert_eq!(
-            e.to_string(),
-            "period_s = 100000000000000000000: must be at most 1 s"
-        );
+        assert_eq!(e.to_string(), "period_s = 1e20: must be at most 1 s");
         assert_eq!(
             seconds("t", 0.0, 1.0).unwrap_err().reason,
             "must be positive"

@@ -18,6 +18,7 @@
 //! [[case]]
 //! name = "kill-controller"
 //! kill = { node = "controller", at_s = 1.5 }     # SIGKILL, seconds after the plant runs
+//! # pause = { node = "recorder", at_s = 1.0, for_s = 1.0 }   # SIGSTOP, SIGCONT for_s later
 //! pass = { exit = "success", restarted = ["controller"] }
 //! ```
 //!
@@ -175,6 +176,19 @@ pub struct Kill {
     pub at_s: f64,
 }
 
+/// SIGSTOP of one node for a while, then SIGCONT: a subscriber (or publisher) that stops
+/// reading without dying.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pause {
+    /// Node name.
+    pub node: String,
+    /// Seconds after the plant reported Running.
+    pub at_s: f64,
+    /// How long it stays stopped (s).
+    pub for_s: f64,
+}
+
 /// Garbage frames published on every topic of the rig by `sbw faults` itself.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -188,6 +202,40 @@ pub struct Garbage {
     /// Seed of the bytes.
     #[serde(default)]
     pub seed: u64,
+}
+
+/// Well-formed frames (valid header, CRC and data id) from a second publisher with a source id
+/// of its own on a control-path topic: a process that masquerades as the rig side (`sensor`)
+/// or as the controller (`command`). Their sequence numbers start far above the real ones, so
+/// a command answering one is told apart from any real answer.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Foreign {
+    /// `sensor` or `command`.
+    pub signal: ForeignSignal,
+    /// Seconds after the plant reported Running.
+    #[serde(default = "one")]
+    pub at_s: f64,
+    /// Frames sent (one every 200 µs).
+    #[serde(default = "hundred")]
+    pub frames: u32,
+    /// Their source id (no node of the graph).
+    #[serde(default = "foreign_source")]
+    pub source: u32,
+}
+
+fn foreign_source() -> u32 {
+    77
+}
+
+/// The topics a [`Foreign`] publisher may masquerade on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ForeignSignal {
+    /// Sensor samples (as if from the rig side).
+    Sensor,
+    /// Actuator commands (as if from the controller).
+    Command,
 }
 
 /// A network partition between Linux network namespaces (Zenoh only): `nodes` run in a
@@ -244,6 +292,12 @@ pub struct Case {
     /// Kill a node during the run.
     #[serde(default)]
     pub kill: Option<Kill>,
+    /// A second publisher on `sensor` or `command` during the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub foreign: Option<Foreign>,
+    /// Stop a node (SIGSTOP) for a while during the run.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pause: Option<Pause>,
     /// Publish garbage on every topic during the run.
     #[serde(default)]
     pub garbage: Option<Garbage>,
@@ -423,11 +477,13 @@ impl Matrix {
         if c.baseline
             && (!c.faults.is_empty()
                 || c.kill.is_some()
+                || c.pause.is_some()
+                || c.foreign.is_some()
                 || c.garbage.is_some()
                 || c.link_partition.is_some())
         {
             bail!(
-                "{}: a baseline case has no faults, kill, garbage or link partition",
+                "{}: a baseline case has no faults, kill, pause, foreign publisher, garbage or link partition",
                 f("baseline")
             );
         }
@@ -435,6 +491,22 @@ impl Matrix {
             at_time(&f("kill.at_s"), k.at_s)?;
             sbw_schemas::validate_name("node", &k.node)
                 .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("kill.node"), k.node))?;
+        }
+        if let Some(p) = &c.pause {
+            at_time(&f("pause.at_s"), p.at_s)?;
+            finite_pos(&f("pause.for_s"), p.for_s)?;
+            sbw_schemas::validate_name("node", &p.node)
+                .map_err(|e| anyhow::anyhow!("{} = {:?}: {e}", f("pause.node"), p.node))?;
+        }
+        if let Some(x) = &c.foreign {
+            at_time(&f("foreign.at_s"), x.at_s)?;
+            if x.frames == 0 || x.frames > 100_000 {
+                bail!(
+                    "{} = {}: must be in 1..=100000",
+                    f("foreign.frames"),
+                    x.frames
+                );
+            }
         }
         if let Some(g) = &c.garbage {
             at_time(&f("garbage.at_s"), g.at_s)?;
@@ -490,6 +562,31 @@ mod tests {
     use super::*;
 
     const MIN: &str = "[[case]]\nname = \"base\"\nbaseline = true\n";
+
+    #[test]
+    fn absurd_times_are_refused_with_their_field() {
+        for (text, field) in [
+            (
+                format!("[defaults]\ntimeout_s = 1e20\n{MIN}"),
+                "defaults.timeout_s",
+            ),
+            (
+                format!(
+                    "{MIN}[[case]]\nname = \"p\"\npause = {{ node = \"recorder\", at_s = 1, for_s = 1e20 }}\n"
+                ),
+                "case[1] (p).pause.for_s",
+            ),
+            (
+                format!(
+                    "{MIN}[[case]]\nname = \"k\"\nkill = {{ node = \"plant\", at_s = 1e20 }}\n"
+                ),
+                "case[1] (k).kill.at_s",
+            ),
+        ] {
+            let e = Matrix::from_toml(&text).unwrap_err().to_string();
+            assert!(e.contains(field), "{field}: {e}");
+        }
+    }
 
     #[test]
     fn minimal_matrix_has_paper_friendly_defaults() {

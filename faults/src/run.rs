@@ -70,6 +70,10 @@ fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -
     if let Some(r) = &recording {
         collect::from_recording(ctx, &prepared, r, obs);
         obs.answers_to_rejected = judge::answers_to_rejected(obs, &reports, r);
+        if let Some(x) = &ctx.case.foreign {
+            let target = judge::foreign_target(x.signal, obs);
+            obs.foreign_counted = obs.nodes.get(target).map_or(0, |n| n.e2e.foreign);
+        }
     }
     judge::judge(
         ctx,

@@ -311,6 +311,13 @@ mod tests {
                 .contains("stop_timeout_s = -1")
         );
         assert!(toml::from_str::<Manifest>(&format!("{base}colour = 2\nnode = []\n")).is_err());
+        // Finite but absurd: would overflow Instant arithmetic at start.
+        let huge = format!(
+            "{base}start_timeout_s = 1e20\n[[node]]\nrole = \"plant\"\nconfig = \"p.toml\"\n"
+        );
+        let m: Manifest = toml::from_str(&huge).unwrap();
+        let e = m.validate().unwrap_err().to_string();
+        assert!(e.contains("start_timeout_s = 1e20"), "{e}");
     }
 
     #[test]

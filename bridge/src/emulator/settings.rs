@@ -166,8 +166,9 @@ mod tests {
                 period_s,
                 ..EmulatorSettings::default()
             });
+            let shown = sbw_config::Number::shown(period_s);
             assert!(
-                e.starts_with(&format!("emulator.period_s = {period_s}: ")),
+                e.starts_with(&format!("emulator.period_s = {shown}: ")),
                 "{e}"
             );
         }

@@ -135,7 +135,8 @@ impl RawIox {
                     std::hint::spin_loop();
                 }
                 (Some(l), _) => {
-                    l.timed_wait(|_| {}, deadline - now).map_err(e("wait"))?;
+                    let left = crate::iox2::node::listener_timeout(deadline - now);
+                    l.timed_wait(|_| {}, left).map_err(e("wait"))?;
                 }
                 (None, _) => std::hint::spin_loop(),
             }

@@ -11,7 +11,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
 use iceoryx2::service::port_factory::{event, publish_subscribe};
 
-use super::node::{Iox2Service, NAME};
+use super::node::{Iox2Service, NAME, listener_timeout};
 use crate::error::BusError;
 use crate::transport::{RawPublisher, RawSubscriber};
 
@@ -133,7 +133,7 @@ impl RawSubscriber for IoxSubscriber {
             let left = deadline - now;
             match &self.listener {
                 // Events are counted, so a sample sent between receive() and here still wakes us.
-                Some(l) => match l.timed_wait(|_| {}, left) {
+                Some(l) => match l.timed_wait(|_| {}, listener_timeout(left)) {
                     // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a
                     // bus failure: poll again and let the caller see its deadline or its flag.
                     Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}

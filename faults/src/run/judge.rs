@@ -54,6 +54,7 @@ fn injected_total(c: &FaultCounts) -> u64 {
         + c.stalled
         + c.partitioned
         + c.value_faulted
+        + c.failed
 }
 
 /// Adds a failure for every criterion of the case's `pass` that the run broke.
@@ -69,6 +70,7 @@ pub(super) fn judge(
     judge_run(ctx, obs, failures);
     judge_metrics(p, obs, failures);
     judge_nodes(p, obs, failures);
+    judge_foreign(ctx, obs, failures);
     let needs_rec = p.recorder_complete || p.e2e;
     let finished = obs.exit_code == Some(0);
     let Some(rec) = rec else {
@@ -172,6 +174,34 @@ fn judge_nodes(p: &Pass, obs: &Observed, failures: &mut Vec<String>) {
         if !obs.restarted.contains(n) {
             failures.push(format!("node {n} was not restarted"));
         }
+    }
+}
+
+/// A foreign publisher: its frames went out and the node they were aimed at refused them as
+/// FOREIGN (a command answering one shows up in the answers to unrecorded samples).
+fn judge_foreign(ctx: &RunCtx<'_>, obs: &Observed, failures: &mut Vec<String>) {
+    let Some(x) = &ctx.case.foreign else {
+        return;
+    };
+    if obs.foreign_sent == 0 {
+        failures.push("no foreign frame could be published".into());
+        return;
+    }
+    let target = foreign_target(x.signal, obs);
+    if obs.foreign_counted == 0 && obs.exit_code == Some(0) {
+        failures.push(format!(
+            "{target} counted no FOREIGN frame of the {} sent",
+            obs.foreign_sent
+        ));
+    }
+}
+
+/// The node a foreign frame on `signal` is aimed at: the controller (sensor) or the rig side.
+pub(super) fn foreign_target(signal: crate::matrix::ForeignSignal, obs: &Observed) -> &'static str {
+    match signal {
+        crate::matrix::ForeignSignal::Sensor => "controller",
+        crate::matrix::ForeignSignal::Command if obs.nodes.contains_key("bridge") => "bridge",
+        crate::matrix::ForeignSignal::Command => "plant",
     }
 }
 

@@ -74,6 +74,13 @@ pub struct Observed {
     pub foreign_sources: Vec<u32>,
     /// Node killed, and when (s after the plant ran).
     pub killed: Option<String>,
+    /// Well-formed frames the foreign publisher sent.
+    pub foreign_sent: u64,
+    /// Of those, counted FOREIGN by the node they were aimed at (last status).
+    pub foreign_counted: u64,
+    /// Node stopped (SIGSTOP), when and for how long.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub paused: Option<String>,
     /// The namespace link cut, and when (s after the plant ran).
     pub partitioned: Option<String>,
     /// Nodes started more than once.

@@ -7,14 +7,16 @@ use std::process::ExitStatus;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
-use sbw_bus::{Bus, BusConfig, RawPublisher, Subscriber};
+use sbw_bus::{Bus, BusConfig, Publisher, RawPublisher, Subscriber, monotonic_ns};
 use sbw_launch::netns::VethLink;
-use sbw_schemas::{NodeState, NodeStatus, Signal, Topic};
+use sbw_schemas::{
+    ActuatorCommand, CommandMode, FrameMeta, NodeState, NodeStatus, SensorSample, Signal, Topic,
+};
 
 use super::child::RunChild;
 use super::observed::{Observed, RunCtx};
 use super::prepare::PreparedCase;
-use crate::matrix::{Case, LinkPartition};
+use crate::matrix::{Case, Foreign, ForeignSignal, LinkPartition};
 use crate::observe::{alive, children_of};
 
 /// Source id of `sbw faults` on the bus (status watcher and garbage publisher).
@@ -26,6 +28,7 @@ pub(super) struct Watch {
     // Field order is drop order: publishers and subscriber before their bus.
     garbage: Vec<(String, Box<dyn RawPublisher>)>,
     plant_status: Subscriber<NodeStatus>,
+    foreign: Option<(ForeignPort, Bus)>,
     bus: Bus,
     topics: Vec<Topic>,
     max_message_len: usize,
@@ -57,9 +60,14 @@ impl Watch {
                 garbage.push((signal_key(t), bus.raw_publisher(t)?));
             }
         }
+        let foreign = match &ctx.case.foreign {
+            Some(x) => Some(ForeignPort::open(x, &bus_cfg, &prepared.rig)?),
+            None => None,
+        };
         Ok(Watch {
             garbage,
             plant_status,
+            foreign,
             bus,
             topics,
             max_message_len: bus_cfg.max_message_len,
@@ -71,14 +79,67 @@ impl Watch {
         let Watch {
             garbage,
             plant_status,
+            foreign,
             bus,
             topics,
             ..
         } = self;
         drop(garbage);
         drop(plant_status);
+        drop(foreign);
         drop(bus);
         topics
+    }
+}
+
+/// The masquerading publisher of a [`Foreign`] case (on a bus of its own: its source id).
+enum ForeignPort {
+    Sensor(Publisher<SensorSample>),
+    Command(Publisher<ActuatorCommand>),
+}
+
+/// Sequence numbers of foreign frames start here, far above any real counter of a short run.
+const FOREIGN_SEQUENCE: u32 = 3_000_000_000;
+
+impl ForeignPort {
+    fn open(x: &Foreign, cfg: &BusConfig, rig: &str) -> Result<(ForeignPort, Bus)> {
+        let bus = Bus::new(cfg, x.source).context("opening the foreign publisher's bus")?;
+        let port = match x.signal {
+            ForeignSignal::Sensor => {
+                ForeignPort::Sensor(bus.publisher(&Topic::new(rig, Signal::Sensor)?)?)
+            }
+            ForeignSignal::Command => {
+                ForeignPort::Command(bus.publisher(&Topic::new(rig, Signal::Command)?)?)
+            }
+        };
+        Ok((port, bus))
+    }
+
+    /// Frame `k`: a plausible lie (an angle of 0.3 rad, a torque of 5 N·m).
+    fn publish(&mut self, source: u32, k: u32) -> bool {
+        let meta = FrameMeta {
+            source,
+            sequence: FOREIGN_SEQUENCE + k,
+            sim_time_ns: 0,
+            mono_time_ns: monotonic_ns(),
+        };
+        match self {
+            ForeignPort::Sensor(p) => {
+                let s = SensorSample {
+                    steering_angle: 0.3,
+                    ..SensorSample::default()
+                };
+                p.publish_with_meta(&s, &meta).is_ok()
+            }
+            ForeignPort::Command(p) => {
+                let c = ActuatorCommand {
+                    torque: 5.0,
+                    mode: CommandMode::Run,
+                    answers: FOREIGN_SEQUENCE + k,
+                };
+                p.publish_with_meta(&c, &meta).is_ok()
+            }
+        }
     }
 }
 
@@ -146,11 +207,14 @@ pub(super) fn supervise(
         }
         if let Some(t0) = running_at {
             steps.kill(t0, &pids_of, obs, failures);
+            steps.pause(t0, &pids_of, obs, failures);
             steps.partition(t0, obs, failures);
             steps.garbage(t0, watch, obs);
+            steps.foreign(t0, watch, obs);
         }
         std::thread::sleep(Duration::from_millis(10));
     };
+    steps.resume();
     Ok(Ended {
         status,
         seen,
@@ -167,6 +231,10 @@ struct Interventions<'a> {
     cut_since: Option<Instant>,
     link_done: bool,
     garbage_done: bool,
+    /// Pause: the stopped process and since when; done once continued.
+    paused: Option<(rustix::process::Pid, Instant)>,
+    pause_done: bool,
+    foreign_done: bool,
 }
 
 impl<'a> Interventions<'a> {
@@ -178,6 +246,79 @@ impl<'a> Interventions<'a> {
             cut_since: None,
             link_done: link.is_none(),
             garbage_done: case.garbage.is_none(),
+            paused: None,
+            pause_done: case.pause.is_none(),
+            foreign_done: case.foreign.is_none(),
+        }
+    }
+
+    /// Publishes `foreign.frames` well-formed frames from the foreign source, `at_s` after `t0`.
+    fn foreign(&mut self, t0: Instant, watch: &mut Watch, obs: &mut Observed) {
+        let (false, Some(x), Some((port, _))) =
+            (self.foreign_done, &self.case.foreign, &mut watch.foreign)
+        else {
+            return;
+        };
+        if t0.elapsed().as_secs_f64() < x.at_s {
+            return;
+        }
+        for k in 0..x.frames {
+            if port.publish(x.source, k) {
+                obs.foreign_sent += 1;
+            }
+            std::thread::sleep(Duration::from_micros(200));
+        }
+        self.foreign_done = true;
+    }
+
+    /// SIGSTOP to the node `pause.node` names at `pause.at_s` after `t0`, SIGCONT `for_s` later.
+    fn pause(
+        &mut self,
+        t0: Instant,
+        pids_of: &BTreeMap<String, BTreeSet<u32>>,
+        obs: &mut Observed,
+        failures: &mut Vec<String>,
+    ) {
+        use rustix::process::{Pid, Signal, kill_process};
+        let (false, Some(p)) = (self.pause_done, &self.case.pause) else {
+            return;
+        };
+        match self.paused {
+            None if t0.elapsed().as_secs_f64() >= p.at_s => {
+                let pid = pids_of
+                    .get(&p.node)
+                    .and_then(|s| s.iter().copied().find(|q| alive(*q)))
+                    .and_then(|q| Pid::from_raw(q as i32));
+                let Some(pid) = pid else {
+                    failures.push(format!("pause: no running process of node {}", p.node));
+                    self.pause_done = true;
+                    return;
+                };
+                let _ = kill_process(pid, Signal::STOP);
+                self.paused = Some((pid, Instant::now()));
+                obs.paused = Some(format!(
+                    "{} (pid {}) at {:.2} s",
+                    p.node,
+                    pid.as_raw_nonzero(),
+                    t0.elapsed().as_secs_f64()
+                ));
+            }
+            Some((_, since)) if since.elapsed().as_secs_f64() >= p.for_s => {
+                let held = since.elapsed().as_secs_f64();
+                self.resume();
+                if let Some(s) = &mut obs.paused {
+                    s.push_str(&format!(" for {:.0} ms", held * 1e3));
+                }
+            }
+            _ => {}
+        }
+    }
+
+    /// SIGCONT to a paused node (also when the run ended while it was stopped).
+    fn resume(&mut self) {
+        if let Some((pid, _)) = self.paused.take() {
+            let _ = rustix::process::kill_process(pid, rustix::process::Signal::CONT);
+            self.pause_done = true;
         }
     }
 

@@ -209,7 +209,9 @@ pub struct RecordingSummary {
 pub struct TopicSummary {
     /// Frames written.
     pub written: u64,
-    /// Frames missing between written ones (sequence gaps): lost on the way.
+    /// Frames missing between written ones (sequence gaps): lost on the way. In the `recording`
+    /// object of `sbw run --json` the sensor topic's count also holds the samples the rig side
+    /// published that never arrived at all (a tail still queued when the publisher ended).
     pub lost: u64,
     /// Frames refused by the end-to-end checks (damaged, repeated, out of order, stale).
     pub rejected: u64,

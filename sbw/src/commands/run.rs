@@ -80,7 +80,15 @@ pub fn run(a: Args) -> Result<ExitCode> {
     // The bridge's figures (Modbus times, interventions) when the rig side was a bridge.
     let bridge = sbw_launch::hil::bridge_lines(&outcome.run_dir.join("plant-result.json"));
     let _ = std::fs::remove_dir_all(&outcome.run_dir);
-    let recording = outcome.recordings.first();
+    let mut recording = outcome.recordings.first().cloned();
+    if let Some(r) = &mut recording {
+        if !outcome.plant.interrupted && result.diverged.is_none() {
+            // Sensor samples the rig side published: one per period, plus t_N (simulated plant).
+            let published = outcome.plant.steps + u64::from(bridge.is_empty());
+            account_tail(r, published);
+        }
+    }
+    let recording = recording.as_ref();
     report_recording(recording, json);
     if json {
         let mut v = serde_json::to_value(SimJson::of(&result))?;
@@ -102,6 +110,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
         return Ok(ExitCode::from(EXIT_RECORDING_INCOMPLETE));
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Adds to the sensor topic's `lost` the samples that never reached the recorder, not even as a
+/// gap: the tail a publisher still held in its queues when it ended (a recorder that fell far
+/// behind a realtime loop). Without it that loss would be silent.
+fn account_tail(r: &mut RecordingSummary, published: u64) {
+    let Some(t) = r.topics.get_mut("sensor") else {
+        return;
+    };
+    let seen = t.written + t.lost + t.rejected;
+    t.lost += published.saturating_sub(seen);
 }
 
 /// Where the recording is, and what it lost.
