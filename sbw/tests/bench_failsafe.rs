@@ -11,7 +11,6 @@ mod support;
 use std::time::Duration;
 
 use sbw_bus::{Bus, BusConfig, TransportKind};
-use sbw_schemas::{Control, NodeStatus, Signal, Topic};
 use support::*;
 
 /// When the bus dies, from the bridge's start (ms): well after the loop runs with torque on a
@@ -60,15 +59,7 @@ fn a_bus_lost_under_a_running_bridge_leaves_the_drive_disabled_at_zero_torque() 
         ..Default::default()
     };
     let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
-    let mut st_bridge = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "bridge").unwrap())
-        .unwrap();
-    let mut st_ctrl = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "controller").unwrap())
-        .unwrap();
-    let mut control = bus
-        .publisher::<Control>(&Topic::new(&rig, Signal::Control).unwrap())
-        .unwrap();
+    let mut ports = LoopPorts::open(&bus, &rig);
     let mut b = sbw();
     b.args(["node", "bridge", "--config"]).arg(&bridge);
     let log_path = dir.path().join("bridge.log");
@@ -78,7 +69,7 @@ fn a_bus_lost_under_a_running_bridge_leaves_the_drive_disabled_at_zero_torque() 
     c.args(["node", "controller", "--config"]).arg(&controller);
     let _ctrl_proc = Guard::spawn(c, "sbw node controller");
 
-    start_loop(&mut st_bridge, &mut st_ctrl, &mut control);
+    ports.start();
     let t_run = emu.elapsed_s();
     let running = until(&emu, "torque commanded with the drive enabled", |s| {
         s.wall_s > t_run + 0.5

@@ -15,7 +15,6 @@ use std::time::{Duration, Instant};
 
 use rustix::process::{Pid, Signal as Sig, kill_process};
 use sbw_bus::{Bus, BusConfig, TransportKind};
-use sbw_schemas::{Control, ControlCommand, NodeStatus, Signal, Topic};
 use support::*;
 
 /// The longest the drive may go without a torque write while the recorder is stopped (s): a
@@ -59,15 +58,7 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
     b.args(["node", "bridge", "--config"]).arg(&bridge);
     let bridge_proc = Guard::spawn(b, "sbw node bridge");
     let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
-    let mut st_bridge = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "bridge").unwrap())
-        .unwrap();
-    let mut st_ctrl = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "controller").unwrap())
-        .unwrap();
-    let mut control = bus
-        .publisher::<Control>(&Topic::new(&rig, Signal::Control).unwrap())
-        .unwrap();
+    let mut ports = LoopPorts::open(&bus, &rig);
     let mut r = sbw();
     r.args(["node", "recorder", "--config"]).arg(&recorder);
     let rec_proc = Guard::spawn(r, "sbw node recorder");
@@ -75,7 +66,7 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
     c.args(["node", "controller", "--config"]).arg(&controller);
     let ctrl_proc = Guard::spawn(c, "sbw node controller");
 
-    start_loop(&mut st_bridge, &mut st_ctrl, &mut control);
+    ports.start();
     let t_run = emu.elapsed_s();
     until(&emu, "torque flowing for 1 s", |s| {
         s.wall_s > t_run + 1.0 && s.last_torque_command_s.is_some_and(|t| t > t_run + 0.9)
@@ -86,16 +77,12 @@ fn a_stopped_recorder_does_not_stall_the_torque_to_the_drive() {
         s.last_torque_command_s.is_some_and(|t| t > s.wall_s - 0.05)
     });
 
-    let stop = Control {
-        command: ControlCommand::Stop,
-        target: None,
-    };
-    control.publish(&stop, 0).unwrap();
+    ports.stop();
     let out = bridge_proc.wait(Duration::from_secs(60));
     // The recorder and the controller stop on the same Stop; a second one in case the first
     // reached the bridge only.
     std::thread::sleep(Duration::from_millis(200));
-    control.publish(&stop, 0).unwrap();
+    ports.stop();
     let rec_out = rec_proc.wait(Duration::from_secs(60));
     drop(ctrl_proc);
     let summary: serde_json::Value =

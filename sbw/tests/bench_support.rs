@@ -187,3 +187,43 @@ pub fn start_loop(
         std::thread::sleep(Duration::from_millis(5));
     }
 }
+
+/// This process as the launcher of a bench loop: the bridge's and the controller's status, and
+/// the control topic (the bridge admits the launcher's source there).
+#[derive(Debug)]
+pub struct LoopPorts {
+    pub bridge: sbw_bus::Subscriber<NodeStatus>,
+    pub controller: sbw_bus::Subscriber<NodeStatus>,
+    pub control: sbw_bus::Publisher<Control>,
+}
+
+impl LoopPorts {
+    pub fn open(bus: &sbw_bus::Bus, rig: &str) -> LoopPorts {
+        use sbw_schemas::{Signal, Topic};
+        LoopPorts {
+            bridge: bus
+                .subscriber(&Topic::status(rig, "bridge").unwrap())
+                .unwrap(),
+            controller: bus
+                .subscriber(&Topic::status(rig, "controller").unwrap())
+                .unwrap(),
+            control: bus
+                .publisher(&Topic::new(rig, Signal::Control).unwrap())
+                .unwrap(),
+        }
+    }
+
+    /// Both nodes Ready, then Start until the bridge runs.
+    pub fn start(&mut self) {
+        start_loop(&mut self.bridge, &mut self.controller, &mut self.control);
+    }
+
+    /// `Control::Stop` to every node.
+    pub fn stop(&mut self) {
+        let stop = Control {
+            command: ControlCommand::Stop,
+            target: None,
+        };
+        self.control.publish(&stop, 0).unwrap();
+    }
+}

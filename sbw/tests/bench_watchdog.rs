@@ -16,7 +16,7 @@ use std::time::Duration;
 
 use rustix::process::{Pid, Signal, kill_process};
 use sbw_bus::{Bus, BusConfig, TransportKind};
-use sbw_schemas::{Control, ControlCommand, NodeState, NodeStatus, Signal as Topic_, Topic};
+use sbw_schemas::NodeState;
 use support::*;
 
 /// Shipped bridge config: watchdog_zero_ms = 20, watchdog_disable_ms = 200, period 1 ms.
@@ -64,15 +64,7 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     };
     // This test plays the launcher: the bridge admits its source on the control topic.
     let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
-    let mut st_bridge = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "bridge").unwrap())
-        .unwrap();
-    let mut st_ctrl = bus
-        .subscriber::<NodeStatus>(&Topic::status(&rig, "controller").unwrap())
-        .unwrap();
-    let mut control = bus
-        .publisher::<Control>(&Topic::new(&rig, Topic_::Control).unwrap())
-        .unwrap();
+    let mut ports = LoopPorts::open(&bus, &rig);
 
     let mut b = sbw();
     b.arg("node").arg("bridge").arg("--config").arg(&bridge);
@@ -85,7 +77,7 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     let ctrl_proc = Guard::spawn(c, "sbw node controller");
 
     // Launcher's part: both Ready, then Start until the bridge runs.
-    start_loop(&mut st_bridge, &mut st_ctrl, &mut control);
+    ports.start();
     let mut last_bridge_status = None;
     // Let the loop run a second with torque flowing.
     let t_run = emu.elapsed_s();
@@ -121,18 +113,10 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
     assert!(!dead.enabled && dead.applied_torque == 0.0, "{dead:?}");
 
     // Stop the bridge; its report and its last NodeStatus carry the interventions.
-    control
-        .publish(
-            &Control {
-                command: ControlCommand::Stop,
-                target: None,
-            },
-            0,
-        )
-        .unwrap();
+    ports.stop();
     let out = bridge_proc.wait(Duration::from_secs(60));
     assert!(out.status.success(), "bridge: {:?}", out.status);
-    while let Some(s) = st_bridge.try_recv().unwrap() {
+    while let Some(s) = ports.bridge.try_recv().unwrap() {
         last_bridge_status = Some(s.message);
     }
     let st = last_bridge_status.expect("bridge status");

@@ -18,7 +18,6 @@ mod secure;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use sbw_bus::{BusConfig, ZenohTransport};
@@ -301,14 +300,7 @@ fn router_topology_grants_each_identity_its_job_only() {
     let dir = tmp.path();
     let rig = unique("sar");
     let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
-    let mut r = ns.command(&ns.a, &exe);
-    r.args(["router", "--config"]).arg(&b.zenoh_router);
-    r.env("RUST_LOG", "warn").stdout(Stdio::null());
-    let router = Guard::spawn(r, "sbw router in netns A");
-    let router_addr = format!("{}:{PORT}", ns.addr_a);
-    probe(&ns, &ns.b, &router_addr, dir);
-    let ep = format!("tls/{router_addr}");
+    let (router, ep) = start_router(&ns, &b, dir);
     let client = |id: &str| b.identity(id).unwrap().zenoh_client.clone();
     let mut parties: Vec<Party> = ["bridge", "controller", "recorder", "operator"]
         .into_iter()
@@ -324,12 +316,7 @@ fn router_topology_grants_each_identity_its_job_only() {
         bus: client_bus(&client("bridge"), &ep),
     });
     let seen = run_parties(&ns, dir, &rig, &parties);
-    router.signal("TERM");
-    let st = router.wait(Duration::from_secs(30)).status;
-    assert!(
-        st.success(),
-        "sbw router did not stop cleanly on SIGTERM: {st}"
-    );
+    stop_router(router);
     // Two clients with one identity: the router cannot tell them apart, so both get the
     // bridge's rights; what matters is that neither gets more.
     let expected = |s: &str, r: &str, t: &str| {

@@ -453,14 +453,7 @@ fn router_topology_carries_the_authorised_identities_only() {
     // (its listener tls/0.0.0.0:7447 is netns A's own).
     let shipped_router = std::fs::read_to_string(&b.zenoh_router).unwrap();
     assert!(shipped_router.contains("tls/0.0.0.0:7447"));
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
-    let mut r = ns.command(&ns.a, &exe);
-    r.args(["router", "--config"]).arg(&b.zenoh_router);
-    r.env("RUST_LOG", "warn").stdout(Stdio::null());
-    let router = Guard::spawn(r, "sbw router in netns A");
-    let router_addr = format!("{}:{PORT}", ns.addr_a);
-    probe(&ns, &ns.b, &router_addr, dir);
-    let ep = format!("tls/{router_addr}");
+    let (router, ep) = start_router(&ns, &b, dir);
     let client = |id: &str| b.identity(id).unwrap().zenoh_client.clone();
     let file = |name: &str, text: &str| write_text(&dir.join(name), text);
     let ctrl_text = std::fs::read_to_string(client("controller")).unwrap();
@@ -512,18 +505,7 @@ fn router_topology_carries_the_authorised_identities_only() {
     let rig_bus = client_bus(&client("bridge"), &ep);
     let outcome = run_attempts(&ns, dir, &rig, &rig_bus, &attempts);
     check(&outcome, &attempts);
-    // The router ran throughout: still up (its exit would have cut every link).
-    let mut router = router;
-    assert!(
-        router.child.as_mut().unwrap().try_wait().unwrap().is_none(),
-        "sbw router exited during the test"
-    );
-    router.signal("TERM");
-    let st = router.wait(Duration::from_secs(30)).status;
-    assert!(
-        st.success(),
-        "sbw router did not stop cleanly on SIGTERM: {st}"
-    );
+    stop_router(router);
     drop(ns);
 }
 

@@ -182,3 +182,30 @@ pub fn probe_role() {
         std::thread::sleep(Duration::from_millis(50));
     }
 }
+
+/// `sbw router` in netns A with the router.json5 `b` rendered, unchanged (its listener
+/// tls/0.0.0.0:7447 is netns A's own), reachable from B; the guard and its endpoint.
+pub fn start_router(ns: &Netns, b: &Bundle, dir: &Path) -> (Guard, String) {
+    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+    let mut r = ns.command(&ns.a, &exe);
+    r.args(["router", "--config"]).arg(&b.zenoh_router);
+    r.env("RUST_LOG", "warn").stdout(Stdio::null());
+    let router = Guard::spawn(r, "sbw router in netns A");
+    let router_addr = format!("{}:{PORT}", ns.addr_a);
+    probe(ns, &ns.b, &router_addr, dir);
+    (router, format!("tls/{router_addr}"))
+}
+
+/// The router ran throughout (its exit would have cut every link) and stops cleanly on SIGTERM.
+pub fn stop_router(mut router: Guard) {
+    assert!(
+        router.child.as_mut().unwrap().try_wait().unwrap().is_none(),
+        "sbw router exited during the test"
+    );
+    router.signal("TERM");
+    let st = router.wait(Duration::from_secs(30)).status;
+    assert!(
+        st.success(),
+        "sbw router did not stop cleanly on SIGTERM: {st}"
+    );
+}
