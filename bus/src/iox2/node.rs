@@ -18,10 +18,10 @@ pub(super) const NAME: &str = "iceoryx2";
 /// iceoryx2 logs errors only unless `IOX2_LOG_LEVEL` says otherwise: its warnings (e.g. while a
 /// dead node's service is being reopened) dump whole configurations, and what matters is
 /// reported through `tracing` and `BusError` here.
-/// A wait of `d` as iceoryx2's listener can take it: at least 1 µs. The listener puts the
-/// timeout into `SO_RCVTIMEO` in whole microseconds, and a zero `timeval` there means "no
-/// timeout": a wait of less than 1 µs would block until the next event, for ever if its
-/// publisher died (a realtime plant froze that way when its controller was killed).
+/// A wait of `d`, at least 1 µs. iceoryx2's timed wait puts its timeout into `SO_RCVTIMEO` in
+/// whole microseconds, and a zero `timeval` there means "no timeout": a wait of less than 1 µs
+/// blocked until the next event, for ever if its publisher died (a realtime plant froze that
+/// way when its controller was killed).
 pub(crate) fn listener_timeout(d: std::time::Duration) -> std::time::Duration {
     d.max(std::time::Duration::from_micros(1))
 }

@@ -32,15 +32,20 @@ fn accounted_losses(obs: &Observed, reports: &BTreeMap<String, FaultReport>, sig
 }
 
 /// Answers to sensor samples the E2E check rejected: the answers to unrecorded samples less
-/// the samples that only the recorder missed (gaps beyond what the fault layers explain; the
-/// controller may well have received those).
+/// the samples that only the recorder missed (gaps and a lost tail beyond what the fault layers
+/// explain; the controller may well have received those).
 pub(super) fn answers_to_rejected(
     obs: &Observed,
     reports: &BTreeMap<String, FaultReport>,
     rec: &Recording,
 ) -> u64 {
+    // What the recorder missed: the gaps in the file, or more where the recorder's report
+    // (with the tail `sbw run` counts: samples that never reached it) says so.
     let missing = rec.topics.get("sensor").map_or(0, |c| c.missing);
-    let recorder_only = missing.saturating_sub(explained_losses(reports, "sensor"));
+    let reported = obs.recorder_reported.get("sensor").copied().unwrap_or(0);
+    let recorder_only = missing
+        .max(reported)
+        .saturating_sub(explained_losses(reports, "sensor"));
     obs.answers_to_unrecorded.saturating_sub(recorder_only)
 }
 
