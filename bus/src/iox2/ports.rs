@@ -133,43 +133,22 @@ impl RawSubscriber for IoxSubscriber {
             let left = deadline - now;
             match &self.listener {
                 // Events are counted, so a sample sent between receive() and here still wakes us.
-                Some(l) => {
-                    let fail = |what: &str, e: String| {
-                        BusError::backend(NAME, &self.topic, "wait", format!("{what}: {e}"))
-                    };
-                    wait_readable(l, listener_timeout(left))
-                        .map_err(|e| fail("poll", e.to_string()))?;
-                    // Empty the event socket, or the next poll returns at once. A signal for the
-                    // process (the launcher's SIGINT/SIGTERM handlers) is not a bus failure.
-                    match l.try_wait(|_| {}) {
-                        Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-                        Err(e) => return Err(fail("drain", format!("{e:?}"))),
+                Some(l) => match l.timed_wait(|_| {}, listener_timeout(left)) {
+                    // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a
+                    // bus failure: poll again and let the caller see its deadline or its flag.
+                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
+                    Err(e) => {
+                        return Err(BusError::backend(
+                            NAME,
+                            &self.topic,
+                            "wait",
+                            format!("{e:?}"),
+                        ));
                     }
-                }
+                },
                 // Created for spinning only: poll gently.
                 None => std::thread::sleep(left.min(Duration::from_micros(50))),
             }
         }
-    }
-}
-
-/// Waits until the listener's event socket is readable or `timeout` has passed, with `ppoll`'s
-/// precision (high-resolution timers). iceoryx2's own timed wait goes through `SO_RCVTIMEO`,
-/// which the kernel rounds up to whole jiffies (4-10 ms): a realtime loop waiting for a command
-/// that does not come overstayed every 1 ms period by several milliseconds, and the bridge's
-/// watchdog acted that much late.
-#[allow(unsafe_code)]
-fn wait_readable(l: &Listener<Iox2Service>, timeout: Duration) -> std::io::Result<()> {
-    use rustix::event::{PollFd, PollFlags, Timespec, poll};
-    // SAFETY: the descriptor is the listener's own and stays open while `l` is borrowed here.
-    let fd = unsafe { std::os::fd::BorrowedFd::borrow_raw(l.file_descriptor().native_handle()) };
-    let mut fds = [PollFd::from_borrowed_fd(fd, PollFlags::IN)];
-    let t = Timespec {
-        tv_sec: i64::try_from(timeout.as_secs()).unwrap_or(i64::MAX),
-        tv_nsec: i64::from(timeout.subsec_nanos()),
-    };
-    match poll(&mut fds, Some(&t)) {
-        Ok(_) | Err(rustix::io::Errno::INTR) => Ok(()),
-        Err(e) => Err(e.into()),
     }
 }
