@@ -141,16 +141,7 @@ fn observed_line(r: &CaseResult) -> String {
     let inj: u64 = o
         .injected
         .values()
-        .map(|c| {
-            c.dropped
-                + c.delayed
-                + c.duplicated
-                + c.reordered
-                + c.damaged()
-                + c.stalled
-                + c.partitioned
-                + c.value_faulted
-        })
+        .map(sbw_bus::FaultCounts::injected)
         .sum();
     if inj > 0 {
         let _ = write!(s, "; injected {inj}");

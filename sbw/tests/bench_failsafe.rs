@@ -10,7 +10,6 @@ mod support;
 
 use std::time::Duration;
 
-use sbw_bus::{Bus, BusConfig, TransportKind};
 use support::*;
 
 /// When the bus dies, from the bridge's start (ms): well after the loop runs with torque on a
@@ -44,21 +43,9 @@ fn a_bus_lost_under_a_running_bridge_leaves_the_drive_disabled_at_zero_torque() 
     );
     assert_ne!(text, with_plan, "bench-emulated.toml's [bus] changed");
     std::fs::write(&bridge, with_plan).unwrap();
-    let controller = dir.path().join("controller.toml");
-    std::fs::write(
-        &controller,
-        format!(
-            "name = \"controller\"\nrig = {rig:?}\nnode_id = 2\nscenario = {:?}\nheartbeat_ms = 100\n[bus]\ntransport = \"iceoryx2\"\n[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
-            scenario.display().to_string()
-        ),
-    )
-    .unwrap();
+    let controller = bench_controller_config(dir.path(), &rig, &scenario);
     let _clean = Iox2Cleanup;
-    let bc = BusConfig {
-        transport: TransportKind::Iceoryx2,
-        ..Default::default()
-    };
-    let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
+    let bus = launcher_iox2_bus();
     let mut ports = LoopPorts::open(&bus, &rig);
     let mut b = sbw();
     b.args(["node", "bridge", "--config"]).arg(&bridge);

@@ -227,3 +227,27 @@ impl LoopPorts {
         self.control.publish(&stop, 0).unwrap();
     }
 }
+
+/// The AIT2FLSC controller's node config in `dir` for a bench test over iceoryx2: SafeStop
+/// after 50 missed samples, no telemetry.
+pub fn bench_controller_config(dir: &Path, rig: &str, scenario: &Path) -> PathBuf {
+    let p = dir.join("controller.toml");
+    std::fs::write(
+        &p,
+        format!(
+            "name = \"controller\"\nrig = {rig:?}\nnode_id = 2\nscenario = {:?}\nheartbeat_ms = 100\n[bus]\ntransport = \"iceoryx2\"\n[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
+            scenario.display().to_string()
+        ),
+    )
+    .unwrap();
+    p
+}
+
+/// This process's iceoryx2 bus as the launcher (the bridge admits its source on `control`).
+pub fn launcher_iox2_bus() -> sbw_bus::Bus {
+    let bc = sbw_bus::BusConfig {
+        transport: sbw_bus::TransportKind::Iceoryx2,
+        ..Default::default()
+    };
+    sbw_bus::Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap()
+}

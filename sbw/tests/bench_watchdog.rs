@@ -15,7 +15,6 @@ mod support;
 use std::time::Duration;
 
 use rustix::process::{Pid, Signal, kill_process};
-use sbw_bus::{Bus, BusConfig, TransportKind};
 use sbw_schemas::NodeState;
 use support::*;
 
@@ -48,22 +47,9 @@ fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
         &rig,
         &format!("result = {:?}", result.display().to_string()),
     );
-    let controller = dir.path().join("controller.toml");
-    std::fs::write(
-        &controller,
-        format!(
-            "name = \"controller\"\nrig = {rig:?}\nnode_id = 2\nscenario = {:?}\nheartbeat_ms = 100\n[bus]\ntransport = \"iceoryx2\"\n[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
-            scenario.display().to_string()
-        ),
-    )
-    .unwrap();
+    let controller = bench_controller_config(dir.path(), &rig, &scenario);
     let _clean = Iox2Cleanup;
-    let bc = BusConfig {
-        transport: TransportKind::Iceoryx2,
-        ..Default::default()
-    };
-    // This test plays the launcher: the bridge admits its source on the control topic.
-    let bus = Bus::new(&bc, sbw_runtime::LAUNCHER_SOURCE).unwrap();
+    let bus = launcher_iox2_bus();
     let mut ports = LoopPorts::open(&bus, &rig);
 
     let mut b = sbw();

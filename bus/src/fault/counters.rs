@@ -68,6 +68,24 @@ impl FaultCounts {
     pub fn damaged(&self) -> u64 {
         self.corrupted.saturating_add(self.truncated)
     }
+
+    /// Frames (and port calls, for `fail`) the layer did something to: every kind but the
+    /// totals `frames_in` / `frames_out` (a burst drop is a drop already).
+    pub fn injected(&self) -> u64 {
+        [
+            self.dropped,
+            self.delayed,
+            self.duplicated,
+            self.reordered,
+            self.damaged(),
+            self.stalled,
+            self.partitioned,
+            self.value_faulted,
+            self.failed,
+        ]
+        .iter()
+        .fold(0u64, |a, b| a.saturating_add(*b))
+    }
 }
 
 /// Counts of one topic, as seen by [`crate::FaultHandle::counts`].

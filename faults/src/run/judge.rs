@@ -49,19 +49,6 @@ pub(super) fn answers_to_rejected(
     obs.answers_to_unrecorded.saturating_sub(recorder_only)
 }
 
-/// Frames a fault layer did something to.
-fn injected_total(c: &FaultCounts) -> u64 {
-    c.dropped
-        + c.delayed
-        + c.duplicated
-        + c.reordered
-        + c.damaged()
-        + c.stalled
-        + c.partitioned
-        + c.value_faulted
-        + c.failed
-}
-
 /// Adds a failure for every criterion of the case's `pass` that the run broke.
 pub(super) fn judge(
     ctx: &RunCtx<'_>,
@@ -127,7 +114,14 @@ fn judge_run(ctx: &RunCtx<'_>, obs: &Observed, failures: &mut Vec<String>) {
     }
     // A case whose plans injected nothing tested nothing (a low-traffic node's layer alone
     // may well inject nothing: the sum over the case's layers counts).
-    if !obs.injected.is_empty() && obs.injected.values().map(injected_total).sum::<u64>() == 0 {
+    if !obs.injected.is_empty()
+        && obs
+            .injected
+            .values()
+            .map(FaultCounts::injected)
+            .sum::<u64>()
+            == 0
+    {
         failures.push("the fault layers injected nothing (the case tested nothing)".into());
     }
     if ctx.case.garbage.is_some() && obs.garbage.values().sum::<u64>() == 0 {
