@@ -67,6 +67,19 @@ pub enum BusError {
 }
 
 impl BusError {
+    /// Ok when a frame of `len` bytes fits `max_message_len` = `max`; the error every
+    /// publisher returns otherwise.
+    pub(crate) fn check_frame_len(topic: &str, len: usize, max: usize) -> Result<(), BusError> {
+        if len > max {
+            return Err(BusError::MessageTooLarge {
+                topic: topic.to_owned(),
+                len,
+                max,
+            });
+        }
+        Ok(())
+    }
+
     pub(crate) fn backend(
         backend: &'static str,
         topic: &str,

@@ -187,13 +187,7 @@ struct InprocPublisher {
 
 impl RawPublisher for InprocPublisher {
     fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
-        if frame.len() > self.max_len {
-            return Err(BusError::MessageTooLarge {
-                topic: self.topic.clone(),
-                len: frame.len(),
-                max: self.max_len,
-            });
-        }
+        BusError::check_frame_len(&self.topic, frame.len(), self.max_len)?;
         let subs = self
             .state
             .subscribers

@@ -192,13 +192,7 @@ struct ZPublisher {
 
 impl RawPublisher for ZPublisher {
     fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
-        if frame.len() > self.max_len {
-            return Err(BusError::MessageTooLarge {
-                topic: self.topic.clone(),
-                len: frame.len(),
-                max: self.max_len,
-            });
-        }
+        BusError::check_frame_len(&self.topic, frame.len(), self.max_len)?;
         self.publisher
             .put(frame)
             .wait()

@@ -295,13 +295,7 @@ struct FaultPublisher {
 
 impl RawPublisher for FaultPublisher {
     fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
-        if frame.len() > self.max_len {
-            return Err(BusError::MessageTooLarge {
-                topic: self.topic.clone(),
-                len: frame.len(),
-                max: self.max_len,
-            });
-        }
+        BusError::check_frame_len(&self.topic, frame.len(), self.max_len)?;
         let enabled = self.shared.sync(&mut self.engine);
         if !self.engine.busy(enabled) {
             // pass-through: no copy, no clock read, no allocation

@@ -40,13 +40,7 @@ impl std::fmt::Debug for IoxPublisher {
 
 impl RawPublisher for IoxPublisher {
     fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
-        if frame.len() > self.max_len {
-            return Err(BusError::MessageTooLarge {
-                topic: self.topic.clone(),
-                len: frame.len(),
-                max: self.max_len,
-            });
-        }
+        BusError::check_frame_len(&self.topic, frame.len(), self.max_len)?;
         let sample = self
             .publisher
             .loan_slice_uninit(frame.len())
