@@ -279,17 +279,13 @@ impl<'a> Interventions<'a> {
         obs: &mut Observed,
         failures: &mut Vec<String>,
     ) {
-        use rustix::process::{Pid, Signal, kill_process};
+        use rustix::process::{Signal, kill_process};
         let (false, Some(p)) = (self.pause_done, &self.case.pause) else {
             return;
         };
         match self.paused {
             None if t0.elapsed().as_secs_f64() >= p.at_s => {
-                let pid = pids_of
-                    .get(&p.node)
-                    .and_then(|s| s.iter().copied().find(|q| alive(*q)))
-                    .and_then(|q| Pid::from_raw(q as i32));
-                let Some(pid) = pid else {
+                let Some(pid) = running_pid(pids_of, &p.node) else {
                     failures.push(format!("pause: no running process of node {}", p.node));
                     self.pause_done = true;
                     return;
@@ -336,10 +332,7 @@ impl<'a> Interventions<'a> {
         if t0.elapsed().as_secs_f64() < k.at_s {
             return;
         }
-        let pid = pids_of
-            .get(&k.node)
-            .and_then(|s| s.iter().copied().find(|p| alive(*p)));
-        match pid.and_then(|p| rustix::process::Pid::from_raw(p as i32)) {
+        match running_pid(pids_of, &k.node) {
             Some(p) => {
                 let _ = rustix::process::kill_process(p, rustix::process::Signal::KILL);
                 obs.killed = Some(format!(
@@ -411,6 +404,15 @@ impl<'a> Interventions<'a> {
         }
         self.garbage_done = true;
     }
+}
+
+/// A process of `node` still running, if any.
+fn running_pid(
+    pids_of: &BTreeMap<String, BTreeSet<u32>>,
+    node: &str,
+) -> Option<rustix::process::Pid> {
+    let pid = pids_of.get(node)?.iter().copied().find(|p| alive(*p))?;
+    rustix::process::Pid::from_raw(i32::try_from(pid).ok()?)
 }
 
 /// SplitMix64: garbage bytes, reproducible from the case's seed (no crypto needed).
