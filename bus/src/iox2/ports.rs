@@ -94,21 +94,7 @@ impl std::fmt::Debug for IoxSubscriber {
 
 impl RawSubscriber for IoxSubscriber {
     fn try_recv(&mut self, buf: &mut [u8]) -> Result<Option<usize>, BusError> {
-        match self.subscriber.receive() {
-            Ok(Some(sample)) => {
-                let p = sample.payload();
-                let n = p.len().min(buf.len());
-                buf[..n].copy_from_slice(&p[..n]);
-                Ok(Some(p.len()))
-            }
-            Ok(None) => Ok(None),
-            Err(e) => Err(BusError::backend(
-                NAME,
-                &self.topic,
-                "receive",
-                format!("{e:?}"),
-            )),
-        }
+        self.take(buf)
     }
 
     fn recv_deadline(
@@ -126,23 +112,78 @@ impl RawSubscriber for IoxSubscriber {
             }
             let left = deadline - now;
             match &self.listener {
-                // Events are counted, so a sample sent between receive() and here still wakes us.
-                Some(l) => match l.timed_wait(|_| {}, listener_timeout(left)) {
-                    // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a
-                    // bus failure: poll again and let the caller see its deadline or its flag.
-                    Ok(_) | Err(ListenerWaitError::InterruptSignal) => {}
-                    Err(e) => {
-                        return Err(BusError::backend(
-                            NAME,
-                            &self.topic,
-                            "wait",
-                            format!("{e:?}"),
-                        ));
+                Some(l) => {
+                    self.settle_listener(l)?;
+                    if let Some(n) = self.take(buf)? {
+                        return Ok(Some(n));
                     }
-                },
+                    wait_readable(l, listener_timeout(left)).map_err(|e| {
+                        BusError::backend(NAME, &self.topic, "wait", format!("poll: {e}"))
+                    })?;
+                }
                 // Created for spinning only: poll gently.
                 None => std::thread::sleep(left.min(Duration::from_micros(50))),
             }
         }
+    }
+}
+
+impl IoxSubscriber {
+    /// The next sample, copied into `buf` (its whole length returned even when `buf` is shorter).
+    fn take(&self, buf: &mut [u8]) -> Result<Option<usize>, BusError> {
+        match self.subscriber.receive() {
+            Ok(Some(sample)) => {
+                let p = sample.payload();
+                let n = p.len().min(buf.len());
+                buf[..n].copy_from_slice(&p[..n]);
+                Ok(Some(p.len()))
+            }
+            Ok(None) => Ok(None),
+            Err(e) => Err(BusError::backend(
+                NAME,
+                &self.topic,
+                "receive",
+                format!("{e:?}"),
+            )),
+        }
+    }
+
+    /// Takes the listener's pending notifications, so that its socket becomes readable again at
+    /// the next one. iceoryx2 sends a notification's datagram only when none is marked pending:
+    /// a wait on the bare socket after a drain that crossed a notify (marked, its datagram taken
+    /// with the older ones) would sleep through every later sample. The sample of such a notify
+    /// is already in the queue: the caller polls once more before it waits.
+    fn settle_listener(&self, l: &Listener<Iox2Service>) -> Result<(), BusError> {
+        match l.try_wait(|_| {}) {
+            // A signal for the process (the launcher's SIGINT/SIGTERM handlers) is not a bus
+            // failure: the caller polls again and sees its deadline or its flag.
+            Ok(_) | Err(ListenerWaitError::InterruptSignal) => Ok(()),
+            Err(e) => Err(BusError::backend(
+                NAME,
+                &self.topic,
+                "wait",
+                format!("drain: {e:?}"),
+            )),
+        }
+    }
+}
+
+/// Waits until the listener's socket is readable or `timeout` has passed, with `ppoll`'s
+/// precision (high-resolution timers). iceoryx2's own timed wait sets `SO_RCVTIMEO`, which the
+/// kernel rounds up to whole jiffies (4-10 ms): a realtime loop waiting for a command that did
+/// not come overstayed every 1 ms period by milliseconds, and a watchdog acted that much late.
+#[allow(unsafe_code)]
+fn wait_readable(l: &Listener<Iox2Service>, timeout: Duration) -> std::io::Result<()> {
+    use rustix::event::{PollFd, PollFlags, Timespec, poll};
+    // SAFETY: the descriptor is the listener's own and stays open while `l` is borrowed here.
+    let fd = unsafe { std::os::fd::BorrowedFd::borrow_raw(l.file_descriptor().native_handle()) };
+    let mut fds = [PollFd::from_borrowed_fd(fd, PollFlags::IN)];
+    let t = Timespec {
+        tv_sec: i64::try_from(timeout.as_secs()).unwrap_or(i64::MAX),
+        tv_nsec: i64::from(timeout.subsec_nanos()),
+    };
+    match poll(&mut fds, Some(&t)) {
+        Ok(_) | Err(rustix::io::Errno::INTR) => Ok(()),
+        Err(e) => Err(e.into()),
     }
 }
