@@ -256,6 +256,7 @@ impl Transport for Iceoryx2Transport {
             max_len: options.max_message_len,
             gave_up,
             gave_up_seen: 0,
+            gave_up_logged: None,
         }))
     }
 

@@ -292,7 +292,8 @@ impl Controller for Ait2fls {
                 saturated = true;
             }
         }
-        if !tau.is_finite() {
+        let diverged = !tau.is_finite();
+        if diverged {
             tau = 0.0;
             saturated = true;
         }
@@ -320,6 +321,7 @@ impl Controller for Ait2fls {
                 theta_norm: self.theta.iter().map(|t| t * t).sum::<f64>().sqrt(),
                 projection_active: projected,
                 saturated,
+                diverged,
             },
         }
     }
@@ -646,6 +648,24 @@ mod tests {
         }
         let o = c.step(&input(0.0101, 0.001));
         assert!(o.tau_sm.is_finite() && c.theta().iter().all(|t| t.is_finite()));
+    }
+
+    #[test]
+    fn an_overflowing_input_is_reported_as_divergence() {
+        let mut c = Ait2fls::new(Ait2flsConfig::section5(), 1e-4).expect("builds");
+        let normal = drive(&mut c, 100, |_| 0.001);
+        assert!(normal.iter().all(|o| !o.diagnostics.diverged));
+        // Finite, but far past anything physical: the observer and the law overflow.
+        let o = c.step(&input(0.01, 1e300));
+        let o2 = c.step(&input(0.0101, -1e300));
+        assert!(o.diagnostics.diverged || o2.diagnostics.diverged);
+        for o in [o, o2] {
+            assert!(o.tau_sm.is_finite(), "a simulation gets 0, not NaN");
+            assert_eq!(
+                o.diagnostics.diverged,
+                o.tau_sm == 0.0 && o.diagnostics.saturated
+            );
+        }
     }
 
     #[test]

@@ -91,6 +91,11 @@ pub struct Diagnostics {
     pub projection_active: bool,
     /// True when the torque command was clipped by the controller's own output limit.
     pub saturated: bool,
+    /// True when the law's arithmetic left the finite numbers (an input far outside anything
+    /// physical): its torque was not finite, τ_sm is 0, and its state is not to be trusted. A
+    /// node stops using the law (SafeStop, Fault); a simulation at least runs on.
+    #[serde(default)]
+    pub diverged: bool,
 }
 
 /// The result of one control step.

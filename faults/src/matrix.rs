@@ -144,6 +144,8 @@ pub struct Pass {
     pub safe_within: Option<SafeWithin>,
     /// Nodes that must report Degraded at least once.
     pub degraded: Vec<String>,
+    /// Nodes that must report Fault at least once (a law that failed its own output check).
+    pub faulted: Vec<String>,
     /// Nodes the supervisor must have restarted.
     pub restarted: Vec<String>,
     /// Nodes whose input-timeout policy must have acted (`NodeStatus.timeouts` > 0).
@@ -160,6 +162,7 @@ impl Default for Pass {
             e2e: true,
             safe_within: None,
             degraded: Vec::new(),
+            faulted: Vec::new(),
             restarted: Vec::new(),
             timeouts: Vec::new(),
         }
@@ -174,6 +177,9 @@ pub struct Kill {
     pub node: String,
     /// Seconds after the plant reported Running.
     pub at_s: f64,
+    /// The killed node runs with `restart = "on_failure"` (the rig side too: realtime only).
+    #[serde(default)]
+    pub restart: bool,
 }
 
 /// SIGSTOP of one node for a while, then SIGCONT: a subscriber (or publisher) that stops

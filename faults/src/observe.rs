@@ -38,6 +38,8 @@ struct SourceSeq {
     duplicates: u64,
     incarnations: u32,
     first: Option<u32>,
+    /// Latest publisher timestamp of the incarnation (ns).
+    newest_ns: u64,
 }
 
 impl SourceSeq {
@@ -49,14 +51,19 @@ impl SourceSeq {
         self.seen.clear();
     }
 
-    fn push(&mut self, seq: u32) {
-        // A jump back by more than a reorder window, or back to 0 (every publisher starts
-        // there), starts a new incarnation: a restarted node.
+    /// One frame: its sequence number and its publisher's monotonic timestamp.
+    fn push(&mut self, seq: u32, mono_ns: u64) {
+        // A jump back starts a new incarnation (a restarted node) when it is too far for a
+        // reorder window, goes back to 0 (every publisher starts there), or comes with a
+        // timestamp newer than any of the incarnation: a reordered or duplicated frame keeps
+        // the older stamp it was published with, a restarted publisher stamps the present.
         if let Some(p) = self.prev {
-            if seq < p && (p - seq > 64 || seq == 0) {
+            if seq < p && (p - seq > 64 || seq == 0 || mono_ns > self.newest_ns) {
                 self.close();
+                self.newest_ns = 0;
             }
         }
+        self.newest_ns = self.newest_ns.max(mono_ns);
         if self.seen.is_empty() {
             self.incarnations += 1;
             self.min = seq;
@@ -143,7 +150,7 @@ impl Recording {
             r.sources.insert(h.source);
             seqs.entry((signal.clone(), h.source))
                 .or_default()
-                .push(h.sequence);
+                .push(h.sequence, h.mono_time_ns);
             if signal == "sensor" {
                 r.sensor_seqs.insert(h.sequence);
             } else if signal == "command" {
@@ -314,17 +321,19 @@ mod tests {
 
     #[test]
     fn continuity_counts_gaps_duplicates_and_restarts() {
+        // Stamps: a frame is stamped when published, so a reordered or duplicated one keeps
+        // its older stamp.
         let mut s = SourceSeq::default();
         for q in [0, 1, 2, 4, 4, 5, 3, 7] {
-            s.push(q);
+            s.push(q, u64::from(q) * 10);
         }
         // A short jump back (reordering) stays in the incarnation; 4 twice, 6 missing.
         assert_eq!(s.incarnations, 1);
         s.close();
         assert_eq!((s.missing, s.duplicates), (1, 1));
         let mut s = SourceSeq::default();
-        for q in [0, 1, 2, 3, 0, 1] {
-            s.push(q);
+        for (t, q) in [0, 1, 2, 3, 0, 1].into_iter().enumerate() {
+            s.push(q, t as u64 * 10);
         }
         s.close();
         assert_eq!(
@@ -333,13 +342,33 @@ mod tests {
             "restart at 0"
         );
         let mut s = SourceSeq::default();
-        for q in (0..100).chain([101, 101]).chain(0..10) {
-            s.push(q);
+        for q in (0..100).chain([101, 101]) {
+            s.push(q, u64::from(q) * 10);
+        }
+        for q in 0..10 {
+            s.push(q, 5_000 + u64::from(q));
         }
         s.close();
         assert_eq!(s.incarnations, 2);
         assert_eq!(s.missing, 1, "100 is missing");
         assert_eq!(s.duplicates, 1);
+    }
+
+    #[test]
+    fn a_restart_whose_first_frame_was_missed_is_a_new_incarnation() {
+        // A slow topic (a status at 10 Hz): 14 frames, a restart, and the new publisher's
+        // frame 0 never reached the recorder. Its 1.. are newer than anything before.
+        let mut s = SourceSeq::default();
+        for q in 0..14 {
+            s.push(q, u64::from(q) * 100);
+        }
+        for q in 1..6 {
+            s.push(q, 10_000 + u64::from(q) * 100);
+        }
+        s.close();
+        assert_eq!((s.incarnations, s.duplicates), (2, 0));
+        // The missing frame 0 is before the incarnation's first: not counted as a gap.
+        assert_eq!(s.missing, 0);
     }
 
     #[test]

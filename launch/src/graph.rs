@@ -39,6 +39,8 @@ pub(crate) struct Graph<'a> {
     children: Children,
     emulators: Children,
     rig_side: usize,
+    /// When the rig side's process last started: statuses of an earlier one do not count.
+    rig_started: Instant,
     // Kept open: the ports above live on it.
     _bus: Bus,
 }
@@ -80,6 +82,7 @@ impl<'a> Graph<'a> {
             children: Children::default(),
             emulators: Children::default(),
             rig_side,
+            rig_started: Instant::now(),
             _bus: bus,
         })
     }
@@ -170,9 +173,13 @@ impl<'a> Graph<'a> {
                 last_start = now;
             }
             running |= self.read_statuses(&mut watch)?;
-            if let Some(status) = self.check_processes()? {
+            let mut rig_restarted = false;
+            if let Some(status) = self.check_processes(&mut rig_restarted)? {
                 watch.progress.finish();
                 return Ok(status);
+            }
+            if rig_restarted {
+                running = false;
             }
             if stop.is_set() && !interrupted {
                 interrupted = true;
@@ -191,7 +198,9 @@ impl<'a> Graph<'a> {
                 if i != self.rig_side {
                     continue;
                 }
-                running |= s.message.state == NodeState::Running;
+                let uptime = Duration::from_millis(s.message.uptime_ms);
+                running |=
+                    s.message.state == NodeState::Running && uptime <= self.rig_started.elapsed();
                 let k = ((s.header.sim_time_ns as f64 * 1e-9) / w.ts).round() as u64;
                 if k > w.shown {
                     w.progress.inc(k - w.shown);
@@ -212,27 +221,30 @@ impl<'a> Graph<'a> {
 
     /// Reaps exited processes: restarts a failed node per its policy, or stops the graph;
     /// the rig side's exit status once it exited.
-    fn check_processes(&mut self) -> Result<Option<ExitStatus>> {
+    fn check_processes(&mut self, rig_restarted: &mut bool) -> Result<Option<ExitStatus>> {
         let mut rig_exit = None;
         for i in self.children.poll() {
             let p = &self.children.procs[i];
-            if i == self.rig_side {
-                rig_exit = p.status;
-                continue;
-            }
-            if rig_exit.is_some() || p.status.is_some_and(|s| s.success()) {
-                continue;
-            }
+            let failed = !p.status.is_some_and(|s| s.success());
             let (n, _, _) = &self.plan.nodes[i];
-            if n.restart == RestartPolicy::OnFailure && p.restarts < n.max_restarts {
-                tracing::warn!(node = %p.name, status = ?p.status, "node failed: restarting it");
-                // A killed node leaves its iceoryx2 ports behind (a full subscriber buffer,
-                // publisher slots): remove them so that the new process can open its services
-                // and publishers stop delivering to the dead one.
-                if self.plan.launcher_bus.transport == TransportKind::Iceoryx2 {
-                    clean_iceoryx2();
+            let may_restart = n.restart == RestartPolicy::OnFailure && p.restarts < n.max_restarts;
+            if i == self.rig_side {
+                // A realtime rig side that failed starts again (validated: never in lockstep)
+                // and is sent Start again; the others keep running and answer its new samples.
+                if failed && may_restart {
+                    self.restart(i)?;
+                    self.rig_started = Instant::now();
+                    *rig_restarted = true;
+                } else {
+                    rig_exit = p.status;
                 }
-                self.children.restart(&self.exe, i)?;
+                continue;
+            }
+            if rig_exit.is_some() || !failed {
+                continue;
+            }
+            if may_restart {
+                self.restart(i)?;
             } else {
                 let msg = format!("node {} failed ({:?})", p.name, p.status);
                 let restart = n.restart;
@@ -249,6 +261,19 @@ impl<'a> Graph<'a> {
             bail!("{msg}; the graph was stopped");
         }
         Ok(rig_exit)
+    }
+
+    /// Starts failed node `i` again.
+    fn restart(&mut self, i: usize) -> Result<()> {
+        let p = &self.children.procs[i];
+        tracing::warn!(node = %p.name, status = ?p.status, "node failed: restarting it");
+        // A killed node leaves its iceoryx2 ports behind (a full subscriber buffer, publisher
+        // slots): remove them so that the new process can open its services and publishers
+        // stop delivering to the dead one.
+        if self.plan.launcher_bus.transport == TransportKind::Iceoryx2 {
+            clean_iceoryx2();
+        }
+        self.children.restart(&self.exe, i)
     }
 
     /// After the rig side exited: Stop again (for nodes that joined late), reap everything,

@@ -37,8 +37,9 @@ pub enum RestartPolicy {
     /// Stop the whole graph and report the failure.
     #[default]
     Never,
-    /// Start the node again (at most `max_restarts` times). A lockstep plant cannot resume a
-    /// run, so this is meant for controllers and recorders of realtime rigs.
+    /// Start the node again (at most `max_restarts` times). On the rig side (plant or bridge)
+    /// only in realtime: the launcher sends it Start again and the controller answers its new
+    /// samples; a lockstep run cannot resume without its plant.
     OnFailure,
 }
 

@@ -10,7 +10,7 @@ use sbw_runtime::Sources;
 use sbw_sim::Scenario;
 
 use crate::hil::PlannedEmulator;
-use crate::manifest::{Manifest, ManifestNode};
+use crate::manifest::{Manifest, ManifestNode, RestartPolicy};
 use crate::options::LaunchOptions;
 
 /// The completed node configs of a launch, written into `run_dir`.
@@ -66,6 +66,16 @@ pub(crate) fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Pl
     let scenario_path = absolute(o.scenario.as_deref().unwrap_or(&m.scenario))?;
     let scenario = Scenario::load(&scenario_path)?;
     let mode = o.mode.unwrap_or(m.mode);
+    if mode == PlantMode::Lockstep
+        && let Some(n) = m.nodes.iter().find(|n| {
+            matches!(n.role, Role::Plant | Role::Bridge) && n.restart == RestartPolicy::OnFailure
+        })
+    {
+        bail!(
+            "node {}: restart = \"on_failure\" on the rig side needs mode = \"realtime\" (manifest or --mode) (a lockstep run cannot resume without its plant)",
+            n.name()
+        );
+    }
     let bus_nodes = m.bus_nodes(o.no_recorder, o.zenoh_port.unwrap_or(m.zenoh_port));
     let nodes: Vec<&ManifestNode> = bus_nodes.iter().map(|(n, _)| *n).collect();
     let common = Common {

@@ -45,7 +45,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use sbw_bus::{Publisher, Received, Subscriber};
-use sbw_controller::Reference;
+use sbw_controller::{ControlOutput, Reference};
 use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Start, StopFlag, extend_sequence};
 use sbw_schemas::{
     ActuatorCommand, CommandMode, ControllerTelemetry, NodeRole, NodeState, NodeStatus,
@@ -232,7 +232,7 @@ impl ControllerNode {
         let c0 = Instant::now();
         let out = self.core.control(&m, &r);
         let compute = c0.elapsed().as_nanos().min(u128::from(u32::MAX)) as u32;
-        if let Err(why) = check_output(out.tau_sm, self.max_torque) {
+        if let Err(why) = check_output(&out, self.max_torque) {
             tracing::error!(
                 torque = out.tau_sm,
                 "the control law failed ({why}): SafeStop from now on, state Fault"
@@ -329,10 +329,15 @@ impl Node for ControllerNode {
     }
 }
 
-/// Why a law's output is not a torque to send: non-finite, or beyond `max` in magnitude.
-pub fn check_output(tau: f64, max: Option<f64>) -> Result<(), String> {
+/// Why a law's output is not a torque to send: non-finite (or replaced by the law because it
+/// was), or beyond `max` in magnitude.
+pub fn check_output(out: &ControlOutput, max: Option<f64>) -> Result<(), String> {
+    let tau = out.tau_sm;
     if !tau.is_finite() {
         return Err(format!("non-finite torque {tau}"));
+    }
+    if out.diagnostics.diverged {
+        return Err("the law diverged (its torque was not finite)".into());
     }
     match max {
         Some(m) if tau.abs() > m => Err(format!(

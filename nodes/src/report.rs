@@ -219,6 +219,7 @@ fn output_of(tau: f64, tel: Option<&ControllerTelemetry>) -> ControlOutput {
             theta_norm: norm,
             projection_active: false,
             saturated: false,
+            diverged: false,
         },
     }
 }

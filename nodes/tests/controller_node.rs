@@ -194,6 +194,31 @@ fn a_law_that_blows_up_sends_safe_stop_and_reports_fault() {
 }
 
 #[test]
+fn an_ait2flsc_that_diverges_is_a_fault_though_its_law_outputs_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = domain("diverge");
+    let cfg = config(dir.path(), &d, "default = \"ait2fls\"", "");
+    let mut rig = Rig::new(&d, PLANT);
+    let node = spawn(cfg);
+    rig.wait_status(|s| s.state == NodeState::Running);
+    assert_eq!(rig.sample(0.0).expect("an answer").mode, CommandMode::Run);
+    // The law replaces its non-finite torque by 0 (a simulation runs on); the node must not
+    // send that 0 as a Run command.
+    let modes: Vec<CommandMode> = [1e300, -1e300, 1e300]
+        .iter()
+        .map(|a| rig.sample(*a).expect("an answer").mode)
+        .collect();
+    assert!(modes.contains(&CommandMode::SafeStop), "{modes:?}");
+    rig.wait_status(|s| s.state == NodeState::Fault);
+    assert_eq!(
+        rig.sample(0.0).expect("an answer").mode,
+        CommandMode::SafeStop
+    );
+    rig.stop();
+    node.join().unwrap();
+}
+
+#[test]
 fn a_torque_beyond_max_torque_is_a_fault_too() {
     let dir = tempfile::tempdir().unwrap();
     let d = domain("envelope");

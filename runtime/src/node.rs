@@ -361,7 +361,7 @@ impl Runtime {
             }
             for (_, sub, ready) in &mut peers {
                 while let Some(s) = sub.try_recv()? {
-                    *ready |= matches!(s.message.state, NodeState::Ready | NodeState::Running);
+                    *ready |= peer_up(s.message.state);
                 }
             }
             let peers_ready = peers.iter().all(|(_, _, r)| *r);
@@ -428,4 +428,15 @@ enum StartSignal {
 #[inline]
 pub fn addressed(c: &Control, node_id: u32) -> bool {
     c.target.is_none_or(|t| t == node_id)
+}
+
+/// Whether a peer in `state` is up for a node that waits for it: subscribed and answering. A
+/// node restarted into a running graph finds its peers Running, or Degraded or in SafeState
+/// (they missed its inputs while it was gone); starting or stopping peers, and failed ones, are
+/// not up.
+fn peer_up(state: NodeState) -> bool {
+    matches!(
+        state,
+        NodeState::Ready | NodeState::Running | NodeState::Degraded | NodeState::SafeState
+    )
 }

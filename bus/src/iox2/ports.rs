@@ -28,6 +28,8 @@ pub(super) struct IoxPublisher {
     /// Lossless topics: frames given up for a subscriber after `lossless_retry_ms`.
     pub(super) gave_up: Arc<AtomicU64>,
     pub(super) gave_up_seen: u64,
+    /// When that was last logged: at most once a second, with the running total.
+    pub(super) gave_up_logged: Option<Instant>,
 }
 
 impl std::fmt::Debug for IoxPublisher {
@@ -50,8 +52,13 @@ impl RawPublisher for IoxPublisher {
             .send()
             .map_err(|e| BusError::backend(NAME, &self.topic, "send", format!("{e:?}")))?;
         let gave_up = self.gave_up.load(Ordering::Relaxed);
-        if gave_up != self.gave_up_seen {
+        if gave_up != self.gave_up_seen
+            && self
+                .gave_up_logged
+                .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
+        {
             self.gave_up_seen = gave_up;
+            self.gave_up_logged = Some(Instant::now());
             tracing::warn!(
                 topic = %self.topic,
                 total = gave_up,

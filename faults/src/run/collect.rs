@@ -160,6 +160,7 @@ pub(super) fn from_recording(
                 NodeSummary {
                     state: format!("{:?}", s.state),
                     degraded: r.ever(n, NodeState::Degraded),
+                    fault: r.ever(n, NodeState::Fault),
                     safe_state: r.ever(n, NodeState::SafeState),
                     e2e: s.e2e,
                     deadline_misses: s.deadline_misses,

@@ -164,6 +164,11 @@ fn judge_nodes(p: &Pass, obs: &Observed, failures: &mut Vec<String>) {
             failures.push(format!("node {n} never reported Degraded"));
         }
     }
+    for n in &p.faulted {
+        if !obs.nodes.get(n).is_some_and(|s| s.fault) {
+            failures.push(format!("node {n} never reported Fault"));
+        }
+    }
     for n in &p.timeouts {
         if obs.nodes.get(n).is_none_or(|s| s.timeouts == 0) {
             failures.push(format!("node {n} reported no input timeout"));

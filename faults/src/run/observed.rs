@@ -18,6 +18,8 @@ pub struct NodeSummary {
     pub state: String,
     /// Whether it ever reported Degraded.
     pub degraded: bool,
+    /// Whether it ever reported Fault.
+    pub fault: bool,
     /// Whether it ever reported SafeState.
     pub safe_state: bool,
     /// Its end-to-end counters (last status).

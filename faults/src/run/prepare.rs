@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use sbw_bus::TransportKind;
 use sbw_launch::netns::{End, VethLink};
-use sbw_launch::{Manifest, ManifestNode};
+use sbw_launch::{Manifest, ManifestNode, RestartPolicy};
 use sbw_nodes::Role;
 
 use super::observed::RunCtx;
@@ -73,13 +73,16 @@ pub(super) fn prepare(ctx: &RunCtx<'_>) -> Result<PreparedCase> {
         None => None,
     };
     if let Some(k) = &case.kill {
-        if !m.nodes.iter().any(|n| n.name() == k.node) {
+        let Some(n) = m.nodes.iter_mut().find(|n| n.name() == k.node) else {
             bail!(
                 "case {}: kill.node = {:?}: no such node in {}",
                 case.name,
                 k.node,
                 base.display()
             );
+        };
+        if k.restart {
+            n.restart = RestartPolicy::OnFailure;
         }
     }
     let names: Vec<String> = m.nodes.iter().map(|n| n.name().to_owned()).collect();
