@@ -211,8 +211,8 @@ impl Recording {
             .is_some_and(|v| v.iter().any(|s| s.status.state == state))
     }
 
-    /// Commands in mode Run and telemetry that answer a sensor sample the recording does not
-    /// hold (an E2E-rejected frame that reached the control law shows up here, and so does a
+    /// Sensor samples the recording does not hold that a command in mode Run or telemetry
+    /// answers, each counted once (an E2E-rejected frame that reached the control law shows up here, and so does a
     /// sample lost on the way to the recorder alone).
     pub fn answers_to_unrecorded(&self) -> u64 {
         let run = self
@@ -220,9 +220,12 @@ impl Recording {
             .iter()
             .filter(|c| c.mode == CommandMode::Run)
             .map(|c| c.answers);
+        // Distinct samples: a sample the controller received but the recorder lost is
+        // answered twice, by a command and by telemetry.
         run.chain(self.telemetry_answers.iter().copied())
             .filter(|a| !self.sensor_seqs.contains(a))
-            .count() as u64
+            .collect::<BTreeSet<u32>>()
+            .len() as u64
     }
 
     /// The longest silence of the command topic: (last command before it, first after it),
@@ -369,6 +372,28 @@ mod tests {
         assert_eq!((s.incarnations, s.duplicates), (2, 0));
         // The missing frame 0 is before the incarnation's first: not counted as a gap.
         assert_eq!(s.missing, 0);
+    }
+
+    #[test]
+    fn an_unrecorded_sample_counts_once_however_often_it_is_answered() {
+        let cmd = |answers: u32, mode| CommandAt {
+            mono_ns: 0,
+            answers,
+            mode,
+        };
+        let r = Recording {
+            sensor_seqs: [0, 1, 3].into_iter().collect(),
+            // Sample 2 (lost by the recorder) answered by a command and by telemetry; sample 4
+            // by telemetry only; a SafeStop does not use the law.
+            commands: vec![
+                cmd(0, CommandMode::Run),
+                cmd(2, CommandMode::Run),
+                cmd(5, CommandMode::SafeStop),
+            ],
+            telemetry_answers: vec![0, 2, 4],
+            ..Recording::default()
+        };
+        assert_eq!(r.answers_to_unrecorded(), 2);
     }
 
     #[test]

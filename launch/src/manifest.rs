@@ -15,7 +15,7 @@
 //! role = "plant"
 //! config = "../nodes/plant.toml"             # the node's own settings; the launcher sets rig,
 //!                                            # scenario, controller, bus and the start policy
-//! restart = "never"                          # "never" | "on_failure"
+//! restart = "never"                          # "never" | "on_failure" (rig side: realtime only)
 //! # netns = "benchA"                          # run inside a network namespace (root)
 //! # host = "10.0.0.2"                         # this node's Zenoh listen address
 //! ```

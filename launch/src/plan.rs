@@ -266,3 +266,33 @@ impl Common<'_> {
             .collect()
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn manifest(name: &str) -> Manifest {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/launch");
+        Manifest::load(&dir.join(name)).expect("a shipped manifest")
+    }
+
+    #[test]
+    fn a_rig_side_restarts_only_in_realtime() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut m = manifest("realtime.toml");
+        let plant = m.nodes.iter_mut().find(|n| n.role == Role::Plant).unwrap();
+        plant.restart = RestartPolicy::OnFailure;
+        plan(&m, &LaunchOptions::default(), dir.path()).expect("realtime: allowed");
+        let lockstep = LaunchOptions {
+            mode: Some(PlantMode::Lockstep),
+            ..LaunchOptions::default()
+        };
+        let e = plan(&m, &lockstep, dir.path())
+            .err()
+            .expect("lockstep: refused");
+        assert!(
+            format!("{e:#}").contains("needs mode = \"realtime\""),
+            "{e:#}"
+        );
+    }
+}

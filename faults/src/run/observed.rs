@@ -64,8 +64,8 @@ pub struct Observed {
     /// realtime loop never waits for the recorder, so under load it may lose frames; the judge
     /// accepts every loss the recorder reported and fails on silent ones.
     pub recorder_reported: BTreeMap<String, u64>,
-    /// Commands (mode Run) and telemetry answering a sensor sample that is not in the
-    /// recording (rejected by the E2E check, or lost on the way to the recorder).
+    /// Sensor samples not in the recording (rejected by the E2E check, or lost on the way to
+    /// the recorder) that a command (mode Run) or telemetry answers, each counted once.
     pub answers_to_unrecorded: u64,
     /// Of those, the ones that answer a sample the E2E check rejected (a damaged frame that
     /// reached the control law): `answers_to_unrecorded` less the sensor samples lost on the
