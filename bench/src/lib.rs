@@ -90,7 +90,17 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
             realtime: Vec::new(),
         };
         if !a.no_realtime {
-            figures.realtime = realtime(&manifest, t, port, &dir, stop)?;
+            figures.realtime = realtime(&manifest, t, port, &dir, None, stop)?;
+            if let Some(p) = a.rt_priority {
+                let rt = sbw_runtime::RealtimeConfig {
+                    priority: Some(p),
+                    lock_memory: true,
+                    ..Default::default()
+                };
+                figures
+                    .realtime
+                    .extend(realtime(&manifest, t, port + 40, &dir, Some(rt), stop)?);
+            }
         }
         report.transports.push(figures);
     }
@@ -101,21 +111,24 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     Ok(report)
 }
 
-/// The realtime loop of transport `t` at 1 kHz and 10 kHz.
+/// The realtime loop of transport `t` at 1 kHz and 10 kHz, with `rt` scheduling if given.
 fn realtime(
     manifest: &Manifest,
     t: TransportKind,
     port: u16,
     dir: &Path,
+    rt: Option<sbw_runtime::RealtimeConfig>,
     stop: &StopFlag,
 ) -> Result<Vec<RealtimeFigures>> {
+    let priority = rt.as_ref().and_then(|r| r.priority);
     let mut figures = Vec::new();
     for (j, (ts, steps)) in [(1e-3, 2_000u64), (1e-4, 10_000u64)]
         .into_iter()
         .enumerate()
     {
+        let sched = priority.map_or("normal scheduling".into(), |p| format!("SCHED_FIFO {p}"));
         eprintln!(
-            "bench loop: {t}: realtime {:.0} Hz, {steps} steps",
+            "bench loop: {t}: realtime {:.0} Hz, {steps} steps, {sched}",
             1.0 / ts
         );
         let scn = short_scenario(dir, ts, steps)?;
@@ -126,6 +139,7 @@ fn realtime(
             mode: Some(PlantMode::Realtime),
             zenoh_port: Some(port + 10 + 5 * j as u16),
             no_recorder: true,
+            realtime: rt.clone(),
             ..LaunchOptions::default()
         };
         let out = sbw_launch::run_graph(manifest, &o, stop)?;
@@ -134,6 +148,7 @@ fn realtime(
         let rt = p.realtime.unwrap_or_default();
         figures.push(RealtimeFigures {
             rate_hz: rt.rate_hz,
+            priority,
             steps: p.steps,
             deadline_misses: rt.deadline_misses,
             overruns: rt.overruns,

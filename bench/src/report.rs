@@ -22,6 +22,9 @@ pub struct LoopOptions {
     pub tls: bool,
     /// First Zenoh port.
     pub zenoh_port: u16,
+    /// Also run the realtime loops with the plant and controller under SCHED_FIFO at this
+    /// priority with locked memory (`[realtime]`), next to the normal runs.
+    pub rt_priority: Option<u8>,
 }
 
 /// Lockstep figures of one transport.
@@ -54,6 +57,8 @@ pub struct LockstepFigures {
 pub struct RealtimeFigures {
     /// Rate (Hz).
     pub rate_hz: f64,
+    /// SCHED_FIFO priority of the plant and controller loops (none: normal scheduling).
+    pub priority: Option<u8>,
     /// Steps run.
     pub steps: u64,
     /// Missed deadlines.

@@ -25,6 +25,7 @@ pub fn placeholder_node_config() -> NodeConfig {
         heartbeat_ms: 100,
         bus: sbw_bus::BusConfig::default(),
         sources: Default::default(),
+        realtime: Default::default(),
         plant: Default::default(),
         controller: Default::default(),
         recorder: Default::default(),

@@ -37,6 +37,8 @@ pub struct LaunchOptions {
     pub max_steps: Option<u64>,
     /// Show progress on stderr.
     pub progress: bool,
+    /// Real-time scheduling of the plant and controller nodes instead of their configs'.
+    pub realtime: Option<sbw_runtime::RealtimeConfig>,
 }
 
 /// What a launch produced.

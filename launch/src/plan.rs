@@ -155,6 +155,9 @@ impl Common<'_> {
             cfg.controller_kind = Some(c);
         }
         cfg.bus = self.bus(i, n)?;
+        if let (Some(rt), Role::Plant | Role::Controller) = (&self.options.realtime, n.role) {
+            cfg.realtime = rt.clone();
+        }
         let path = self.run_dir.join(format!("{}.toml", cfg.name));
         if n.role == Role::Bridge {
             cfg.plant.mode = self.mode;
@@ -287,9 +290,9 @@ mod tests {
             mode: Some(PlantMode::Lockstep),
             ..LaunchOptions::default()
         };
-        let e = plan(&m, &lockstep, dir.path())
-            .err()
-            .expect("lockstep: refused");
+        let Err(e) = plan(&m, &lockstep, dir.path()) else {
+            panic!("lockstep: a restarting rig side was accepted");
+        };
         assert!(
             format!("{e:#}").contains("needs mode = \"realtime\""),
             "{e:#}"

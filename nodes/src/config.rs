@@ -25,7 +25,7 @@ use sbw_config::{FieldError, at_least, at_most, in_range, positive, seconds};
 use serde::{Deserialize, Serialize};
 
 pub use sbw_runtime::StartPolicy;
-use sbw_runtime::{NodeHeader, Sources, Start};
+use sbw_runtime::{NodeHeader, RealtimeConfig, Sources, Start};
 use sbw_sim::{ControllerKind, Scenario};
 
 /// How the rig side advances.
@@ -263,6 +263,9 @@ pub struct NodeConfig {
     /// Who may publish on this node's control-path topics (source pinning).
     #[serde(default)]
     pub sources: Sources,
+    /// Real-time scheduling of the node's loop (SCHED_FIFO, locked memory, CPU affinity).
+    #[serde(default, skip_serializing_if = "RealtimeConfig::is_unset")]
+    pub realtime: RealtimeConfig,
     /// Plant node settings.
     #[serde(default)]
     pub plant: PlantNodeConfig,
@@ -341,6 +344,7 @@ impl NodeConfig {
             heartbeat_ms: self.heartbeat_ms,
             bus: self.bus.clone(),
             sources: self.sources.clone(),
+            realtime: self.realtime.clone(),
         }
     }
 

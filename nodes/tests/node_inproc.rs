@@ -63,6 +63,7 @@ fn setup(domain: &str) -> (EmulatorHandle, BridgeNodeConfig, RegisterMap, BusCon
             control: vec![1],
             ..Sources::default()
         },
+        realtime: Default::default(),
         enable_on_start: true,
         start_timeout_s: 30.0,
         max_steps: None,

@@ -8,6 +8,7 @@ use sbw_bus::BusConfig;
 use sbw_schemas::{MAX_PINNED, Signal, SourcePin, Topic};
 
 use crate::error::NodeError;
+use crate::realtime::RealtimeConfig;
 
 /// Who a node is and where it talks: the header of its config file (`name`, `rig`, `node_id`,
 /// `heartbeat_ms`, `[bus]`). Built by each node config from its top-level fields.
@@ -25,6 +26,8 @@ pub struct NodeHeader {
     pub bus: BusConfig,
     /// Who may publish on the control path to this node.
     pub sources: Sources,
+    /// Real-time scheduling of its loop (`[realtime]`).
+    pub realtime: RealtimeConfig,
 }
 
 /// The source id of the launcher (`sbw run`) on the bus.
@@ -123,6 +126,7 @@ impl NodeHeader {
         self.bus
             .validate()
             .map_err(|e| NodeError::config("bus", "…", e))?;
+        self.realtime.validate(self.bus.effective_wait())?;
         self.sources.validate()
     }
 

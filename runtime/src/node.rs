@@ -25,6 +25,7 @@ use sbw_schemas::{Control, ControlCommand, NodeRole, NodeState, NodeStatus, Topi
 
 use crate::error::NodeError;
 use crate::header::{NodeHeader, Start, StartPolicy};
+use crate::realtime::Applied;
 use crate::signals::StopFlag;
 use crate::status::StatusReporter;
 
@@ -146,12 +147,17 @@ pub struct Runtime {
     /// FOREIGN frames counted at the last status, and when their count last grew.
     foreign: u64,
     foreign_at: Option<Instant>,
+    /// The real-time settings in force.
+    realtime: Applied,
 }
 
 impl Runtime {
     /// Opens the bus of `header` and the node's status and control topics.
     pub fn open(header: &NodeHeader, role: NodeRole, stop: StopFlag) -> Result<Self, NodeError> {
         header.validate()?;
+        // Before the bus starts its threads: they inherit the affinity.
+        let mut realtime = Applied::default();
+        header.realtime.apply_process(&mut realtime)?;
         let bus = Bus::new(&header.bus, header.node_id)?;
         let control = header.subscriber::<Control>(&bus)?;
         let status =
@@ -164,6 +170,7 @@ impl Runtime {
             stop,
             foreign: 0,
             foreign_at: None,
+            realtime,
         })
     }
 
@@ -227,6 +234,15 @@ impl Runtime {
         let Some(by_control) = self.wait_for_start(node, start, state)? else {
             return Ok(Exit::Stopped);
         };
+        self.header.realtime.apply_thread(&mut self.realtime)?;
+        if self.header.realtime.is_set() {
+            tracing::info!(
+                priority = ?self.realtime.priority,
+                locked = self.realtime.locked,
+                cpus = ?self.realtime.cpus,
+                "real-time settings in force"
+            );
+        }
         let mut ctx = self.ctx(NodeState::Running, 0, Instant::now() + POLL);
         let flow = node.start(&mut ctx, by_control);
         let started_state = ctx.state;

@@ -8,7 +8,7 @@ use sbw_bridge::modbus::{ModbusConfig, ModbusStats};
 use sbw_bridge::regmap::RegisterMap;
 use sbw_bridge::rig::{HwCounters, RigConfig};
 use sbw_bus::BusConfig;
-use sbw_runtime::{NodeError, NodeHeader, Sources, StartPolicy};
+use sbw_runtime::{NodeError, NodeHeader, RealtimeConfig, Sources, StartPolicy};
 use sbw_stats::Timing;
 use serde::{Deserialize, Serialize};
 
@@ -57,6 +57,9 @@ pub struct BridgeNodeConfig {
     /// Who may publish on this node's control-path topics (source pinning).
     #[serde(default)]
     pub sources: Sources,
+    /// Real-time scheduling of the bridge's loop (SCHED_FIFO, locked memory, CPU affinity).
+    #[serde(default, skip_serializing_if = "RealtimeConfig::is_unset")]
+    pub realtime: RealtimeConfig,
     /// Where to write the report (JSON; relative to this file).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub result: Option<PathBuf>,
@@ -153,6 +156,7 @@ impl BridgeNodeConfig {
             heartbeat_ms: self.heartbeat_ms,
             bus: self.bus.clone(),
             sources: self.sources.clone(),
+            realtime: self.realtime.clone(),
         }
     }
 }

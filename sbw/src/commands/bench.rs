@@ -40,6 +40,11 @@ pub struct LoopArgs {
     /// Skip the realtime runs.
     #[arg(long)]
     pub no_realtime: bool,
+    /// Also run the realtime loops with the plant and controller under SCHED_FIFO at this
+    /// priority (1-99) with locked memory, next to the normal runs (needs root or
+    /// CAP_SYS_NICE and LimitMEMLOCK; without them the nodes warn and run normally)
+    #[arg(long, value_parser = clap::value_parser!(u8).range(1..=99))]
+    pub rt_priority: Option<u8>,
     /// Wait strategy of every node and of the raw ping-pong (block, spin, spin-then-block[:N]);
     /// default: the default manifest's `[bus] wait`.
     #[arg(long)]
@@ -93,6 +98,7 @@ fn bench_loop(a: &LoopArgs) -> Result<ExitCode> {
         steps: a.steps,
         samples: a.samples,
         no_realtime: a.no_realtime,
+        rt_priority: a.rt_priority,
         wait: a.wait,
         tls: a.tls,
         zenoh_port: a.zenoh_port,
@@ -129,9 +135,10 @@ fn print_loop(report: &LoopReport, json: bool) -> Result<()> {
         if report.transports.iter().any(|l| !l.realtime.is_empty()) {
             writeln!(
                 stdout,
-                "\n{:>9}  {:>8}  {:>7}  {:>15}  {:>8}  {:>14}  {:>14}",
+                "\n{:>9}  {:>8}  {:>10}  {:>7}  {:>15}  {:>8}  {:>14}  {:>14}",
                 "transport",
                 "rate Hz",
+                "scheduling",
                 "steps",
                 "deadline misses",
                 "overruns",
@@ -142,9 +149,10 @@ fn print_loop(report: &LoopReport, json: bool) -> Result<()> {
                 for r in &l.realtime {
                     writeln!(
                         stdout,
-                        "{:>9}  {:>8.0}  {:>7}  {:>15}  {:>8}  {:>14.1}  {:>14.1}",
+                        "{:>9}  {:>8.0}  {:>10}  {:>7}  {:>15}  {:>8}  {:>14.1}  {:>14.1}",
                         l.transport,
                         r.rate_hz,
+                        r.priority.map_or("normal".into(), |p| format!("fifo {p}")),
                         r.steps,
                         r.deadline_misses,
                         r.overruns,

@@ -72,6 +72,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         no_recorder: a.no_recorder,
         max_steps: None,
         progress: !a.json,
+        realtime: None,
     };
     let m = Manifest::load(&manifest)?;
     let stop = StopFlag::install()?;
