@@ -49,6 +49,7 @@ pub fn run_case(ctx: &RunCtx<'_>) -> CaseResult {
 fn run_inner(ctx: &RunCtx<'_>, obs: &mut Observed, failures: &mut Vec<String>) -> Result<()> {
     let prepared = prepare(ctx)?;
     obs.safe_bound_ms = prepared.safe_bound_ms;
+    obs.command_hold_ms = prepared.command_hold_ms;
     let mut watch = Watch::open(ctx, &prepared)?;
     let log = prepared.dir.join("stderr.log");
     obs.log = log.clone();

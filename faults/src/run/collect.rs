@@ -171,6 +171,9 @@ pub(super) fn from_recording(
         }
     }
     obs.answers_to_unrecorded = r.answers_to_unrecorded();
+    obs.longest_command_gap_ms = r
+        .longest_command_gap()
+        .map(|(from, to)| (to - from) as f64 * 1e-6);
     let known: BTreeSet<u32> = (1..=names.len() as u32).chain([LAUNCHER_NODE_ID]).collect();
     obs.foreign_sources = r.sources.difference(&known).copied().collect();
     let rig_node = &prepared.rig_node;

@@ -169,9 +169,18 @@ fn judge_nodes(p: &Pass, obs: &Observed, failures: &mut Vec<String>) {
             failures.push(format!("node {n} never reported Fault"));
         }
     }
+    // A restarted controller may answer again before the plant's hold ran out (a fast
+    // restart): then the timeout policy had nothing to act on, which is no failure.
+    let gap_within_hold = match (obs.longest_command_gap_ms, obs.command_hold_ms) {
+        (Some(gap), Some(hold)) => gap < hold,
+        _ => false,
+    };
     for n in &p.timeouts {
-        if obs.nodes.get(n).is_none_or(|s| s.timeouts == 0) {
-            failures.push(format!("node {n} reported no input timeout"));
+        if obs.nodes.get(n).is_none_or(|s| s.timeouts == 0) && !gap_within_hold {
+            failures.push(format!(
+                "node {n} reported no input timeout (longest command gap {:.1} ms)",
+                obs.longest_command_gap_ms.unwrap_or(f64::NAN)
+            ));
         }
     }
     for n in &p.restarted {
@@ -293,5 +302,45 @@ fn judge_recorder(
                 c.recorded
             ));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::run::observed::NodeSummary;
+
+    fn plant(timeouts: u64) -> Observed {
+        let mut obs = Observed::default();
+        obs.nodes.insert(
+            "plant".into(),
+            NodeSummary {
+                timeouts,
+                ..NodeSummary::default()
+            },
+        );
+        obs.command_hold_ms = Some(20.0);
+        obs
+    }
+
+    #[test]
+    fn no_timeout_is_a_failure_only_when_a_gap_reached_the_hold() {
+        let p = Pass {
+            timeouts: vec!["plant".into()],
+            ..Pass::default()
+        };
+        let judged = |obs: &Observed| {
+            let mut f = Vec::new();
+            judge_nodes(&p, obs, &mut f);
+            f
+        };
+        let mut obs = plant(0);
+        obs.longest_command_gap_ms = Some(7.6);
+        assert!(judged(&obs).is_empty(), "restarted within the hold");
+        obs.longest_command_gap_ms = Some(200.0);
+        assert_eq!(judged(&obs).len(), 1, "a 200 ms stall without a timeout");
+        let mut obs = plant(3);
+        obs.longest_command_gap_ms = Some(200.0);
+        assert!(judged(&obs).is_empty());
     }
 }

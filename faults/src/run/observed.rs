@@ -51,6 +51,10 @@ pub struct Observed {
     pub time_to_safe_ms: Option<f64>,
     /// The bound it was held to (ms).
     pub safe_bound_ms: Option<f64>,
+    /// The longest time between two recorded commands (ms).
+    pub longest_command_gap_ms: Option<f64>,
+    /// The simulated plant's command hold (`command_hold_s`, ms).
+    pub command_hold_ms: Option<f64>,
     /// Injected by each node's fault layer (every topic and side).
     pub injected: BTreeMap<String, FaultCounts>,
     /// Garbage frames this process published, per topic signal.

@@ -36,6 +36,8 @@ pub(super) struct PreparedCase {
     pub link: Option<(VethLink, LinkPartition)>,
     /// The bound on the time to the safe state (ms), when the case has one.
     pub safe_bound_ms: Option<f64>,
+    /// How long the simulated plant holds a command before zero torque (`command_hold_s`, ms).
+    pub command_hold_ms: Option<f64>,
 }
 
 /// Writes the case's directory and manifest.
@@ -98,6 +100,11 @@ pub(super) fn prepare(ctx: &RunCtx<'_>) -> Result<PreparedCase> {
         Some(SafeWithin::Derived(_)) => Some(derived_bound(&rig_config, ts)?),
         None => None,
     };
+    let command_hold_ms = std::fs::read_to_string(&rig_config)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Value>(&t).ok())
+        .and_then(|v| find_number(&v, "command_hold_s"))
+        .map(|s| s * 1e3);
     let rig_is_plant = m
         .nodes
         .iter()
@@ -113,6 +120,7 @@ pub(super) fn prepare(ctx: &RunCtx<'_>) -> Result<PreparedCase> {
         rig_is_plant,
         link,
         safe_bound_ms,
+        command_hold_ms,
     })
 }
 
