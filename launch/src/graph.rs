@@ -173,14 +173,13 @@ impl<'a> Graph<'a> {
                 last_start = now;
             }
             running |= self.read_statuses(&mut watch)?;
-            let mut rig_restarted = false;
-            if let Some(status) = self.check_processes(&mut rig_restarted)? {
+            let rig_started = self.rig_started;
+            if let Some(status) = self.check_processes()? {
                 watch.progress.finish();
                 return Ok(status);
             }
-            if rig_restarted {
-                running = false;
-            }
+            // A restarted rig side waits for Start again.
+            running &= self.rig_started == rig_started;
             if stop.is_set() && !interrupted {
                 interrupted = true;
                 tracing::warn!("interrupted: stopping the graph");
@@ -221,7 +220,7 @@ impl<'a> Graph<'a> {
 
     /// Reaps exited processes: restarts a failed node per its policy, or stops the graph;
     /// the rig side's exit status once it exited.
-    fn check_processes(&mut self, rig_restarted: &mut bool) -> Result<Option<ExitStatus>> {
+    fn check_processes(&mut self) -> Result<Option<ExitStatus>> {
         let mut rig_exit = None;
         for i in self.children.poll() {
             let p = &self.children.procs[i];
@@ -234,7 +233,6 @@ impl<'a> Graph<'a> {
                 if failed && may_restart {
                     self.restart(i)?;
                     self.rig_started = Instant::now();
-                    *rig_restarted = true;
                 } else {
                     rig_exit = p.status;
                 }

@@ -120,6 +120,35 @@ fn domain(tag: &str) -> String {
     format!("ctrl-{tag}-{}", std::process::id())
 }
 
+/// A controller node with `law` and `extra` (see [`config`]) running on a domain of its own
+/// (named after `tag`), and the rig side it is pinned to.
+struct Running {
+    _dir: tempfile::TempDir,
+    rig: Rig,
+    node: std::thread::JoinHandle<()>,
+}
+
+impl Running {
+    fn start(tag: &str, law: &str, extra: &str) -> Running {
+        let dir = tempfile::tempdir().unwrap();
+        let d = domain(tag);
+        let cfg = config(dir.path(), &d, law, extra);
+        let mut rig = Rig::new(&d, PLANT);
+        let node = spawn(cfg);
+        rig.wait_status(|s| s.state == NodeState::Running);
+        Running {
+            _dir: dir,
+            rig,
+            node,
+        }
+    }
+
+    fn stop(self) {
+        self.rig.stop();
+        self.node.join().unwrap();
+    }
+}
+
 #[test]
 fn a_restarted_rig_side_is_answered_at_once() {
     let dir = tempfile::tempdir().unwrap();
@@ -176,31 +205,21 @@ fn a_foreign_publisher_is_refused_and_makes_the_controller_degraded() {
 
 #[test]
 fn a_law_that_blows_up_sends_safe_stop_and_reports_fault() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = domain("blowup");
     // NASTSM's sliding variable overflows to infinity on the largest finite angle.
-    let cfg = config(dir.path(), &d, "default = \"nastsm\"", "");
-    let mut rig = Rig::new(&d, PLANT);
-    let node = spawn(cfg);
-    rig.wait_status(|s| s.state == NodeState::Running);
-    let c = rig.sample(f64::MAX).expect("an answer");
+    let mut r = Running::start("blowup", "default = \"nastsm\"", "");
+    let c = r.rig.sample(f64::MAX).expect("an answer");
     assert_eq!((c.mode, c.torque), (CommandMode::SafeStop, 0.0));
-    rig.wait_status(|s| s.state == NodeState::Fault);
+    r.rig.wait_status(|s| s.state == NodeState::Fault);
     // Latched: a sane sample afterwards still gets a SafeStop.
-    let c = rig.sample(0.0).expect("an answer");
+    let c = r.rig.sample(0.0).expect("an answer");
     assert_eq!(c.mode, CommandMode::SafeStop);
-    rig.stop();
-    node.join().unwrap();
+    r.stop();
 }
 
 #[test]
 fn an_ait2flsc_that_diverges_is_a_fault_though_its_law_outputs_zero() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = domain("diverge");
-    let cfg = config(dir.path(), &d, "default = \"ait2fls\"", "");
-    let mut rig = Rig::new(&d, PLANT);
-    let node = spawn(cfg);
-    rig.wait_status(|s| s.state == NodeState::Running);
+    let mut r = Running::start("diverge", "default = \"ait2fls\"", "");
+    let rig = &mut r.rig;
     assert_eq!(rig.sample(0.0).expect("an answer").mode, CommandMode::Run);
     // The law replaces its non-finite torque by 0 (a simulation runs on); the node must not
     // send that 0 as a Run command.
@@ -214,23 +233,17 @@ fn an_ait2flsc_that_diverges_is_a_fault_though_its_law_outputs_zero() {
         rig.sample(0.0).expect("an answer").mode,
         CommandMode::SafeStop
     );
-    rig.stop();
-    node.join().unwrap();
+    r.stop();
 }
 
 #[test]
 fn a_torque_beyond_max_torque_is_a_fault_too() {
-    let dir = tempfile::tempdir().unwrap();
-    let d = domain("envelope");
-    let cfg = config(
-        dir.path(),
-        &d,
+    let mut r = Running::start(
+        "envelope",
         "default = \"pid\"\n[controller.pid]\nkp = 1000.0",
         "max_torque = 50.0\n",
     );
-    let mut rig = Rig::new(&d, PLANT);
-    let node = spawn(cfg);
-    rig.wait_status(|s| s.state == NodeState::Running);
+    let rig = &mut r.rig;
     // A small error: a small torque, sent as it is.
     let c = rig.sample(0.001).expect("an answer");
     assert_eq!(c.mode, CommandMode::Run);
@@ -238,6 +251,5 @@ fn a_torque_beyond_max_torque_is_a_fault_too() {
     let c = rig.sample(1.0).expect("an answer");
     assert_eq!(c.mode, CommandMode::SafeStop);
     rig.wait_status(|s| s.state == NodeState::Fault);
-    rig.stop();
-    node.join().unwrap();
+    r.stop();
 }

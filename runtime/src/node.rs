@@ -156,8 +156,7 @@ impl Runtime {
     pub fn open(header: &NodeHeader, role: NodeRole, stop: StopFlag) -> Result<Self, NodeError> {
         header.validate()?;
         // Before the bus starts its threads: they inherit the affinity.
-        let mut realtime = Applied::default();
-        header.realtime.apply_process(&mut realtime)?;
+        let realtime = header.realtime.apply_process()?;
         let bus = Bus::new(&header.bus, header.node_id)?;
         let control = header.subscriber::<Control>(&bus)?;
         let status =
@@ -234,7 +233,7 @@ impl Runtime {
         let Some(by_control) = self.wait_for_start(node, start, state)? else {
             return Ok(Exit::Stopped);
         };
-        self.header.realtime.apply_thread(&mut self.realtime)?;
+        self.realtime.priority = self.header.realtime.apply_thread()?;
         if self.header.realtime.is_set() {
             tracing::info!(
                 priority = ?self.realtime.priority,

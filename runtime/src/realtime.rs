@@ -99,7 +99,9 @@ impl RealtimeConfig {
     }
 
     /// Affinity and locked memory, for the whole process: call before any thread is started.
-    pub(crate) fn apply_process(&self, applied: &mut Applied) -> Result<(), NodeError> {
+    /// What is in force afterwards (no priority yet: see [`Self::apply_thread`]).
+    pub(crate) fn apply_process(&self) -> Result<Applied, NodeError> {
+        let mut applied = Applied::default();
         if !self.cpus.is_empty() {
             let mut set = rustix::thread::CpuSet::new();
             for &c in &self.cpus {
@@ -120,19 +122,20 @@ impl RealtimeConfig {
                 Err(e) => self.refused("realtime.lock_memory", "true", e)?,
             }
         }
-        Ok(())
+        Ok(applied)
     }
 
-    /// SCHED_FIFO for the calling thread (the loop's).
-    pub(crate) fn apply_thread(&self, applied: &mut Applied) -> Result<(), NodeError> {
+    /// SCHED_FIFO for the calling thread (the loop's): the priority in force afterwards.
+    pub(crate) fn apply_thread(&self) -> Result<Option<u8>, NodeError> {
         let Some(p) = self.priority else {
-            return Ok(());
+            return Ok(None);
         };
         match set_fifo(p) {
-            Ok(()) => applied.priority = Some(p),
-            Err(e) => self.refused("realtime.priority", &p.to_string(), e)?,
+            Ok(()) => Ok(Some(p)),
+            Err(e) => self
+                .refused("realtime.priority", &p.to_string(), e)
+                .map(|()| None),
         }
-        Ok(())
     }
 
     /// A setting the system refused: an error with `required`, else a warning.

@@ -228,19 +228,33 @@ impl LoopPorts {
     }
 }
 
-/// The AIT2FLSC controller's node config in `dir` for a bench test over iceoryx2: SafeStop
-/// after 50 missed samples, no telemetry.
-pub fn bench_controller_config(dir: &Path, rig: &str, scenario: &Path) -> PathBuf {
-    let p = dir.join("controller.toml");
+/// `<dir>/<name>.toml`: the config of node `name` (source `node_id`) of `rig` over iceoryx2,
+/// on `scenario`, with `extra` TOML lines after its `[bus]` table.
+pub fn iox2_node_config(
+    dir: &Path,
+    name: &str,
+    node_id: u32,
+    rig: &str,
+    scenario: &Path,
+    extra: &str,
+) -> PathBuf {
+    let p = dir.join(format!("{name}.toml"));
     std::fs::write(
         &p,
         format!(
-            "name = \"controller\"\nrig = {rig:?}\nnode_id = 2\nscenario = {:?}\nheartbeat_ms = 100\n[bus]\ntransport = \"iceoryx2\"\n[controller]\nsafe_after_missed = 50\ntelemetry = false\n",
+            "name = {name:?}\nrig = {rig:?}\nnode_id = {node_id}\nscenario = {:?}\nheartbeat_ms = 100\n[bus]\ntransport = \"iceoryx2\"\n{extra}",
             scenario.display().to_string()
         ),
     )
     .unwrap();
     p
+}
+
+/// The AIT2FLSC controller's node config in `dir` for a bench test over iceoryx2: SafeStop
+/// after 50 missed samples, no telemetry.
+pub fn bench_controller_config(dir: &Path, rig: &str, scenario: &Path) -> PathBuf {
+    let extra = "[controller]\nsafe_after_missed = 50\ntelemetry = false\n";
+    iox2_node_config(dir, "controller", 2, rig, scenario, extra)
 }
 
 /// This process's iceoryx2 bus as the launcher (the bridge admits its source on `control`).

@@ -43,15 +43,7 @@ fn operator_commands_are_acknowledged_by_the_bridge() {
         .replace("enable_on_start = true", "enable_on_start = false");
     std::fs::write(&bridge, text_cfg).unwrap();
     // The operator's node config: the rig and bus to use.
-    let operator = dir.path().join("operator.toml");
-    std::fs::write(
-        &operator,
-        format!(
-            "name = \"operator\"\nrig = {rig:?}\nnode_id = 250\nscenario = {:?}\n[bus]\ntransport = \"iceoryx2\"\n",
-            scenario.display().to_string()
-        ),
-    )
-    .unwrap();
+    let operator = iox2_node_config(dir.path(), "operator", 250, &rig, &scenario, "");
     let _clean = Iox2Cleanup;
     let mut b = sbw();
     b.arg("node").arg("bridge").arg("--config").arg(&bridge);

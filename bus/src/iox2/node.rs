@@ -15,17 +15,17 @@ pub type Iox2Service = ipc_threadsafe::Service;
 /// The backend's name in errors.
 pub(super) const NAME: &str = "iceoryx2";
 
-/// iceoryx2 logs errors only unless `IOX2_LOG_LEVEL` says otherwise: its warnings (e.g. while a
-/// dead node's service is being reopened) dump whole configurations, and what matters is
-/// reported through `tracing` and `BusError` here.
-/// A wait of `d`, at least 1 µs. iceoryx2's timed wait puts its timeout into `SO_RCVTIMEO` in
-/// whole microseconds, and a zero `timeval` there means "no timeout": a wait of less than 1 µs
-/// blocked until the next event, for ever if its publisher died (a realtime plant froze that
-/// way when its controller was killed).
+/// A wait of `d`, at least 1 µs. iceoryx2's own timed wait puts its timeout into `SO_RCVTIMEO`
+/// in whole microseconds, and a zero `timeval` there means "no timeout": a wait of less than
+/// 1 µs blocked until the next event, for ever if its publisher died (a realtime plant froze
+/// that way when its controller was killed). The receivers' `ppoll` takes it as is.
 pub(crate) fn listener_timeout(d: std::time::Duration) -> std::time::Duration {
     d.max(std::time::Duration::from_micros(1))
 }
 
+/// iceoryx2 logs errors only unless `IOX2_LOG_LEVEL` says otherwise: its warnings (e.g. while a
+/// dead node's service is being reopened) dump whole configurations, and what matters is
+/// reported through `tracing` and `BusError` here.
 pub(crate) fn init_logging() {
     static ONCE: OnceLock<()> = OnceLock::new();
     ONCE.get_or_init(|| set_log_level_from_env_or(LogLevel::Error));
