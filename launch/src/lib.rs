@@ -47,10 +47,24 @@ fn run_dir(rig: &str) -> Result<PathBuf> {
 /// Runs the graph of `m` to the end (or until `stop`).
 pub fn run_graph(m: &Manifest, o: &LaunchOptions, stop: &StopFlag) -> Result<Outcome> {
     let dir = run_dir(o.rig.as_deref().unwrap_or(&m.rig))?;
-    let plan = plan::plan(m, o, &dir)?;
+    let outcome = launch(m, o, stop, &dir);
+    if outcome.is_err() {
+        // The caller gets no `Outcome` to clean up after: nothing is left behind in /tmp.
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+    outcome
+}
+
+fn launch(
+    m: &Manifest,
+    o: &LaunchOptions,
+    stop: &StopFlag,
+    dir: &std::path::Path,
+) -> Result<Outcome> {
+    let plan = plan::plan(m, o, dir)?;
     let mut graph = graph::Graph::open(m, plan)?;
     graph.start_processes()?;
     graph.wait_ready(stop)?;
     let rig_exit = graph.supervise(o, stop)?;
-    graph.finish(rig_exit, dir)
+    graph.finish(rig_exit, dir.to_path_buf())
 }
