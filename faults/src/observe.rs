@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use sbw_schemas::{ActuatorCommand, CommandMode, ControllerTelemetry, NodeState, NodeStatus};
 use serde::{Deserialize, Serialize};
 
-use sbw_nodes::recorder::{Envelope, HeaderJson};
+use sbw_nodes::recorder::{Decoder, Envelope, RecordHeader};
 
 /// Sequence continuity of one topic in the recording, over every source that published on it.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -114,13 +114,13 @@ pub struct Recording {
     pub telemetry_answers: Vec<u32>,
     /// Sources seen on any topic.
     pub sources: BTreeSet<u32>,
-    /// Messages whose JSON did not decode.
+    /// Messages that did not decode.
     pub undecodable: u64,
 }
 
 #[derive(Deserialize)]
 struct HeaderOnly {
-    header: HeaderJson,
+    header: RecordHeader,
 }
 
 /// The signal part of a topic name: `sbw/<rig>/sensor` → `sensor`, `sbw/<rig>/status/x` →
@@ -138,11 +138,12 @@ impl Recording {
         let mut counts: BTreeMap<String, u64> = BTreeMap::new();
         let stream = mcap::MessageStream::new(&bytes)
             .with_context(|| format!("{}: not an MCAP file", path.display()))?;
+        let mut decoder = Decoder::new();
         for msg in stream {
             let msg = msg.with_context(|| format!("{}: damaged MCAP record", path.display()))?;
             let signal = signal_of(&msg.channel.topic).to_owned();
             *counts.entry(signal.clone()).or_default() += 1;
-            let Ok(h) = serde_json::from_slice::<HeaderOnly>(&msg.data) else {
+            let Ok(h) = decoder.decode::<HeaderOnly>(&msg) else {
                 r.undecodable += 1;
                 continue;
             };
@@ -154,7 +155,7 @@ impl Recording {
             if signal == "sensor" {
                 r.sensor_seqs.insert(h.sequence);
             } else if signal == "command" {
-                match serde_json::from_slice::<Envelope<ActuatorCommand>>(&msg.data) {
+                match decoder.decode::<Envelope<ActuatorCommand>>(&msg) {
                     Ok(e) => r.commands.push(CommandAt {
                         mono_ns: h.mono_time_ns,
                         answers: e.message.answers,
@@ -163,12 +164,12 @@ impl Recording {
                     Err(_) => r.undecodable += 1,
                 }
             } else if signal == "telemetry" {
-                match serde_json::from_slice::<Envelope<ControllerTelemetry>>(&msg.data) {
+                match decoder.decode::<Envelope<ControllerTelemetry>>(&msg) {
                     Ok(e) => r.telemetry_answers.push(e.message.answers),
                     Err(_) => r.undecodable += 1,
                 }
             } else if let Some(node) = signal.strip_prefix("status/") {
-                match serde_json::from_slice::<Envelope<NodeStatus>>(&msg.data) {
+                match decoder.decode::<Envelope<NodeStatus>>(&msg) {
                     Ok(e) => r
                         .statuses
                         .entry(node.to_owned())

@@ -33,6 +33,8 @@ pub struct LaunchOptions {
     pub out: Option<PathBuf>,
     /// Leave out the recorder nodes (benchmarks).
     pub no_recorder: bool,
+    /// Recorders also write one CSV per topic beside the MCAP file (whatever their config says).
+    pub csv: bool,
     /// Realtime: stop the plant after this many steps.
     pub max_steps: Option<u64>,
     /// Show progress on stderr.

@@ -229,6 +229,7 @@ impl Common<'_> {
                 let file = self.out_dir()?.join(format!("{}.mcap", self.rig));
                 cfg.recorder.output = file.clone();
                 cfg.recorder.nodes = self.names.clone();
+                cfg.recorder.csv |= self.options.csv;
                 let report = format!("{}-recording.json", cfg.name);
                 cfg.recorder.report = Some(self.run_dir.join(report));
                 *recording = Some(file);

@@ -204,7 +204,7 @@ pub struct RecorderNodeConfig {
     pub linger_ms: u64,
     /// zstd-compress the MCAP chunks.
     pub compress: bool,
-    /// Frames the reader thread may queue ahead of the writer (JSON, MCAP, CSV). Beyond it the
+    /// Frames the reader thread may queue ahead of the writer (MCAP, CSV). Beyond it the
     /// reader waits (and with `bus.iceoryx2.lossless` topics so do the publishers).
     pub buffer: usize,
     /// Where to write what the recording holds and lost per topic (JSON, read by `sbw run`);
@@ -216,7 +216,7 @@ impl Default for RecorderNodeConfig {
     fn default() -> Self {
         Self {
             output: PathBuf::from("out/recording.mcap"),
-            csv: true,
+            csv: false,
             nodes: vec!["plant".into(), "controller".into(), "recorder".into()],
             linger_ms: 300,
             compress: true,
@@ -371,7 +371,7 @@ mod tests {
         c.validate().unwrap();
         assert_eq!(c.plant.mode, PlantMode::Lockstep);
         assert_eq!(c.heartbeat_ms, 200);
-        assert!(c.recorder.csv);
+        assert!(!c.recorder.csv);
     }
 
     #[test]

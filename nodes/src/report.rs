@@ -21,7 +21,7 @@ use sbw_schemas::{ActuatorCommand, CommandMode, ControllerTelemetry, SensorSampl
 
 use sbw_runtime::extend_sequence;
 
-use crate::recorder::{Envelope, METADATA_NAME};
+use crate::recorder::{Decoder, Envelope, METADATA_NAME};
 use sbw_sim::{ControllerKind, Scenario};
 use sbw_sim::{RunResult, Scorer, Truth};
 
@@ -93,17 +93,18 @@ fn samples(bytes: &[u8]) -> Result<Samples> {
     let mut s = Samples::default();
     let (mut last_sensor, mut last_cmd, mut last_tel) = (None, None, None);
     let mut bad = 0u64;
+    let mut decoder = Decoder::new();
     for msg in mcap::MessageStream::new(bytes)? {
         let msg = msg?;
         let topic = msg.channel.topic.as_str();
         let ok = if topic.ends_with("/sensor") {
-            serde_json::from_slice::<Envelope<SensorSample>>(&msg.data).map(|e| {
+            decoder.decode::<Envelope<SensorSample>>(&msg).map(|e| {
                 let k = extend_sequence(last_sensor, e.header.sequence);
                 last_sensor = Some(k);
                 put(&mut s.delta, k as usize, e.message.steering_angle);
             })
         } else if topic.ends_with("/command") {
-            serde_json::from_slice::<Envelope<ActuatorCommand>>(&msg.data).map(|e| {
+            decoder.decode::<Envelope<ActuatorCommand>>(&msg).map(|e| {
                 let k = extend_sequence(last_cmd, e.message.answers);
                 last_cmd = Some(k);
                 let tau = match e.message.mode {
@@ -113,21 +114,20 @@ fn samples(bytes: &[u8]) -> Result<Samples> {
                 put(&mut s.torque, k as usize, tau);
             })
         } else if topic.ends_with("/telemetry") {
-            serde_json::from_slice::<Envelope<ControllerTelemetry>>(&msg.data).map(|e| {
-                let k = extend_sequence(last_tel, e.message.answers);
-                last_tel = Some(k);
-                put(&mut s.telemetry, k as usize, e.message);
-            })
+            decoder
+                .decode::<Envelope<ControllerTelemetry>>(&msg)
+                .map(|e| {
+                    let k = extend_sequence(last_tel, e.message.answers);
+                    last_tel = Some(k);
+                    put(&mut s.telemetry, k as usize, e.message);
+                })
         } else {
             Ok(())
         };
         bad += u64::from(ok.is_err());
     }
     if bad > 0 {
-        tracing::warn!(
-            bad,
-            "messages that did not decode were skipped (non-finite values are recorded as null)"
-        );
+        tracing::warn!(bad, "messages that did not decode were skipped");
     }
     Ok(s)
 }

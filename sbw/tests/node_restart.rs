@@ -48,6 +48,7 @@ fn a_killed_realtime_controller_is_restarted_and_the_loop_resumes() {
         .arg(&rig)
         .arg("--out")
         .arg(dir.path())
+        .arg("--csv")
         .stdout(Stdio::piped())
         .stdin(Stdio::null());
     let g = Guard::spawn(c, "sbw run (realtime)");

@@ -57,10 +57,28 @@ fn sbw_run(
         run,
         "report of the {transport} recording differs from the run"
     );
+    // An independent reader (the `mcap` crate's, not the Foxglove SDK that wrote the file)
+    // counts one message per sample and per answer on their channels.
+    let counts = mcap_counts(&rec);
+    assert_eq!(
+        counts.get(&format!("sbw/{rig}/sensor")),
+        Some(&20_001),
+        "{counts:?}"
+    );
+    assert!(
+        counts[&format!("sbw/{rig}/command")] >= 20_000,
+        "{counts:?}"
+    );
     // Sequence continuity: the recorder loses nothing that reached the bus. Column 0 of every
-    // CSV is the header's sequence counter; each topic has one publisher, counting from 0.
+    // CSV (`sbw report --csv`) is the header's sequence counter; each topic has one publisher,
+    // counting from 0.
+    let csv_dir = out.join("csv");
+    let mut c = sbw();
+    c.arg("report").arg(&rec).arg("--csv").arg(&csv_dir);
+    let (st, _) = run_to_end(c, "sbw report --csv", LONG);
+    assert!(st.success(), "sbw report --csv failed: {st}");
     let sequences = |signal: &str| -> Vec<u64> {
-        let csv = out.join(format!("{rig}-{signal}.csv"));
+        let csv = csv_dir.join(format!("{rig}-{signal}.csv"));
         let text =
             std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
         text.lines()
@@ -87,6 +105,23 @@ fn sbw_run(
     let telemetry = continuous("telemetry");
     assert!(telemetry >= 20_000, "{telemetry}");
     run
+}
+
+/// Messages per channel topic, from the file's summary statistics.
+fn mcap_counts(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("the recording has a summary");
+    let stats = summary.stats.expect("the summary has statistics");
+    summary
+        .channels
+        .iter()
+        .map(|(id, ch)| {
+            let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+            (ch.topic.clone(), n)
+        })
+        .collect()
 }
 
 #[test]

@@ -20,6 +20,7 @@ fn sigint_stops_every_node_and_closes_the_recording() {
         .arg(&rig)
         .arg("--out")
         .arg(dir.path())
+        .arg("--csv")
         .arg("--json")
         .stdout(Stdio::piped())
         .stdin(Stdio::null());

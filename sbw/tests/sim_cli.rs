@@ -72,11 +72,23 @@ fn sim_json_is_one_object_with_the_documented_keys() {
     assert!(v["overall"]["rmse"].as_f64().unwrap() > 0.0);
 }
 
+/// A shipped scenario cut from `from` to `to` seconds, its metric windows with it.
+fn cut(base: &str, from: &str, to: &str) -> String {
+    let text = base
+        .replace(&format!("duration = {from}"), &format!("duration = {to}"))
+        .replace(&format!("end_s = {from}"), &format!("end_s = {to}"));
+    assert!(
+        text.contains(&format!("end_s = {to}")),
+        "the scenario changed: update the cut"
+    );
+    text
+}
+
 #[test]
 fn same_seed_same_json_other_seed_other_json() {
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenarios().join("worst-case.toml")).unwrap();
-    let short = base.replace("duration = 60.0", "duration = 5.0");
+    let short = cut(&base, "60.0", "5.0");
     let a = temp_scenario(&dir, "a.toml", &short);
     let b = temp_scenario(&dir, "b.toml", &short.replacen("seed = 0 ", "seed = 7 ", 1));
     let run = |f: &str| {
@@ -115,11 +127,7 @@ fn table_output_and_controller_override() {
 fn out_writes_csv_and_figures() {
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenarios().join("paper-env1.toml")).unwrap();
-    let f = temp_scenario(
-        &dir,
-        "s.toml",
-        &base.replace("duration = 180.0", "duration = 2.0"),
-    );
+    let f = temp_scenario(&dir, "s.toml", &cut(&base, "180.0", "2.0"));
     let out = dir.path().join("out");
     let o = sbw(&["sim", &f, "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
@@ -254,11 +262,7 @@ fn sweep_reports_bad_paths_and_divergence() {
     // A run that leaves the divergence bound is stopped and reported as diverged, not as numbers.
     let dir = tempfile::tempdir().unwrap();
     let base = std::fs::read_to_string(scenarios().join("paper-env1.toml")).unwrap();
-    let s = temp_scenario(
-        &dir,
-        "s.toml",
-        &base.replace("duration = 180.0", "duration = 5.0"),
-    );
+    let s = temp_scenario(&dir, "s.toml", &cut(&base, "180.0", "5.0"));
     let o = sbw(&[
         "sweep",
         &s,

@@ -210,8 +210,10 @@ impl Scenario {
 
     /// Parses and validates scenario text; `file` names it in errors.
     pub fn from_toml_str(src: &str, file: &str) -> Result<Self, ScenarioError> {
-        let scenario: Self = toml::from_str(src).map_err(|e| serde_error(src, file, &e))?;
-        scenario.check(src, file)?;
+        let mut scenario: Self = toml::from_str(src).map_err(|e| serde_error(src, file, &e))?;
+        let raw: Option<toml::Table> = toml::from_str(src).ok();
+        scenario.fit_metrics_to_duration(raw.as_ref());
+        scenario.check(src, file, raw.as_ref())?;
         Ok(scenario)
     }
 
@@ -243,9 +245,8 @@ impl Scenario {
         })
     }
 
-    fn check(&self, src: &str, file: &str) -> Result<(), ScenarioError> {
-        let raw: Option<toml::Table> = toml::from_str(src).ok();
-        self.validate_with(raw.as_ref()).map_err(|fe| {
+    fn check(&self, src: &str, file: &str, raw: Option<&toml::Table>) -> Result<(), ScenarioError> {
+        self.validate_with(raw).map_err(|fe| {
             let span = toml_loc::span_of_path(src, &fe.field).or_else(|| {
                 // A defaulted field is not in the file: point at its table instead.
                 let mut parent = fe.field.as_str();
@@ -273,6 +274,37 @@ impl Scenario {
         })
     }
 
+    /// Uniform metric windows whose end the file leaves to the default end with the run when it
+    /// is shorter than the paper's 180 s (a 10 s scenario is scored over its 10 s).
+    fn fit_metrics_to_duration(&mut self, raw: Option<&toml::Table>) {
+        let metrics = raw
+            .and_then(|t| t.get("metrics"))
+            .and_then(toml::Value::as_table);
+        let given = |k: &str| metrics.is_some_and(|m| m.contains_key(k));
+        if !given("end_s") && !given("windows") && self.duration < self.metrics.end_s {
+            self.metrics.end_s = self.duration;
+        }
+    }
+
+    /// Metric windows past the end of the run would report zeros: an error.
+    fn metrics_within_duration(&self) -> Result<(), FieldError> {
+        let m = &self.metrics;
+        let (field, end) = match m.windows.last() {
+            Some(w) => (format!("metrics.windows[{}]", m.windows.len() - 1), w.1),
+            None => ("metrics.end_s".to_owned(), m.end_s),
+        };
+        require(
+            end <= self.duration * (1.0 + 1e-9),
+            &field,
+            end,
+            format!(
+                "ends after the run (duration = {} s): a window there would hold no samples; \
+                 end the metric windows at or before the duration",
+                self.duration
+            ),
+        )
+    }
+
     /// Checks every field; the error names the field's dotted path and the value.
     pub fn validate(&self) -> Result<(), FieldError> {
         self.validate_with(None)
@@ -297,6 +329,7 @@ impl Scenario {
         self.plant.validate().map_err(|e| e.within("plant"))?;
         sbw_controller::metrics::WindowedMetrics::new(&self.metrics)
             .map_err(|e| e.within("metrics"))?;
+        self.metrics_within_duration()?;
         self.step_analysis
             .band
             .validate()
@@ -431,6 +464,29 @@ mod tests {
         assert_eq!(s.steps(), 10_000);
         assert_eq!(s.plant, PlantConfig::default());
         assert_eq!(s.seed, 0);
+    }
+
+    #[test]
+    fn metric_windows_end_with_the_run_and_never_after_it() {
+        // Defaults: the paper's 30 s windows, cut at the end of a shorter run.
+        let s = Scenario::from_toml_str(MINIMAL, "s.toml").unwrap();
+        assert_eq!((s.metrics.end_s, s.metrics.window_s), (1.0, 30.0));
+        let long = MINIMAL.replace("duration = 1.0", "duration = 200.0");
+        let s = Scenario::from_toml_str(&long, "s.toml").unwrap();
+        assert_eq!(s.metrics.end_s, 180.0);
+        // Windows the file asks for past the end are an error naming the field and its line.
+        let e = err(&format!("{MINIMAL}[metrics]\nend_s = 30.0\n"));
+        assert_eq!(
+            (e.field(), e.line()),
+            (Some("metrics.end_s"), Some(5)),
+            "{e}"
+        );
+        assert!(e.to_string().contains("duration = 1 s"), "{e}");
+        let e = err(&format!(
+            "{MINIMAL}[metrics]\nwindows = [[0.0, 0.5], [0.5, 2.0]]\n"
+        ));
+        assert_eq!(e.field(), Some("metrics.windows[1]"), "{e}");
+        Scenario::from_toml_str(&format!("{MINIMAL}[metrics]\nend_s = 1.0\n"), "s.toml").unwrap();
     }
 
     #[test]

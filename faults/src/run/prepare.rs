@@ -216,7 +216,22 @@ fn write_scenario(
         std::fs::read_to_string(src).with_context(|| format!("reading {}", src.display()))?;
     let mut t: toml::Table =
         toml::from_str(&text).with_context(|| format!("parsing {}", src.display()))?;
-    t.insert("duration".into(), toml::Value::Float(m.defaults.duration_s));
+    let duration = m.defaults.duration_s;
+    t.insert("duration".into(), toml::Value::Float(duration));
+    // The metrics cover the case's run: one window over all of it (the grid stays).
+    let metrics = t
+        .entry("metrics")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    if let Some(metrics) = metrics.as_table_mut() {
+        metrics.remove("windows");
+        for (k, v) in [
+            ("start_s", 0.0),
+            ("end_s", duration),
+            ("window_s", duration),
+        ] {
+            metrics.insert(k.into(), toml::Value::Float(v));
+        }
+    }
     if let Some(ts) = m.ts(case, transport) {
         t.insert("ts".into(), toml::Value::Float(ts));
     }

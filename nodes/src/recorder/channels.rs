@@ -1,97 +1,74 @@
-//! The writer's side: one MCAP channel and CSV file per topic, and what was written and lost.
+//! The writer's side: one Foxglove channel (an MCAP channel in the file) and CSV file per
+//! topic, and what was written and lost.
 
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::{Context, Result};
-use sbw_schemas::{E2eCounters, Topic};
+use sbw_schemas::{
+    ActuatorCommand, Control, ControllerTelemetry, E2eCounters, NodeStatus, ReferenceSample,
+    SensorSample, Topic,
+};
 
-use super::format::{Envelope, HeaderJson, Recordable, RecordingSummary, TopicSummary};
+use super::format::{Recordable, RecordingSummary, TopicSummary, csv_header, csv_line};
 use super::frames::{Frame, Framed, TOPICS};
+use super::proto::RecordHeader;
 
-/// One recorded topic: its MCAP channel and CSV file (the subscriber lives in the reader).
-#[derive(Debug)]
-pub(crate) struct Channel {
-    channel_id: u16,
+/// One recorded topic: its channel and CSV file (the subscriber lives in the reader).
+pub(crate) struct Channel<T: Recordable> {
+    channel: foxglove::Channel<T::Recorded>,
     csv: Option<BufWriter<File>>,
+    line: String,
     recorded: u64,
 }
 
-/// Buffers reused for every message (no allocation once warm).
-#[derive(Debug, Default)]
-pub(crate) struct Scratch {
-    json: Vec<u8>,
-    line: String,
+impl<T: Recordable> std::fmt::Debug for Channel<T> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Channel")
+            .field("topic", &self.channel.topic())
+            .field("recorded", &self.recorded)
+            .finish_non_exhaustive()
+    }
 }
 
-impl Channel {
-    pub(crate) fn open<T: Recordable>(
-        writer: &mut mcap::Writer<BufWriter<File>>,
+impl<T: Recordable> Channel<T> {
+    pub(crate) fn open(
+        ctx: &Arc<foxglove::Context>,
         topic: &Topic,
         csv_path: Option<PathBuf>,
     ) -> Result<Self> {
-        let schema =
-            writer.add_schema(T::SCHEMA_NAME, "jsonschema", T::json_schema().as_bytes())?;
-        let channel_id = writer.add_channel(schema, topic.as_str(), "json", &BTreeMap::new())?;
+        let channel = foxglove::ChannelBuilder::new(topic.as_str())
+            .context(ctx)
+            .build::<T::Recorded>();
         let csv = match csv_path {
             Some(p) => {
                 let mut w = BufWriter::new(
                     File::create(&p).with_context(|| format!("creating {}", p.display()))?,
                 );
-                writeln!(
-                    w,
-                    "sequence,source,sim_time_s,mono_time_ns,{}",
-                    T::CSV_COLUMNS
-                )?;
+                writeln!(w, "{}", csv_header::<T>())?;
                 Some(w)
             }
             None => None,
         };
         Ok(Self {
-            channel_id,
+            channel,
             csv,
+            line: String::new(),
             recorded: 0,
         })
     }
 
-    fn write<T: Recordable>(
-        &mut self,
-        writer: &mut mcap::Writer<BufWriter<File>>,
-        s: &mut Scratch,
-        f: &Framed<T>,
-    ) -> Result<()> {
-        let header = &f.header;
-        let env = Envelope {
-            header: HeaderJson::from(header),
-            message: &f.message,
-        };
-        s.json.clear();
-        serde_json::to_writer(&mut s.json, &env)?;
-        writer.write_to_known_channel(
-            &mcap::records::MessageHeader {
-                channel_id: self.channel_id,
-                sequence: header.sequence,
-                log_time: f.received_ns,
-                publish_time: header.mono_time_ns,
-            },
-            &s.json,
-        )?;
+    /// Logs one frame; the MCAP log time is its reception time.
+    fn write(&mut self, f: &Framed<T>) -> Result<()> {
+        let header = RecordHeader::from(&f.header);
+        self.channel
+            .log_with_time(&f.message.record(header), f.received_ns);
         if let Some(csv) = &mut self.csv {
-            s.line.clear();
-            let _ = write!(
-                s.line,
-                "{},{},{},{}",
-                header.sequence,
-                header.source,
-                header.sim_time_ns as f64 * 1e-9,
-                header.mono_time_ns
-            );
-            f.message.csv_cells(&mut s.line);
-            s.line.push('\n');
-            csv.write_all(s.line.as_bytes())?;
+            self.line.clear();
+            csv_line(&header, &f.message, &mut self.line);
+            csv.write_all(self.line.as_bytes())?;
         }
         self.recorded += 1;
         Ok(())
@@ -108,33 +85,28 @@ impl Channel {
 /// The writer's side: MCAP channels and CSV files.
 #[derive(Debug)]
 pub(crate) struct Channels {
-    pub sensor: Channel,
-    pub command: Channel,
-    pub reference: Channel,
-    pub telemetry: Channel,
-    pub control: Channel,
-    pub statuses: Vec<Channel>,
+    pub sensor: Channel<SensorSample>,
+    pub command: Channel<ActuatorCommand>,
+    pub reference: Channel<ReferenceSample>,
+    pub telemetry: Channel<ControllerTelemetry>,
+    pub control: Channel<Control>,
+    pub statuses: Vec<Channel<NodeStatus>>,
     pub e2e: [E2eCounters; 5],
 }
 
 impl Channels {
     /// Writes one frame; returns whether it counts as traffic for the linger (heartbeats and
     /// counters do not: ours never stop).
-    pub(crate) fn write(
-        &mut self,
-        w: &mut mcap::Writer<BufWriter<File>>,
-        s: &mut Scratch,
-        f: &Frame,
-    ) -> Result<bool> {
+    pub(crate) fn write(&mut self, f: &Frame) -> Result<bool> {
         match f {
-            Frame::Sensor(f) => self.sensor.write(w, s, f)?,
-            Frame::Command(f) => self.command.write(w, s, f)?,
-            Frame::Reference(f) => self.reference.write(w, s, f)?,
-            Frame::Telemetry(f) => self.telemetry.write(w, s, f)?,
-            Frame::Control(f) => self.control.write(w, s, f)?,
+            Frame::Sensor(f) => self.sensor.write(f)?,
+            Frame::Command(f) => self.command.write(f)?,
+            Frame::Reference(f) => self.reference.write(f)?,
+            Frame::Telemetry(f) => self.telemetry.write(f)?,
+            Frame::Control(f) => self.control.write(f)?,
             Frame::Status(i, f) => {
                 if let Some(c) = self.statuses.get_mut(*i) {
-                    c.write(w, s, f)?;
+                    c.write(f)?;
                 }
                 return Ok(false);
             }
@@ -194,15 +166,11 @@ impl Channels {
     }
 
     pub(crate) fn finish(&mut self) -> Result<()> {
-        for c in [
-            &mut self.sensor,
-            &mut self.command,
-            &mut self.telemetry,
-            &mut self.reference,
-            &mut self.control,
-        ] {
-            c.finish()?;
-        }
+        self.sensor.finish()?;
+        self.command.finish()?;
+        self.telemetry.finish()?;
+        self.reference.finish()?;
+        self.control.finish()?;
         for c in &mut self.statuses {
             c.finish()?;
         }

@@ -1,72 +1,56 @@
-//! The recording's file format: every topic one MCAP channel with message encoding `json` and
-//! one JSON Schema per message type, each message the wire message's fields plus a `header`
-//! object; one CSV per topic beside it; a metadata record `sbw` with the rig, the controller,
-//! the transport and the scenario file's text. Read back by `sbw report` and `sbw faults`.
+//! The recording's file format: every topic one MCAP channel of protobuf messages (the
+//! Foxglove SDK writes them, each channel with its schema; [`super::proto`] has the
+//! messages), zstd-compressed chunks, and a metadata record `sbw` with the rig, the controller,
+//! the transport and the scenario file's text; one CSV per topic beside it when asked for.
+//! Read back by `sbw report` and `sbw faults` ([`super::decode`]).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use sbw_schemas::{
-    ActuatorCommand, Control, ControllerTelemetry, Header, Message, NodeStatus, ReferenceSample,
-    SensorSample, THETA_CAPACITY,
+    ActuatorCommand, Control, ControllerTelemetry, NodeStatus, ReferenceSample, SensorSample,
+    THETA_CAPACITY,
 };
 use serde::{Deserialize, Serialize};
 
-/// The header fields in every recorded JSON message.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-pub struct HeaderJson {
-    /// Source node id.
-    pub source: u32,
-    /// Sequence counter.
-    pub sequence: u32,
-    /// Simulation time (ns).
-    pub sim_time_ns: u64,
-    /// Publisher's monotonic time (ns).
-    pub mono_time_ns: u64,
-}
+use super::proto::Record;
+pub use super::proto::RecordHeader;
 
-impl From<&Header> for HeaderJson {
-    fn from(h: &Header) -> Self {
-        Self {
-            source: h.source,
-            sequence: h.sequence,
-            sim_time_ns: h.sim_time_ns,
-            mono_time_ns: h.mono_time_ns,
-        }
-    }
-}
-
-/// One recorded message: `{"header": {...}, <fields of the message>}`.
+/// One recorded message as read back: `{header, <fields of the message>}`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Envelope<T> {
     /// The frame header.
-    pub header: HeaderJson,
+    pub header: RecordHeader,
     /// The message.
     #[serde(flatten)]
     pub message: T,
 }
 
-const HEADER_SCHEMA: &str = r#""header":{"type":"object","properties":{"source":{"type":"integer"},"sequence":{"type":"integer"},"sim_time_ns":{"type":"integer"},"mono_time_ns":{"type":"integer"}}}"#;
-
 /// What the recorder needs to know of each message type.
-pub trait Recordable: Message + Serialize {
-    /// Schema name (`sbw.SensorSample`).
-    const SCHEMA_NAME: &'static str;
-    /// JSON Schema properties of the message's own fields (without braces).
-    const PROPERTIES: &'static str;
-    /// CSV columns after `sequence,sim_time_s,mono_time_ns`.
+pub trait Recordable: Record {
+    /// CSV columns after `sequence,source,sim_time_s,mono_time_ns`.
     const CSV_COLUMNS: &'static str;
     /// Appends the CSV cells after the header columns (each preceded by a comma).
     fn csv_cells(&self, out: &mut String);
+}
 
-    /// The full JSON Schema.
-    fn json_schema() -> String {
-        format!(
-            r#"{{"$schema":"https://json-schema.org/draft/2020-12/schema","title":"{}","type":"object","properties":{{{HEADER_SCHEMA},{}}}}}"#,
-            Self::SCHEMA_NAME,
-            Self::PROPERTIES
-        )
-    }
+/// The CSV header line of `T`'s file.
+pub fn csv_header<T: Recordable>() -> String {
+    format!("sequence,source,sim_time_s,mono_time_ns,{}", T::CSV_COLUMNS)
+}
+
+/// One CSV line (with its newline) of `msg` under `header` into `out`, after what is there.
+pub fn csv_line<T: Recordable>(header: &RecordHeader, msg: &T, out: &mut String) {
+    let _ = write!(
+        out,
+        "{},{},{},{}",
+        header.sequence,
+        header.source,
+        header.sim_time_ns as f64 * 1e-9,
+        header.mono_time_ns
+    );
+    msg.csv_cells(out);
+    out.push('\n');
 }
 
 fn cells(out: &mut String, values: &[f64]) {
@@ -76,8 +60,6 @@ fn cells(out: &mut String, values: &[f64]) {
 }
 
 impl Recordable for SensorSample {
-    const SCHEMA_NAME: &'static str = "sbw.SensorSample";
-    const PROPERTIES: &'static str = r#""steering_angle":{"type":"number"},"motor_angle":{"type":["number","null"]},"motor_velocity":{"type":["number","null"]},"status":{"enum":["Ok","Degraded","Fault"]},"friction_torque":{"type":["number","null"]}"#;
     const CSV_COLUMNS: &'static str =
         "steering_angle,motor_angle,motor_velocity,status,friction_torque";
     fn csv_cells(&self, out: &mut String) {
@@ -95,8 +77,6 @@ impl Recordable for SensorSample {
 }
 
 impl Recordable for ActuatorCommand {
-    const SCHEMA_NAME: &'static str = "sbw.ActuatorCommand";
-    const PROPERTIES: &'static str = r#""torque":{"type":"number"},"mode":{"enum":["Run","SafeStop","Disable"]},"answers":{"type":"integer"}"#;
     const CSV_COLUMNS: &'static str = "torque,mode,answers";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(out, ",{},{:?},{}", self.torque, self.mode, self.answers);
@@ -104,8 +84,6 @@ impl Recordable for ActuatorCommand {
 }
 
 impl Recordable for ReferenceSample {
-    const SCHEMA_NAME: &'static str = "sbw.ReferenceSample";
-    const PROPERTIES: &'static str = r#""delta_d":{"type":"number"},"delta_d_dot":{"type":"number"},"delta_d_ddot":{"type":"number"}"#;
     const CSV_COLUMNS: &'static str = "delta_d,delta_d_dot,delta_d_ddot";
     fn csv_cells(&self, out: &mut String) {
         cells(out, &[self.delta_d, self.delta_d_dot, self.delta_d_ddot]);
@@ -113,8 +91,6 @@ impl Recordable for ReferenceSample {
 }
 
 impl Recordable for ControllerTelemetry {
-    const SCHEMA_NAME: &'static str = "sbw.ControllerTelemetry";
-    const PROPERTIES: &'static str = r#""answers":{"type":"integer"},"e":{"type":["number","null"]},"y_tilde":{"type":["number","null"]},"e_hat":{"type":"array","items":{"type":["number","null"]}},"tau_c":{"type":["number","null"]},"tau_r":{"type":["number","null"]},"tau_sm":{"type":["number","null"]},"theta":{"type":"array","items":{"type":["number","null"]}},"zeta":{"type":["number","null"]},"varpi_hat":{"type":["number","null"]},"sigma":{"type":["number","null"]},"compute_time_ns":{"type":"integer"}"#;
     const CSV_COLUMNS: &'static str = "answers,e,y_tilde,e_hat1,e_hat2,tau_c,tau_r,tau_sm,zeta,varpi_hat,sigma,compute_time_ns,theta_1,theta_2,theta_3,theta_4,theta_5,theta_6,theta_7,theta_8,theta_9,theta_10,theta_11,theta_12,theta_13,theta_14,theta_15,theta_16";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(out, ",{}", self.answers);
@@ -147,8 +123,6 @@ impl Recordable for ControllerTelemetry {
 }
 
 impl Recordable for Control {
-    const SCHEMA_NAME: &'static str = "sbw.Control";
-    const PROPERTIES: &'static str = r#""command":{"enum":["Start","Stop","Enable","Disable","EStop"]},"target":{"type":["integer","null"]}"#;
     const CSV_COLUMNS: &'static str = "command,target";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(
@@ -161,8 +135,6 @@ impl Recordable for Control {
 }
 
 impl Recordable for NodeStatus {
-    const SCHEMA_NAME: &'static str = "sbw.NodeStatus";
-    const PROPERTIES: &'static str = r#""role":{"enum":["Plant","Controller","Recorder","Bridge","Launcher","Other"]},"state":{"enum":["Starting","Ready","Running","Degraded","SafeState","Stopping","Stopped","Fault"]},"heartbeat":{"type":"integer"},"uptime_ms":{"type":"integer"},"published":{"type":"integer"},"e2e":{"type":"object","properties":{"ok":{"type":"integer"},"repeated":{"type":"integer"},"wrong_sequence":{"type":"integer"},"corrupt":{"type":"integer"},"stale":{"type":"integer"},"wrong_version":{"type":"integer"},"lost":{"type":"integer"},"foreign":{"type":"integer"}}},"deadline_misses":{"type":"integer"},"late":{"type":"integer"},"timeouts":{"type":"integer"},"interventions":{"type":"object","properties":{"torque_limited":{"type":"integer"},"slew_limited":{"type":"integer"},"soft_limit_blocked":{"type":"integer"},"no_angle":{"type":"integer"},"watchdog_zero":{"type":"integer"},"watchdog_disable":{"type":"integer"},"estops":{"type":"integer"},"drive_faults":{"type":"integer"},"enable_refused":{"type":"integer"},"rejected_non_finite":{"type":"integer"},"rejected_stale":{"type":"integer"},"ignored_not_armed":{"type":"integer"},"controller_safe_requests":{"type":"integer"}}}"#;
     const CSV_COLUMNS: &'static str = "role,state,heartbeat,uptime_ms,published,e2e_ok,e2e_rejected,e2e_lost,deadline_misses,late,timeouts,interventions";
     fn csv_cells(&self, out: &mut String) {
         let _ = write!(
@@ -253,56 +225,69 @@ pub const METADATA_NAME: &str = "sbw";
 /// JSON, MCAP, CSV). When the queue is full the reader waits; on `iceoryx2.lossless` topics
 #[cfg(test)]
 mod tests {
-    use super::*;
-    use sbw_schemas::Theta;
+    use std::io::Cursor;
 
-    fn check<T: Recordable + for<'de> Deserialize<'de> + PartialEq>(msg: T) {
-        let schema: serde_json::Value =
-            serde_json::from_str(&T::json_schema()).expect("schema is JSON");
-        let props = schema["properties"].as_object().expect("properties");
-        let env = Envelope {
-            header: HeaderJson {
-                source: 1,
-                sequence: 7,
-                sim_time_ns: 100,
-                mono_time_ns: 5,
-            },
-            message: msg.clone(),
-        };
-        let text = serde_json::to_string(&env).unwrap();
-        let v: serde_json::Value = serde_json::from_str(&text).unwrap();
-        // Every field written is described by the schema, and the message reads back exactly.
-        for k in v.as_object().unwrap().keys() {
-            assert!(
-                props.contains_key(k),
-                "{}: field {k} not in the schema",
-                T::SCHEMA_NAME
-            );
-        }
-        let back: Envelope<T> = serde_json::from_str(&text).unwrap();
+    use super::*;
+    use crate::recorder::decode::Decoder;
+    use sbw_schemas::{
+        CommandMode, ControlCommand, E2eCounters, NodeRole, NodeState, SensorStatus, Theta,
+    };
+    use serde::de::DeserializeOwned;
+
+    const HEADER: RecordHeader = RecordHeader {
+        source: 1,
+        sequence: 7,
+        sim_time_ns: 100,
+        mono_time_ns: 5,
+    };
+
+    /// `msg` written by the Foxglove SDK into an in-memory MCAP file and read back.
+    fn round_trip<T: Recordable + DeserializeOwned>(msg: &T) -> Envelope<T> {
+        let ctx = foxglove::Context::new();
+        let file = foxglove::McapWriter::new()
+            .context(&ctx)
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        let channel = foxglove::ChannelBuilder::new("/sbw/t")
+            .context(&ctx)
+            .build::<T::Recorded>();
+        channel.log(&msg.record(HEADER));
+        let bytes = file.close().unwrap().into_inner();
+        let m = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .next()
+            .unwrap()
+            .unwrap();
+        Decoder::new().decode(&m).unwrap()
+    }
+
+    fn check<T: Recordable + DeserializeOwned + PartialEq>(msg: T) {
+        let back = round_trip(&msg);
+        assert_eq!(back.header, HEADER);
         assert_eq!(back.message, msg);
-        assert_eq!(back.header.sequence, 7);
         let mut line = String::new();
         msg.csv_cells(&mut line);
         assert_eq!(
             line.matches(',').count(),
             T::CSV_COLUMNS.split(',').count(),
-            "{}",
-            T::SCHEMA_NAME
+            "{msg:?}"
         );
     }
 
     #[test]
-    fn schemas_describe_the_json_and_values_round_trip() {
+    fn every_message_reads_back_exactly_through_its_schema() {
         check(SensorSample {
             steering_angle: 0.1 + 0.2,
             motor_angle: Some(1.0 / 3.0),
-            ..SensorSample::default()
+            motor_velocity: None,
+            status: SensorStatus::Degraded,
+            friction_torque: Some(-2.5),
         });
+        check(SensorSample::default());
         check(ActuatorCommand {
             torque: -123.456_789_012_345_67,
+            mode: CommandMode::SafeStop,
             answers: 42,
-            ..ActuatorCommand::default()
         });
         check(ReferenceSample {
             delta_d: 0.3,
@@ -310,12 +295,41 @@ mod tests {
             delta_d_ddot: -5e300,
         });
         check(ControllerTelemetry {
+            answers: 9,
             theta: Theta::from_slice(&[-420.0, -280.0, 0.0, 280.0, 420.0]).unwrap(),
             e: f64::MIN_POSITIVE,
+            e_hat: [1.5, -2.5],
+            compute_time_ns: 77,
             ..ControllerTelemetry::default()
         });
+        check(Control {
+            command: ControlCommand::EStop,
+            target: Some(3),
+        });
         check(Control::default());
-        check(NodeStatus::default());
+        check(NodeStatus {
+            role: NodeRole::Bridge,
+            state: NodeState::SafeState,
+            uptime_ms: u64::MAX,
+            e2e: E2eCounters {
+                foreign: 4,
+                lost: 2,
+                ..E2eCounters::default()
+            },
+            ..NodeStatus::default()
+        });
+    }
+
+    #[test]
+    fn non_finite_values_are_recorded_as_they_are() {
+        let t = ControllerTelemetry {
+            e: f64::NAN,
+            tau_c: f64::NEG_INFINITY,
+            ..ControllerTelemetry::default()
+        };
+        let back = round_trip(&t).message;
+        assert!(back.e.is_nan());
+        assert_eq!(back.tau_c, f64::NEG_INFINITY);
     }
 
     #[test]

@@ -1,18 +1,15 @@
-//! The recorder node: every topic of a rig into one MCAP file (the `mcap` crate), plus one CSV
-//! per topic.
+//! The recorder node: every topic of a rig into one MCAP file, written by the Foxglove SDK, plus
+//! one CSV per topic when asked for.
 //!
-//! **Encoding choice.** Each topic is one MCAP channel with message encoding `json` and one
-//! schema (encoding `jsonschema`) per message type. Foxglove (and `mcap cat --json`) decode
-//! and plot JSON channels with no plug-in, which is the point of a recording an engineer
-//! opens; postcard bytes would need a custom decoder there. The price is size and CPU, so the
-//! chunks are zstd-compressed (`recorder.compress`). Numbers are written with serde_json's
-//! shortest round-trip formatting, so every finite f64 reads back bit for bit (`sbw report`
-//! recomputes the metrics from a recording exactly); non-finite values become `null`.
+//! **Encoding choice.** Each topic is one MCAP channel of protobuf messages whose schema (a
+//! descriptor set) is in the file: Foxglove decodes and plots them with no plug-in, a binary
+//! encoding keeps a 180 s run at a few tens of MB, and doubles are stored as they are (bit for
+//! bit, non-finite ones included; `sbw report` recomputes the metrics from a recording
+//! exactly). Chunks are zstd-compressed (`recorder.compress`).
 //!
-//! Each JSON message is the wire message's fields plus a `header` object: `source`,
-//! `sequence`, `sim_time_ns`, `mono_time_ns` of the sbw frame. The MCAP `log_time` is the
-//! recorder's CLOCK_MONOTONIC at reception, `publish_time` the header's `mono_time_ns`, and the
-//! MCAP `sequence` the header's sequence counter. A metadata record `sbw` holds the rig, the
+//! Each message is the wire message's fields plus a `header`: `source`, `sequence`,
+//! `sim_time_ns`, `mono_time_ns` of the sbw frame ([`proto`]). The MCAP `log_time` is the
+//! recorder's CLOCK_MONOTONIC at reception. A metadata record `sbw` holds the rig, the
 //! controller, the transport and the scenario file's text (what `sbw report` needs).
 //!
 //! Only frames that pass the end-to-end checks are written; the others are counted (NodeStatus
@@ -20,42 +17,46 @@
 
 use std::collections::BTreeMap;
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, sync_channel};
+use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use sbw_bus::{Bus, Subscriber};
 use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Sources, Start, StopFlag};
-use sbw_schemas::{
-    ActuatorCommand, Control, ControlCommand, ControllerTelemetry, E2eCounters, Message, NodeRole,
-    NodeStatus, ReferenceSample, SensorSample, Signal, Topic,
-};
+use sbw_schemas::{ControlCommand, E2eCounters, Message, NodeRole, NodeStatus, Signal, Topic};
 
 mod channels;
+pub mod decode;
+mod export;
 pub mod format;
 mod frames;
+pub mod proto;
 mod readers;
 
+pub use decode::{DecodeError, Decoder};
+pub use export::write_csv;
 pub use format::{
-    Envelope, HeaderJson, METADATA_NAME, Recordable, RecordingSummary, TopicSummary, csv_path,
+    Envelope, METADATA_NAME, RecordHeader, Recordable, RecordingSummary, TopicSummary, csv_path,
 };
 
-use self::channels::{Channel, Channels, Scratch};
+use self::channels::{Channel, Channels};
 use self::frames::Frame;
 use self::readers::Readers;
 use crate::config::NodeConfig;
 
 /// The recorder node: the writer's side (this thread) and the reader thread it feeds on.
 pub struct RecorderNode {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    /// Owns the channels' context: they close when it goes.
+    _context: Arc<foxglove::Context>,
+    writer: Option<foxglove::McapWriterHandle<Latched>>,
+    write_error: Arc<OnceLock<String>>,
     channels: Channels,
-    scratch: Scratch,
     rx: Receiver<Frame>,
     reader: Option<JoinHandle<Result<()>>>,
     quit: Arc<AtomicBool>,
@@ -86,7 +87,7 @@ impl RecorderNode {
     /// `iceoryx2.lossless` topics the publishers then wait too (backpressure).
     pub fn open(cfg: &NodeConfig, bus: &Bus) -> Result<Self> {
         let rc = &cfg.recorder;
-        let mut writer = create_file(cfg)?;
+        let (ctx, writer, write_error) = create_file(cfg)?;
         let t = |s| Topic::new(&cfg.rig, s);
         let csv = |s: &str| rc.csv.then(|| csv_path(&rc.output, s));
         let (ts, tc, tr, tt, tl) = (
@@ -116,18 +117,18 @@ impl RecorderNode {
                 .map(|t| witness(bus, t, s))
                 .collect::<Result<_>>()?,
         };
-        let w = &mut writer;
+        let w = &ctx;
         let channels = Channels {
-            sensor: Channel::open::<SensorSample>(w, &ts, csv("sensor"))?,
-            command: Channel::open::<ActuatorCommand>(w, &tc, csv("command"))?,
-            reference: Channel::open::<ReferenceSample>(w, &tr, csv("reference"))?,
-            telemetry: Channel::open::<ControllerTelemetry>(w, &tt, csv("telemetry"))?,
-            control: Channel::open::<Control>(w, &tl, csv("control"))?,
+            sensor: Channel::open(w, &ts, csv("sensor"))?,
+            command: Channel::open(w, &tc, csv("command"))?,
+            reference: Channel::open(w, &tr, csv("reference"))?,
+            telemetry: Channel::open(w, &tt, csv("telemetry"))?,
+            control: Channel::open(w, &tl, csv("control"))?,
             statuses: rc
                 .nodes
                 .iter()
                 .zip(&status_topics)
-                .map(|(n, t)| Channel::open::<NodeStatus>(w, t, csv(&format!("status-{n}"))))
+                .map(|(n, t)| Channel::open(w, t, csv(&format!("status-{n}"))))
                 .collect::<Result<_>>()?,
             e2e: [E2eCounters::default(); 5],
         };
@@ -140,9 +141,10 @@ impl RecorderNode {
             .context("starting the reader thread")?;
         tracing::info!(file = %rc.output.display(), "recorder ready");
         Ok(Self {
+            _context: ctx,
             writer: Some(writer),
+            write_error,
             channels,
-            scratch: Scratch::default(),
             rx,
             reader: Some(reader),
             quit,
@@ -156,13 +158,16 @@ impl RecorderNode {
 
     /// Writes one frame; a write error ends the node.
     fn write(&mut self, f: &Frame) -> Result<(), NodeError> {
-        let Some(w) = self.writer.as_mut() else {
+        if self.writer.is_none() {
             return Ok(());
+        }
+        let failed = |e: &dyn std::fmt::Display| {
+            NodeError::node(format!("writing {}: {e:#}", self.output.display()))
         };
-        let traffic = self
-            .channels
-            .write(w, &mut self.scratch, f)
-            .map_err(|e| NodeError::node(format!("writing {}: {e:#}", self.output.display())))?;
+        let traffic = self.channels.write(f).map_err(|e| failed(&e))?;
+        if let Some(e) = self.write_error.get() {
+            return Err(failed(e));
+        }
         if traffic {
             self.last_frame = Instant::now();
         }
@@ -218,10 +223,14 @@ impl RecorderNode {
         let fail =
             |e: anyhow::Error| NodeError::node(format!("closing {}: {e:#}", self.output.display()));
         self.channels.finish().map_err(fail)?;
-        if let Some(mut w) = self.writer.take() {
-            w.finish().map_err(|e| fail(e.into()))?;
+        if let Some(w) = self.writer.take() {
+            let mut file = w.close().map_err(|e| fail(e.into()))?;
+            file.flush().map_err(|e| fail(e.into()))?;
         }
-        Ok(())
+        match self.write_error.get() {
+            Some(e) => Err(fail(anyhow::anyhow!("{e}"))),
+            None => Ok(()),
+        }
     }
 }
 
@@ -232,8 +241,48 @@ fn witness<T: Message>(bus: &Bus, topic: &Topic, sources: &Sources) -> Result<Su
     Ok(s)
 }
 
-/// The MCAP file of `cfg` with its metadata record.
-fn create_file(cfg: &NodeConfig) -> Result<mcap::Writer<BufWriter<File>>> {
+/// The file under the MCAP writer. The SDK logs a failed write and goes on; this remembers the
+/// first error, so the recorder fails instead of losing the rest of the run silently.
+struct Latched {
+    file: BufWriter<File>,
+    error: Arc<OnceLock<String>>,
+}
+
+impl Latched {
+    fn latch<T>(&self, r: std::io::Result<T>) -> std::io::Result<T> {
+        if let Err(e) = &r {
+            let _ = self.error.set(e.to_string());
+        }
+        r
+    }
+}
+
+impl Write for Latched {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let r = self.file.write(buf);
+        self.latch(r)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        let r = self.file.flush();
+        self.latch(r)
+    }
+}
+
+impl Seek for Latched {
+    fn seek(&mut self, pos: SeekFrom) -> std::io::Result<u64> {
+        let r = self.file.seek(pos);
+        self.latch(r)
+    }
+}
+
+type FileParts = (
+    Arc<foxglove::Context>,
+    foxglove::McapWriterHandle<Latched>,
+    Arc<OnceLock<String>>,
+);
+
+/// The MCAP file of `cfg` with its metadata record, and the context its channels log into.
+fn create_file(cfg: &NodeConfig) -> Result<FileParts> {
     let rc = &cfg.recorder;
     let scenario_text = std::fs::read_to_string(&cfg.scenario)
         .with_context(|| format!("reading {}", cfg.scenario.display()))?;
@@ -244,21 +293,25 @@ fn create_file(cfg: &NodeConfig) -> Result<mcap::Writer<BufWriter<File>>> {
     }
     let file =
         File::create(&rc.output).with_context(|| format!("creating {}", rc.output.display()))?;
-    let options = mcap::WriteOptions::new()
-        .profile("")
-        .compression(rc.compress.then_some(mcap::Compression::Zstd));
-    let mut writer = options.create(BufWriter::new(file))?;
+    let error = Arc::new(OnceLock::new());
+    let latched = Latched {
+        file: BufWriter::new(file),
+        error: Arc::clone(&error),
+    };
+    let options = foxglove::McapWriteOptions::new()
+        .compression(rc.compress.then_some(foxglove::McapCompression::Zstd));
+    let ctx = foxglove::Context::new();
+    let writer = foxglove::McapWriter::with_options(options)
+        .context(&ctx)
+        .create(latched)?;
     let mut meta = BTreeMap::new();
     meta.insert("rig".to_owned(), cfg.rig.clone());
     meta.insert("controller".to_owned(), kind.name().to_owned());
     meta.insert("transport".to_owned(), cfg.bus.transport.to_string());
     meta.insert("scenario_name".to_owned(), scenario.name.clone());
     meta.insert("scenario_toml".to_owned(), scenario_text);
-    writer.write_metadata(&mcap::records::Metadata {
-        name: METADATA_NAME.to_owned(),
-        metadata: meta,
-    })?;
-    Ok(writer)
+    writer.write_metadata(METADATA_NAME, meta)?;
+    Ok((ctx, writer, error))
 }
 
 impl Node for RecorderNode {

@@ -10,7 +10,7 @@ use sbw_sim::output::{SimJson, metrics_table};
 /// `sbw report` arguments.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json"
+    after_help = "Examples:\n  sbw report out/local/local.mcap\n  sbw report out/local/local.mcap --out out/report --json\n  sbw report out/local/local.mcap --csv out/csv"
 )]
 pub struct Args {
     /// An MCAP file written by `sbw node recorder` (or `sbw run`).
@@ -18,6 +18,10 @@ pub struct Args {
     /// Write the CSV time series and the figures into DIR.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Write the recording as one CSV file per topic into DIR (`<stem>-<signal>.csv`: the
+    /// columns of `sbw run --csv`).
+    #[arg(long, value_name = "DIR")]
+    csv: Option<PathBuf>,
     /// Print exactly one JSON object on stdout.
     #[arg(long)]
     json: bool,
@@ -25,6 +29,10 @@ pub struct Args {
 
 /// Runs `sbw report`.
 pub fn run(a: Args) -> Result<ExitCode> {
+    if let Some(dir) = &a.csv {
+        let files = sbw_nodes::recorder::write_csv(&a.recording, dir)?;
+        eprintln!("report: {} CSV files in {}", files.len(), dir.display());
+    }
     let result = sbw_nodes::report::analyse(&a.recording)?;
     if let Some(dir) = &a.out {
         let stem = a

@@ -48,6 +48,10 @@ pub struct Args {
     /// Start no recorder.
     #[arg(long)]
     pub no_recorder: bool,
+    /// Also write the recording as one CSV per topic beside the MCAP file
+    /// (`sbw report --csv DIR` makes them from any recording later).
+    #[arg(long, conflicts_with = "no_recorder")]
+    pub csv: bool,
 }
 
 /// Exit status of a lockstep run whose recording lost frames (a lockstep recording loses
@@ -70,6 +74,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         zenoh_port: a.zenoh_port,
         out: a.out,
         no_recorder: a.no_recorder,
+        csv: a.csv,
         max_steps: None,
         progress: !a.json,
         realtime: None,
