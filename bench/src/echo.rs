@@ -25,10 +25,10 @@ pub fn wait_for_echo(
 ) -> Result<()> {
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
-        if let Some(s) = status.try_recv()? {
-            if s.message.state == NodeState::Ready {
-                break;
-            }
+        if let Some(s) = status.try_recv()?
+            && s.message.state == NodeState::Ready
+        {
+            break;
         }
         if !children.poll().is_empty() {
             bail!("the echo node exited before it was ready{what}");

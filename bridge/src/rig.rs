@@ -228,7 +228,10 @@ impl<D: Drive, S: AngleSensor> Rig<D, S> {
 
     /// Steps the envelope at `now_ns` with the last sample's angle and writes the drive.
     pub fn apply(&mut self, now_ns: u64) -> EnvelopeOutput {
-        if self.period % self.config.status_poll_every as u64 == 0 {
+        if self
+            .period
+            .is_multiple_of(self.config.status_poll_every as u64)
+        {
             match self.drive.read_status() {
                 Ok(s) => {
                     self.consecutive_drive_errors = 0;

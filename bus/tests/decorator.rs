@@ -71,7 +71,7 @@ impl Transport for Counting {
 impl RawPublisher for CountingPublisher {
     fn publish(&mut self, frame: &[u8]) -> Result<(), BusError> {
         let n = self.counts.published.fetch_add(1, Ordering::Relaxed) + 1;
-        if self.corrupt_every > 0 && n % self.corrupt_every == 0 {
+        if self.corrupt_every > 0 && n.is_multiple_of(self.corrupt_every) {
             self.scratch.clear();
             self.scratch.extend_from_slice(frame);
             let last = self.scratch.len() - 1;

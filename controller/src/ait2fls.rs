@@ -286,11 +286,11 @@ impl Controller for Ait2fls {
         let tau_r = (robust.adaptive + robust.linear) * n;
         let mut tau = tau_c + tau_r;
         let mut saturated = false;
-        if let Some(limit) = self.config.torque_limit {
-            if tau.abs() > limit {
-                tau = limit.copysign(tau);
-                saturated = true;
-            }
+        if let Some(limit) = self.config.torque_limit
+            && tau.abs() > limit
+        {
+            tau = limit.copysign(tau);
+            saturated = true;
         }
         let diverged = !tau.is_finite();
         if diverged {

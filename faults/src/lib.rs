@@ -97,10 +97,10 @@ pub fn run_matrix(
             stop,
         };
         let r = run::run_case(&ctx);
-        if c.baseline {
-            if let Some(mae) = r.observed.mae.filter(|_| r.pass) {
-                baseline_mae.push((t, mae));
-            }
+        if c.baseline
+            && let Some(mae) = r.observed.mae.filter(|_| r.pass)
+        {
+            baseline_mae.push((t, mae));
         }
         if progress {
             eprintln!(

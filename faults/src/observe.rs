@@ -57,11 +57,12 @@ impl SourceSeq {
         // reorder window, goes back to 0 (every publisher starts there), or comes with a
         // timestamp newer than any of the incarnation: a reordered or duplicated frame keeps
         // the older stamp it was published with, a restarted publisher stamps the present.
-        if let Some(p) = self.prev {
-            if seq < p && (p - seq > 64 || seq == 0 || mono_ns > self.newest_ns) {
-                self.close();
-                self.newest_ns = 0;
-            }
+        if let Some(p) = self.prev
+            && seq < p
+            && (p - seq > 64 || seq == 0 || mono_ns > self.newest_ns)
+        {
+            self.close();
+            self.newest_ns = 0;
         }
         self.newest_ns = self.newest_ns.max(mono_ns);
         if self.seen.is_empty() {

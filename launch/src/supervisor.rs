@@ -112,13 +112,13 @@ impl Children {
     pub fn poll(&mut self) -> Vec<usize> {
         let mut exited = Vec::new();
         for (i, p) in self.procs.iter_mut().enumerate() {
-            if let Some(c) = &mut p.child {
-                if let Ok(Some(st)) = c.try_wait() {
-                    tracing::info!(node = %p.name, status = %st, "exited");
-                    p.status = Some(st);
-                    p.child = None;
-                    exited.push(i);
-                }
+            if let Some(c) = &mut p.child
+                && let Ok(Some(st)) = c.try_wait()
+            {
+                tracing::info!(node = %p.name, status = %st, "exited");
+                p.status = Some(st);
+                p.child = None;
+                exited.push(i);
             }
         }
         exited

@@ -84,11 +84,10 @@ fn helper() {
             while !stop.exists() && Instant::now() < end {
                 let deadline = Instant::now() + Duration::from_millis(20);
                 if let Some(n) = recv_with(sub.as_mut(), &mut buf, bus_cfg.wait, deadline).unwrap()
+                    && n >= HEADER_LEN
                 {
-                    if n >= HEADER_LEN {
-                        let h = Header::read(buf[..HEADER_LEN].try_into().unwrap());
-                        *seen.entry(h.source).or_default() += 1;
-                    }
+                    let h = Header::read(buf[..HEADER_LEN].try_into().unwrap());
+                    *seen.entry(h.source).or_default() += 1;
                 }
             }
             let text: String = seen.iter().map(|(s, n)| format!("{s} {n}\n")).collect();

@@ -515,12 +515,11 @@ impl E2eChecker {
                 )
             }
         };
-        if status == E2eStatus::Ok {
-            if let Some(max_age) = config.max_age_ns {
-                if now_mono_ns.saturating_sub(header.mono_time_ns) > max_age {
-                    status = E2eStatus::Stale;
-                }
-            }
+        if status == E2eStatus::Ok
+            && let Some(max_age) = config.max_age_ns
+            && now_mono_ns.saturating_sub(header.mono_time_ns) > max_age
+        {
+            status = E2eStatus::Stale;
         }
         let lost = if status == E2eStatus::Ok { lost } else { 0 };
         self.count(status, lost);

@@ -101,10 +101,10 @@ impl<'de> Deserialize<'de> for Theta {
             }
             fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Theta, A::Error> {
                 // Reject an oversized length before reading any element.
-                if let Some(n) = seq.size_hint() {
-                    if n > THETA_CAPACITY {
-                        return Err(de::Error::invalid_length(n, &self));
-                    }
+                if let Some(n) = seq.size_hint()
+                    && n > THETA_CAPACITY
+                {
+                    return Err(de::Error::invalid_length(n, &self));
                 }
                 let mut t = Theta::EMPTY;
                 while let Some(v) = seq.next_element::<f64>()? {

@@ -70,13 +70,13 @@ impl CertOptions {
             }
         }
         for (who, name) in &self.sans {
-            if let Some(w) = who {
-                if !self.identities.contains(w) {
-                    bail!(
-                        "--san {w}={name}: no identity {w:?} (issued: {})",
-                        self.identities.join(", ")
-                    );
-                }
+            if let Some(w) = who
+                && !self.identities.contains(w)
+            {
+                bail!(
+                    "--san {w}={name}: no identity {w:?} (issued: {})",
+                    self.identities.join(", ")
+                );
             }
             san_of(name).with_context(|| format!("--san {name:?}"))?;
         }

@@ -56,7 +56,7 @@ impl Scorer {
     /// [`Truth`]; otherwise only `angle` is read).
     #[inline]
     pub fn wants_row(&self, k: u64) -> bool {
-        self.trace.is_some() && k % self.record_every == 0
+        self.trace.is_some() && k.is_multiple_of(self.record_every)
     }
 
     /// Step 3: one sample at t_k from the true state, the reference and the controller output.
@@ -74,10 +74,10 @@ impl Scorer {
         if let Some(s) = &mut self.steps {
             s.push(t, truth.angle);
         }
-        if let Some(trace) = &mut self.trace {
-            if k % self.record_every == 0 {
-                trace.push(t, truth, r, out, theta);
-            }
+        if let Some(trace) = &mut self.trace
+            && k.is_multiple_of(self.record_every)
+        {
+            trace.push(t, truth, r, out, theta);
         }
     }
 

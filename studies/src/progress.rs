@@ -85,12 +85,11 @@ impl Progress {
 
     /// Removes the bar.
     pub fn finish(&self) {
-        if let Some(inner) = &self.inner {
-            if let Ok(guard) = inner.bar.lock() {
-                if let Some(bar) = guard.as_ref() {
-                    bar.finish_and_clear();
-                }
-            }
+        if let Some(inner) = &self.inner
+            && let Ok(guard) = inner.bar.lock()
+            && let Some(bar) = guard.as_ref()
+        {
+            bar.finish_and_clear();
         }
     }
 }

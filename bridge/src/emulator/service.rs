@@ -54,7 +54,9 @@ impl Service {
             return Ok(None);
         }
         s.snap.requests += 1;
-        if self.faults.exception_every > 0 && s.snap.requests % self.faults.exception_every == 0 {
+        if self.faults.exception_every > 0
+            && s.snap.requests.is_multiple_of(self.faults.exception_every)
+        {
             s.snap.exceptions += 1;
             let code = match self.faults.exception_code {
                 0 => ExceptionCode::ServerDeviceFailure,

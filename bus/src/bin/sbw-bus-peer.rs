@@ -115,10 +115,10 @@ fn run(a: &Args) -> Result<Outcome, BusError> {
         if Instant::now() > deadline {
             return Ok(Outcome::Timeout);
         }
-        if let Some(c) = control.try_recv()? {
-            if c.message.command == ControlCommand::Stop {
-                break;
-            }
+        if let Some(c) = control.try_recv()?
+            && c.message.command == ControlCommand::Stop
+        {
+            break;
         }
         if let Some(r) = sensor.recv_deadline(Instant::now() + Duration::from_millis(20))? {
             let cmd = ActuatorCommand {

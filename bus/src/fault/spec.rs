@@ -353,14 +353,14 @@ pub(super) fn validate_window(at: &str, start: f64, end: Option<f64>) -> Result<
             "must be finite and >= 0",
         ));
     }
-    if let Some(e) = end {
-        if !e.is_finite() || e <= start {
-            return Err(bad(
-                format!("{at}.end_ms"),
-                e,
-                format!("must be finite and > start_ms = {start}"),
-            ));
-        }
+    if let Some(e) = end
+        && (!e.is_finite() || e <= start)
+    {
+        return Err(bad(
+            format!("{at}.end_ms"),
+            e,
+            format!("must be finite and > start_ms = {start}"),
+        ));
     }
     Ok(())
 }

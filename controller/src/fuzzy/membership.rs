@@ -439,17 +439,17 @@ impl It2Set {
     ) -> Result<(), FuzzyError> {
         self.upper.validate(&format!("{field}.upper"))?;
         self.lower.validate(&format!("{field}.lower"))?;
-        if policy == LowerPolicy::Reject {
-            if let Some((excess, x)) = self.max_lower_excess(domain) {
-                return Err(FieldError::without_value(
-                    field,
-                    format!(
-                        "lower membership exceeds upper by {excess:.3e} at x = {x} \
+        if policy == LowerPolicy::Reject
+            && let Some((excess, x)) = self.max_lower_excess(domain)
+        {
+            return Err(FieldError::without_value(
+                field,
+                format!(
+                    "lower membership exceeds upper by {excess:.3e} at x = {x} \
                          (lower_policy = \"reject\"; use \"clip\" to accept it clipped)"
-                    ),
-                )
-                .into());
-            }
+                ),
+            )
+            .into());
         }
         Ok(())
     }

@@ -53,10 +53,10 @@ pub(super) fn metrics(stdout: &str, baseline_mae: Option<f64>, obs: &mut Observe
             .and_then(serde_json::Value::as_f64);
         obs.recorder_reported = recorder_reported(&v);
     }
-    if let (Some(mae), Some(b)) = (obs.mae, baseline_mae) {
-        if b > 0.0 {
-            obs.mae_ratio = Some(mae / b);
-        }
+    if let (Some(mae), Some(b)) = (obs.mae, baseline_mae)
+        && b > 0.0
+    {
+        obs.mae_ratio = Some(mae / b);
     }
 }
 

@@ -81,16 +81,16 @@ impl Readers {
             let n = self.pass(&tx)?;
             if n == 0 {
                 let deadline = Instant::now() + Duration::from_millis(1);
-                if let Some(c) = self.sensor.recv_checked_deadline(deadline)? {
-                    if let Some((header, message)) = c.ok() {
-                        let f = Framed {
-                            header,
-                            message,
-                            received_ns: monotonic_ns(),
-                        };
-                        if tx.send(Frame::Sensor(f)).is_err() {
-                            return Ok(());
-                        }
+                if let Some(c) = self.sensor.recv_checked_deadline(deadline)?
+                    && let Some((header, message)) = c.ok()
+                {
+                    let f = Framed {
+                        header,
+                        message,
+                        received_ns: monotonic_ns(),
+                    };
+                    if tx.send(Frame::Sensor(f)).is_err() {
+                        return Ok(());
                     }
                 }
             }

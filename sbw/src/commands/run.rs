@@ -87,12 +87,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let bridge = sbw_launch::hil::bridge_lines(&outcome.run_dir.join("plant-result.json"));
     let _ = std::fs::remove_dir_all(&outcome.run_dir);
     let mut recording = outcome.recordings.first().cloned();
-    if let Some(r) = &mut recording {
-        if !outcome.plant.interrupted && result.diverged.is_none() {
-            // Sensor samples the rig side published: one per period, plus t_N (simulated plant).
-            let published = outcome.plant.steps + u64::from(bridge.is_empty());
-            account_tail(r, published);
-        }
+    if let Some(r) = &mut recording
+        && !outcome.plant.interrupted
+        && result.diverged.is_none()
+    {
+        // Sensor samples the rig side published: one per period, plus t_N (simulated plant).
+        let published = outcome.plant.steps + u64::from(bridge.is_empty());
+        account_tail(r, published);
     }
     let recording = recording.as_ref();
     report_recording(recording, json);
