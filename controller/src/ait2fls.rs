@@ -61,6 +61,29 @@ use crate::nussbaum::nussbaum;
 use crate::observer::{ErrorObserver, ObserverDesign};
 use crate::{ControlInput, ControlOutput, Controller, Diagnostics};
 
+/// Whether `inputs` hold the gains of Section 5 or 6 (at any period).
+fn papers_gains(inputs: &design::DesignInputs) -> bool {
+    let gains = |d: design::DesignInputs| (d.kc, d.ko, d.q1, d.q2, d.l_b1);
+    [Ait2flsConfig::section5(), Ait2flsConfig::section6()]
+        .iter()
+        .any(|p| gains(p.design_inputs(inputs.ts)) == gains(*inputs))
+}
+
+/// The design warnings, once: those the paper's own gains raise are kept as printed and only
+/// noted (RUST_LOG=info shows them); every other one is a warning.
+fn log_warnings(report: &DesignReport, papers_gains: bool) {
+    for w in &report.warnings {
+        if papers_gains && w.kind.follows_from_gains() {
+            tracing::info!(
+                target: "sbw_controller::ait2fls",
+                "{w} (the paper's own gains, kept as printed)"
+            );
+        } else {
+            tracing::warn!(target: "sbw_controller::ait2fls", "{w}");
+        }
+    }
+}
+
 /// Sampled AIT2FLSC / AT1FLSC.
 #[derive(Debug, Clone)]
 pub struct Ait2fls {
@@ -91,10 +114,9 @@ impl Ait2fls {
     pub fn new(config: Ait2flsConfig, ts: f64) -> Result<Self, ConfigError> {
         positive("ts", ts)?;
         config.validate()?;
-        let report = design::check(&config.design_inputs(ts))?;
-        for w in &report.warnings {
-            tracing::warn!(target: "sbw_controller::ait2fls", "{w}");
-        }
+        let inputs = config.design_inputs(ts);
+        let report = design::check(&inputs)?;
+        log_warnings(&report, papers_gains(&inputs));
         let law = Law::new(&config, &report)?;
         let observer = ErrorObserver::new(
             ObserverDesign {
@@ -523,6 +545,25 @@ mod tests {
         let r = c.design_report();
         assert!((r.ko_p1[0] - 14.71).abs() < 0.01 && (r.ko_p1[1] - 1.567).abs() < 1e-3);
         assert!(!r.warnings.is_empty());
+    }
+
+    #[test]
+    fn the_papers_gains_are_recognised_at_any_period() {
+        for cfg in [Ait2flsConfig::section5(), Ait2flsConfig::section6()] {
+            assert!(papers_gains(&cfg.design_inputs(1e-3)));
+        }
+        let mut other = Ait2flsConfig::section5();
+        other.kc[0] = 101.0;
+        assert!(!papers_gains(&other.design_inputs(1e-4)));
+        let c = Ait2fls::new(Ait2flsConfig::section5(), 1e-3).expect("builds");
+        let kinds: Vec<_> = c.design_report().warnings.iter().map(|w| w.kind).collect();
+        // At 1 ms the period is too coarse for the paper's gains: that one stays a warning.
+        assert!(
+            kinds.contains(&design::DesignWarningKind::CoarsePeriod),
+            "{kinds:?}"
+        );
+        assert!(!design::DesignWarningKind::CoarsePeriod.follows_from_gains());
+        assert!(design::DesignWarningKind::Stiff.follows_from_gains());
     }
 
     #[test]

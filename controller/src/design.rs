@@ -104,7 +104,47 @@ pub struct DesignReport {
     /// Its Q2.
     pub q2_kyp: Matrix2<f64>,
     /// Conditions that hold but deserve attention, with the numbers.
-    pub warnings: Vec<String>,
+    pub warnings: Vec<DesignWarning>,
+}
+
+/// What a [`DesignWarning`] is about.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DesignWarningKind {
+    /// No Kalman-Yakubovich pair (P2, Q2) of Eq. 33 for the configured Q2.
+    NoKypPair,
+    /// The configured Q2 gives a P2 that misses P2 B_c = C.
+    KypResidual,
+    /// The poles of A − B Kcᵀ lie decades apart.
+    Stiff,
+    /// Ts·|λ|max is too large for the sampled loop to follow the continuous design.
+    CoarsePeriod,
+}
+
+impl DesignWarningKind {
+    /// Whether the gains alone raise it, whatever the period: the paper's own gains raise the
+    /// first three (they are kept as printed), a coarse period never.
+    pub fn follows_from_gains(self) -> bool {
+        self != Self::CoarsePeriod
+    }
+}
+
+/// A condition of the design that holds but deserves attention: the numbers and what to do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DesignWarning {
+    /// What it is about.
+    pub kind: DesignWarningKind,
+    /// The finding, with the numbers and the remedy.
+    pub message: String,
+}
+
+impl std::fmt::Display for DesignWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+fn warn(warnings: &mut Vec<DesignWarning>, kind: DesignWarningKind, message: String) {
+    warnings.push(DesignWarning { kind, message });
 }
 
 /// Inputs of the design checks.
@@ -413,7 +453,7 @@ fn kyp_pair(ao: &Matrix2<f64>, q2: &Matrix2<f64>, l_b1: f64) -> (Matrix2<f64>, M
 /// Warnings about Eq. 33: no exact Kalman-Yakubovich pair for the configured Q2, or a Lyapunov
 /// P2 that misses P2 B_c = C.
 fn kyp_warnings(
-    warnings: &mut Vec<String>,
+    warnings: &mut Vec<DesignWarning>,
     q2m: &Matrix2<f64>,
     l_b1: f64,
     kyp_residual: f64,
@@ -423,27 +463,43 @@ fn kyp_warnings(
 ) {
     let t_fit = q2m[(1, 1)] / (2.0 * l_b1);
     if !(t_fit > 0.0 && is_spd(q2_kyp)) {
-        warnings.push(format!(
-            "no Kalman-Yakubovich pair for the configured Q2 = {}: the member of the \
-             family P2 B_c = C (t = {t_fit:.3e}) gives Q2 = {} which is not positive definite",
-            fmt_matrix(q2m),
-            fmt_matrix(q2_kyp)
-        ));
+        warn(
+            warnings,
+            DesignWarningKind::NoKypPair,
+            format!(
+                "no Kalman-Yakubovich pair for the configured Q2 = {}: the member of the \
+                 family P2 B_c = C (t = {t_fit:.3e}) gives Q2 = {} which is not positive \
+                 definite, so Eq. 33's stability argument does not cover this design; lower \
+                 q22 (t = q22 / 2b1) until that Q2 is positive definite",
+                fmt_matrix(q2m),
+                fmt_matrix(q2_kyp)
+            ),
+        );
     }
     if kyp_residual > 1e-6 {
-        warnings.push(format!(
-            "configured Q2 = {} gives P2 = {} with ‖P2 B_c − C‖ = {kyp_residual:.3e} (Eq. 33 asks 0); \
-             the exact pair with the same q22 is P2 = {}, Q2 = {}",
-            fmt_matrix(q2m),
-            fmt_matrix(p2_lyapunov),
-            fmt_matrix(p2_kyp),
-            fmt_matrix(q2_kyp)
-        ));
+        warn(
+            warnings,
+            DesignWarningKind::KypResidual,
+            format!(
+                "configured Q2 = {} gives P2 = {} with ‖P2 B_c − C‖ = {kyp_residual:.3e} (Eq. 33 \
+                 asks 0); the exact pair with the same q22 is P2 = {}, Q2 = {}: configure that \
+                 Q2 for a design Eq. 33 holds for exactly",
+                fmt_matrix(q2m),
+                fmt_matrix(p2_lyapunov),
+                fmt_matrix(p2_kyp),
+                fmt_matrix(q2_kyp)
+            ),
+        );
     }
 }
 
 /// Warnings about the poles: a stiff closed loop, and a period too coarse for them.
-fn stiffness_warnings(warnings: &mut Vec<String>, controller: &Poles, observer: &Poles, ts: f64) {
+fn stiffness_warnings(
+    warnings: &mut Vec<DesignWarning>,
+    controller: &Poles,
+    observer: &Poles,
+    ts: f64,
+) {
     let fastest = controller
         .iter()
         .chain(observer)
@@ -454,18 +510,32 @@ fn stiffness_warnings(warnings: &mut Vec<String>, controller: &Poles, observer: 
         .map(|p| p.re.abs())
         .fold(f64::INFINITY, f64::min);
     if fastest / slowest > 1e4 {
-        warnings.push(format!(
-            "A − B Kcᵀ is badly conditioned: poles {} (ratio {:.1e}); the loop is stiff",
-            fmt_poles(controller),
-            fastest / slowest
-        ));
+        warn(
+            warnings,
+            DesignWarningKind::Stiff,
+            format!(
+                "A − B Kcᵀ is badly conditioned: poles {} (ratio {:.1e}); the loop is stiff: the \
+                 slow pole alone takes 1/|λ|min = {:.3} s to decay, the fast one needs a short \
+                 Ts; a larger position gain k_c1 or a smaller velocity gain k_c2 brings them \
+                 together",
+                fmt_poles(controller),
+                fastest / slowest,
+                1.0 / slowest
+            ),
+        );
     }
     if ts.is_finite() && ts > 0.0 && ts * fastest > 0.5 {
-        warnings.push(format!(
-            "Ts·|λ|max = {:.3} (Ts = {ts} s, |λ|max = {fastest:.1} 1/s): a sampled loop this coarse \
-             departs from the continuous design and diverges beyond about 2",
-            ts * fastest
-        ));
+        warn(
+            warnings,
+            DesignWarningKind::CoarsePeriod,
+            format!(
+                "Ts·|λ|max = {:.3} (Ts = {ts} s, |λ|max = {fastest:.1} 1/s): a sampled loop this \
+                 coarse departs from the continuous design and diverges beyond about 2; shorten \
+                 Ts to at most {:.1e} s or slow the fastest pole",
+                ts * fastest,
+                0.5 / fastest
+            ),
+        );
     }
 }
 
@@ -514,8 +584,16 @@ mod tests {
         assert!((r.q2_kyp[(0, 1)] + 0.0249).abs() < 1e-3);
         // The printed (rounded) Q2 is not KYP-consistent: warned, not rejected.
         assert!(r.kyp_residual > 1e-4);
-        assert!(r.warnings.iter().any(|w| w.contains("‖P2 B_c − C‖")));
-        assert!(r.warnings.iter().any(|w| w.contains("badly conditioned")));
+        assert!(
+            r.warnings
+                .iter()
+                .any(|w| w.message.contains("‖P2 B_c − C‖"))
+        );
+        assert!(
+            r.warnings
+                .iter()
+                .any(|w| w.kind == DesignWarningKind::Stiff)
+        );
         assert_eq!((r.b_c[0], r.b_c[1]), (1.0, 3.0));
     }
 
@@ -580,7 +658,11 @@ mod tests {
         d.ts = 1e-3;
         let r = check(&d).expect("only a warning");
         assert!(
-            r.warnings.iter().any(|w| w.contains("Ts·|λ|max = 3.2")),
+            r.warnings
+                .iter()
+                .any(|w| w.kind == DesignWarningKind::CoarsePeriod
+                    && w.message.contains("Ts·|λ|max = 3.2")
+                    && w.message.contains("at most 1.6e-4 s")),
             "{:?}",
             r.warnings
         );

@@ -35,6 +35,8 @@ pub struct LaunchOptions {
     pub no_recorder: bool,
     /// Recorders also write one CSV per topic beside the MCAP file (whatever their config says).
     pub csv: bool,
+    /// Serve the recorder's channels live to Foxglove on this address (`[recorder.live]`).
+    pub live: Option<std::net::SocketAddr>,
     /// Realtime: stop the plant after this many steps.
     pub max_steps: Option<u64>,
     /// Show progress on stderr.

@@ -78,6 +78,12 @@ pub(crate) fn plan(m: &Manifest, o: &LaunchOptions, run_dir: &Path) -> Result<Pl
     }
     let bus_nodes = m.bus_nodes(o.no_recorder, o.zenoh_port.unwrap_or(m.zenoh_port));
     let nodes: Vec<&ManifestNode> = bus_nodes.iter().map(|(n, _)| *n).collect();
+    let recorders = nodes.iter().filter(|n| n.role == Role::Recorder).count();
+    if o.live.is_some() && recorders != 1 {
+        bail!(
+            "--live serves the recorder's channels: this launch has {recorders} recorders (needs exactly one; not with --no-recorder)"
+        );
+    }
     let common = Common {
         manifest: m,
         options: o,
@@ -230,6 +236,13 @@ impl Common<'_> {
                 cfg.recorder.output = file.clone();
                 cfg.recorder.nodes = self.names.clone();
                 cfg.recorder.csv |= self.options.csv;
+                if let Some(addr) = self.options.live {
+                    let rate = cfg.recorder.live.as_ref().map(|l| l.rate_hz);
+                    cfg.recorder.live = Some(sbw_nodes::LiveConfig {
+                        addr,
+                        rate_hz: rate.unwrap_or(sbw_nodes::LiveConfig::default().rate_hz),
+                    });
+                }
                 let report = format!("{}-recording.json", cfg.name);
                 cfg.recorder.report = Some(self.run_dir.join(report));
                 *recording = Some(file);
@@ -298,5 +311,32 @@ mod tests {
             format!("{e:#}").contains("needs mode = \"realtime\""),
             "{e:#}"
         );
+    }
+
+    #[test]
+    fn live_goes_to_the_one_recorder() {
+        let dir = tempfile::tempdir().unwrap();
+        let addr: std::net::SocketAddr = "127.0.0.1:9999".parse().unwrap();
+        let live = LaunchOptions {
+            live: Some(addr),
+            out: Some(dir.path().join("out")),
+            ..LaunchOptions::default()
+        };
+        let p = plan(&manifest("local.toml"), &live, dir.path()).expect("plans");
+        let recorder = p
+            .nodes
+            .iter()
+            .find_map(|(n, cfg, _)| (n.role == Role::Recorder).then_some(cfg.as_ref()))
+            .flatten()
+            .expect("a recorder");
+        assert_eq!(recorder.recorder.live.as_ref().map(|l| l.addr), Some(addr));
+        let none = LaunchOptions {
+            no_recorder: true,
+            ..live
+        };
+        let Err(e) = plan(&manifest("local.toml"), &none, dir.path()) else {
+            panic!("--live without a recorder was accepted");
+        };
+        assert!(format!("{e:#}").contains("0 recorders"), "{e:#}");
     }
 }

@@ -210,6 +210,45 @@ pub struct RecorderNodeConfig {
     /// Where to write what the recording holds and lost per topic (JSON, read by `sbw run`);
     /// none: not written.
     pub report: Option<PathBuf>,
+    /// Serve the recorded channels live to Foxglove (`[recorder.live]`); none: no server.
+    pub live: Option<LiveConfig>,
+}
+
+/// The `[recorder.live]` section: a Foxglove WebSocket server (protocol `foxglove.sdk.v1`,
+/// formerly `foxglove.websocket.v1`) with the recording's channels, each thinned to `rate_hz`.
+/// It runs in the recorder, off the control path: a slow viewer loses messages, never the loop
+/// or the recording.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LiveConfig {
+    /// Address to listen on, `IP:PORT` (127.0.0.1: this machine only; 0.0.0.0: every
+    /// interface, e.g. a bench PC watched from a laptop; port 0 picks a free one).
+    pub addr: std::net::SocketAddr,
+    /// Most messages per second sent per channel (a 10 kHz loop would flood a browser): the
+    /// first message of each 1/rate_hz interval of reception time goes out.
+    pub rate_hz: f64,
+}
+
+impl Default for LiveConfig {
+    fn default() -> Self {
+        Self {
+            addr: std::net::SocketAddr::from(([127, 0, 0, 1], 8765)),
+            rate_hz: 30.0,
+        }
+    }
+}
+
+impl LiveConfig {
+    /// The rate bounded.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        in_range("recorder.live.rate_hz", self.rate_hz, 0.1..=10_000.0)?;
+        Ok(())
+    }
+
+    /// Nanoseconds between two messages of one channel.
+    pub fn period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz) as u64
+    }
 }
 
 impl Default for RecorderNodeConfig {
@@ -222,6 +261,7 @@ impl Default for RecorderNodeConfig {
             compress: true,
             buffer: 65_536,
             report: None,
+            live: None,
         }
     }
 }
@@ -231,6 +271,9 @@ impl RecorderNodeConfig {
     pub fn validate(&self) -> Result<(), FieldError> {
         in_range("recorder.buffer", self.buffer, 1..=1 << 24)?;
         at_most("recorder.linger_ms", self.linger_ms, MAX_PAUSE_MS)?;
+        if let Some(l) = &self.live {
+            l.validate()?;
+        }
         Ok(())
     }
 }

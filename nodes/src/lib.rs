@@ -34,7 +34,7 @@ use anyhow::Result;
 use sbw_runtime::{StopFlag, die_with_launcher};
 
 pub use config::{
-    ControllerNodeConfig, NodeConfig, PlantMode, PlantNodeConfig, RecorderNodeConfig,
+    ControllerNodeConfig, LiveConfig, NodeConfig, PlantMode, PlantNodeConfig, RecorderNodeConfig,
     ReferenceSource, StartPolicy,
 };
 pub use role::{EXIT_DIVERGED, EXIT_TIMEOUT, Role};

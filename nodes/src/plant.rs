@@ -2,7 +2,8 @@
 //! [`RigLoop`] (lockstep or realtime, as the bridge to a bench is).
 //!
 //! Every step k it calls, in `sbw sim`'s order, `PlantCore::sample` (published as a SensorSample
-//! whose header sequence counter identifies k), takes the command the loop hands it,
+//! whose header sequence counter identifies k, after the ReferenceSample δ_d(t_k) it is scored
+//! against), takes the command the loop hands it,
 //! `Scorer::record` on the true state, and `PlantCore::apply` with the commanded torque held
 //! over [t_k, t_k+1). The metrics are computed here, on the true tracking error, as `sbw sim`
 //! does; the controller's final state stays in the controller. After the last step the state at
@@ -29,7 +30,9 @@ use sbw_runtime::{
     Flow, LoopSummary, NodeError, Pacing, RigLoop, RigLoopConfig, RigSide, Runtime, StopFlag,
     sim_ns,
 };
-use sbw_schemas::{ActuatorCommand, CommandMode, NodeRole, NodeStatus, SensorSample, SensorStatus};
+use sbw_schemas::{
+    ActuatorCommand, CommandMode, NodeRole, NodeStatus, ReferenceSample, SensorSample, SensorStatus,
+};
 use sbw_sim::{ControllerKind, Divergence, Measurement, PlantCore, Scenario, Scorer, Truth};
 
 use crate::config::{NodeConfig, PlantMode, PlantNodeConfig};
@@ -114,6 +117,16 @@ impl RigSide for SimulatedPlant {
     }
 
     #[inline]
+    fn reference(&self) -> Option<ReferenceSample> {
+        let r = &self.current.1;
+        Some(ReferenceSample {
+            delta_d: r.delta_d,
+            delta_d_dot: r.delta_d_dot,
+            delta_d_ddot: r.delta_d_ddot,
+        })
+    }
+
+    #[inline]
     fn offer(&mut self, c: &ActuatorCommand, latest: u32) -> bool {
         let stale = latest.wrapping_sub(c.answers) > self.max_command_lag;
         if self.mode == PlantMode::Realtime && c.mode == CommandMode::Run && stale {
@@ -155,10 +168,11 @@ impl RigSide for SimulatedPlant {
     }
 
     fn last_sample(&mut self, n: u64) -> Option<(SensorSample, u64)> {
-        let (m, r) = self.core.sample(n);
+        self.current = self.core.sample(n);
+        let (m, r) = &self.current;
         let truth = Truth::of(&self.core.plant);
-        self.scorer.record(n, m.t, &truth, &r, &self.last, &[]);
-        Some((sample_of(&m), sim_ns(m.t)))
+        self.scorer.record(n, m.t, &truth, r, &self.last, &[]);
+        Some((sample_of(m), sim_ns(m.t)))
     }
 
     fn safe_state(&mut self) {

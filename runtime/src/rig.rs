@@ -4,7 +4,8 @@
 //!
 //! Every period k (t_k = k·Ts):
 //! 1. [`RigSide::read`]: the sensor sample of period k, published as the SensorSample whose
-//!    header sequence counter identifies k;
+//!    header sequence counter identifies k, after the reference δ_d(t_k) the rig scores
+//!    against ([`RigSide::reference`], where it has one), so a recording holds both;
 //! 2. the commands that arrive are offered to [`RigSide::offer`]; the one answering k ends the
 //!    wait;
 //! 3. [`RigSide::apply`]: the command in force over [t_k, t_k+1).
@@ -26,7 +27,8 @@ use std::time::{Duration, Instant};
 
 use sbw_bus::{Publisher, Subscriber};
 use sbw_schemas::{
-    ActuatorCommand, Control, ControlCommand, NodeState, NodeStatus, SensorSample, Signal,
+    ActuatorCommand, Control, ControlCommand, NodeState, NodeStatus, ReferenceSample, SensorSample,
+    Signal,
 };
 use sbw_stats::{LatencyStats, Timing};
 
@@ -41,6 +43,13 @@ pub trait RigSide {
 
     /// The sample of period k and its simulation time t_k (ns).
     fn read(&mut self, k: u64) -> (SensorSample, u64);
+
+    /// The reference δ_d of the sample just read (by [`Self::read`] or [`Self::last_sample`]):
+    /// what the rig scores the run against. Published on the reference topic before the
+    /// sample; none (the default) publishes nothing.
+    fn reference(&self) -> Option<ReferenceSample> {
+        None
+    }
 
     /// A command that passed the end-to-end checks, received while sample `latest` is the newest
     /// published. Returns whether the rig accepted it (it is in force now).
@@ -165,6 +174,7 @@ pub struct RigLoop<R: RigSide> {
     rig: R,
     config: RigLoopConfig,
     sensor: Publisher<SensorSample>,
+    reference: Publisher<ReferenceSample>,
     command: Subscriber<ActuatorCommand>,
     control: Option<Publisher<Control>>,
     k: u64,
@@ -190,6 +200,7 @@ impl<R: RigSide> RigLoop<R> {
     ) -> Result<Self, NodeError> {
         let command = header.subscriber::<ActuatorCommand>(bus)?;
         let sensor = bus.publisher::<SensorSample>(&header.topic(Signal::Sensor)?)?;
+        let reference = bus.publisher::<ReferenceSample>(&header.topic(Signal::Reference)?)?;
         let control = match config.stop_rig_at_end {
             true => Some(bus.publisher::<Control>(&header.topic(Signal::Control)?)?),
             false => None,
@@ -202,6 +213,7 @@ impl<R: RigSide> RigLoop<R> {
             rig,
             config,
             sensor,
+            reference,
             command,
             control,
             k: 0,
@@ -243,8 +255,21 @@ impl<R: RigSide> RigLoop<R> {
     /// Publishes the sample of period k; its sequence counter.
     fn publish(&mut self, ctx: &mut Ctx<'_>) -> Result<u32, NodeError> {
         let (sample, sim_ns) = self.rig.read(self.k);
+        self.publish_sample(ctx, &sample, sim_ns)
+    }
+
+    /// The reference of `sample` (if the rig has one), then `sample`, at `sim_ns`.
+    fn publish_sample(
+        &mut self,
+        ctx: &mut Ctx<'_>,
+        sample: &SensorSample,
+        sim_ns: u64,
+    ) -> Result<u32, NodeError> {
         ctx.set_sim_time(sim_ns);
-        Ok(self.sensor.publish(&sample, sim_ns)?)
+        if let Some(r) = self.rig.reference() {
+            self.reference.publish(&r, sim_ns)?;
+        }
+        Ok(self.sensor.publish(sample, sim_ns)?)
     }
 
     fn end_period(&mut self, ctx: &mut Ctx<'_>, answered: bool) -> Result<Flow, NodeError> {
@@ -420,8 +445,7 @@ impl<R: RigSide> Node for RigLoop<R> {
         self.make_safe();
         let complete = exit == Exit::Finished && !self.summary.ended_by_rig && self.done();
         if complete && let Some((s, ns)) = self.rig.last_sample(self.k) {
-            ctx.set_sim_time(ns);
-            self.sensor.publish(&s, ns)?;
+            self.publish_sample(ctx, &s, ns)?;
         }
         self.summary.interrupted = exit != Exit::Finished;
         if let Some(c) = &mut self.control {

@@ -69,6 +69,12 @@ fn sbw_run(
         counts[&format!("sbw/{rig}/command")] >= 20_000,
         "{counts:?}"
     );
+    // The reference the run was scored against, one per sample.
+    assert_eq!(
+        counts.get(&format!("sbw/{rig}/reference")),
+        Some(&20_001),
+        "{counts:?}"
+    );
     // Sequence continuity: the recorder loses nothing that reached the bus. Column 0 of every
     // CSV (`sbw report --csv`) is the header's sequence counter; each topic has one publisher,
     // counting from 0.
@@ -77,15 +83,17 @@ fn sbw_run(
     c.arg("report").arg(&rec).arg("--csv").arg(&csv_dir);
     let (st, _) = run_to_end(c, "sbw report --csv", LONG);
     assert!(st.success(), "sbw report --csv failed: {st}");
-    let sequences = |signal: &str| -> Vec<u64> {
+    let column = |signal: &str, col: usize| -> Vec<f64> {
         let csv = csv_dir.join(format!("{rig}-{signal}.csv"));
         let text =
             std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("{}: {e}", csv.display()));
         text.lines()
             .skip(1)
-            .map(|l| l.split(',').next().unwrap().parse().unwrap())
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
             .collect()
     };
+    let sequences =
+        |signal: &str| -> Vec<u64> { column(signal, 0).into_iter().map(|s| s as u64).collect() };
     let continuous = |signal: &str| -> usize {
         let seq = sequences(signal);
         for (i, s) in seq.iter().enumerate() {
@@ -104,6 +112,20 @@ fn sbw_run(
     assert!(commands >= 20_000, "{commands}");
     let telemetry = continuous("telemetry");
     assert!(telemetry >= 20_000, "{telemetry}");
+    assert_eq!(continuous("reference"), 20_001);
+    // The recorded δ_d is the one the controller tracked: e = δ_f − δ_d at every step.
+    let (angle, delta_d, e) = (
+        column("sensor", 4),
+        column("reference", 4),
+        column("telemetry", 5),
+    );
+    for (k, e) in e.iter().enumerate() {
+        let recorded = angle[k] - delta_d[k];
+        assert!(
+            (recorded - e).abs() <= 1e-12,
+            "{transport}: step {k}: δ_f − δ_d = {recorded} but the controller's e = {e}"
+        );
+    }
     run
 }
 

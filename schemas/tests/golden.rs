@@ -1,5 +1,5 @@
 //! Golden byte vectors: the wire format cannot drift silently. The vectors were produced by the
-//! independent Python implementation `schemas/python/sbw_wire.py` (written from WIRE.md alone);
+//! independent Python implementation `schemas/python/sbw_wire` (written from WIRE.md alone);
 //! if a change here is intended, bump `SCHEMA_VERSION`, update WIRE.md, the Python module and these.
 
 use sbw_schemas::*;
@@ -172,22 +172,37 @@ fn worked_example_of_wire_md() {
     assert_eq!(frame_crc(&f[..HEADER_LEN], &f[HEADER_LEN..]), 0x8efd_da1e);
 }
 
-/// The Python reference module still prints exactly these vectors (skipped without python3).
-#[test]
-fn python_reference_module_agrees() {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/python/sbw_wire.py");
-    let out = match std::process::Command::new("python3").arg(script).output() {
-        Ok(o) => o,
-        Err(e) => {
-            eprintln!("skipped: python3 not runnable ({e})");
-            return;
-        }
-    };
+/// `python3 -m ARGS` in schemas/python (CI installs python3: a missing one fails).
+fn python(args: &[&str]) -> std::process::Output {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/python");
+    let out = std::process::Command::new("python3")
+        .args(["-m"])
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .unwrap_or_else(|e| panic!("python3 not runnable ({e}): install python3"));
     assert!(
         out.status.success(),
-        "{}",
+        "python3 -m {}: {}{}",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stdout),
         String::from_utf8_lossy(&out.stderr)
     );
+    out
+}
+
+/// The Python package's own tests pass.
+#[test]
+fn python_package_tests_pass() {
+    let out = python(&["unittest", "discover", "-s", "tests"]);
+    let report = String::from_utf8_lossy(&out.stderr);
+    assert!(report.contains("OK"), "{report}");
+}
+
+/// The Python reference module still prints exactly these vectors.
+#[test]
+fn python_reference_module_agrees() {
+    let out = python(&["sbw_wire"]);
     let text = String::from_utf8(out.stdout).unwrap();
     let this = include_str!("golden.rs");
     let mut n = 0;
@@ -200,4 +215,24 @@ fn python_reference_module_agrees() {
         n += 1;
     }
     assert_eq!(n, 6);
+}
+
+/// WIRE.md and the Python module state the version the crate writes, everywhere they state one.
+#[test]
+fn wire_md_and_python_state_the_crates_version() {
+    let doc = include_str!("../WIRE.md");
+    let v = SCHEMA_VERSION;
+    for needle in [
+        format!("# sbw wire format (schema version {v})"),
+        format!("| schema_version | {v} for this document |"),
+        format!("`schema_version` ≠ {v} → **WRONG_VERSION**"),
+        format!("{v:02x} 01 1c 00"),
+    ] {
+        assert!(doc.contains(&needle), "WIRE.md does not say {needle:?}");
+    }
+    let python = include_str!("../python/sbw_wire/__init__.py");
+    assert!(
+        python.contains(&format!("\nSCHEMA_VERSION = {v}\n")),
+        "sbw_wire's SCHEMA_VERSION is not {v}"
+    );
 }

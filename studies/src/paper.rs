@@ -13,6 +13,7 @@
 
 use std::fmt::Write as _;
 
+use sbw_controller::metrics::WindowStats;
 use sbw_sim::{ControllerKind, RunResult};
 
 /// The four metrics of the tables.
@@ -32,6 +33,16 @@ pub enum Metric {
 impl Metric {
     /// All four, in table order.
     pub const ALL: [Self; 4] = [Self::Mae, Self::Rmse, Self::Variance, Self::Sd];
+
+    /// This metric of a window.
+    pub fn of(self, w: &WindowStats) -> f64 {
+        match self {
+            Self::Mae => w.mae,
+            Self::Rmse => w.rmse,
+            Self::Variance => w.variance,
+            Self::Sd => w.sd,
+        }
+    }
 
     /// Name as in the paper.
     pub fn label(self) -> &'static str {
@@ -136,7 +147,11 @@ fn rel(ours: f64, paper: f64) -> f64 {
     (ours - paper) / paper
 }
 
-/// Tables 5 / 6 next to a run of `hil-sine` / `hil-step` (None for other scenarios).
+/// Width of the windows of Tables 2-3 (s).
+const TABLE23_WINDOW_S: f64 = 30.0;
+
+/// Tables 2 / 3 / 5 / 6 next to a run of `paper-env1` / `paper-env2` / `hil-sine` /
+/// `hil-step` with AIT2FLSC or AT1FLSC (None for other scenarios and controllers).
 pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
     let mut s = String::new();
     let (name, kind) = (r.scenario.as_str(), r.controller);
@@ -146,6 +161,15 @@ pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
         _ => return None,
     };
     match name {
+        "paper-env1" | "paper-env2" => {
+            let (number, table) = match (name, col) {
+                ("paper-env1", 0) => (2, TABLE2_AIT2FLSC),
+                ("paper-env1", _) => (2, TABLE2_AT1FLSC),
+                (_, 0) => (3, TABLE3_AIT2FLSC),
+                _ => (3, TABLE3_AT1FLSC),
+            };
+            window_table(&mut s, r, number, &table, what);
+        }
         "hil-sine" => {
             let p = if col == 0 {
                 TABLE5_AIT2FLSC
@@ -243,6 +267,55 @@ pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
     Some(s)
 }
 
+/// Table 2 or 3 beside the run's windows: the paper's value of each metric and the run's
+/// relative difference from it, for the windows the run scored on the paper's grid.
+fn window_table(s: &mut String, r: &RunResult, number: u8, table: &WindowTable, what: &str) {
+    let _ = writeln!(
+        s,
+        "\nTable {number} ({}), {what}: the paper's values and this run's difference",
+        r.controller.paper_name()
+    );
+    let _ = write!(s, "{:<12}", "window");
+    for m in Metric::ALL {
+        let _ = write!(s, " {:>9} {:>7}", m.label(), "diff");
+    }
+    let _ = writeln!(s);
+    let (mut shown, mut within) = (0, 0);
+    for (w, stats) in r.metrics.windows.iter().enumerate().take(6) {
+        let on_grid = (stats.start_s - w as f64 * TABLE23_WINDOW_S).abs() < 1e-9
+            && (stats.end_s - (w + 1) as f64 * TABLE23_WINDOW_S).abs() < 1e-9;
+        if !on_grid || stats.samples == 0 {
+            continue;
+        }
+        let open = if w == 0 { '[' } else { '(' };
+        let _ = write!(
+            s,
+            "{:<12}",
+            format!("{open}{}, {}]", stats.start_s, stats.end_s)
+        );
+        for (mi, m) in Metric::ALL.into_iter().enumerate() {
+            let d = rel(m.of(stats), table[mi][w]);
+            within += usize::from(d.abs() <= 0.01);
+            let _ = write!(s, " {:>9.3e} {:>+6.2}%", table[mi][w], 100.0 * d);
+        }
+        let _ = writeln!(s);
+        shown += 1;
+    }
+    if shown < 6 {
+        let _ = writeln!(
+            s,
+            "note: this run scored {shown} of the table's 6 windows of {TABLE23_WINDOW_S} s: run the whole 180 s scenario to compare all"
+        );
+    }
+    if shown > 0 {
+        let _ = writeln!(
+            s,
+            "{within} of {} values within 1 % of the paper",
+            4 * shown
+        );
+    }
+}
+
 /// The span Table 5's metrics cover (s): hil-sine's whole run.
 const TABLE5_SPAN_S: f64 = 180.0;
 
@@ -282,6 +355,59 @@ mod tests {
                 .iter()
                 .all(|r| r.ait2fls.0 < r.at1fls.0 && r.ait2fls.1 < r.at1fls.1)
         );
+    }
+
+    fn run_with(windows: Vec<WindowStats>) -> RunResult {
+        RunResult {
+            scenario: "paper-env1".into(),
+            controller: ControllerKind::Ait2fls,
+            steps: 0,
+            metrics: sbw_controller::metrics::MetricsReport {
+                overall: windows[0],
+                windows,
+            },
+            step_results: Vec::new(),
+            diverged: None,
+            trace: None,
+            theta: Vec::new(),
+            wall_s: 0.0,
+        }
+    }
+
+    fn window(w: usize, scale: f64) -> WindowStats {
+        let t = TABLE2_AIT2FLSC;
+        WindowStats {
+            start_s: 30.0 * w as f64,
+            end_s: 30.0 * (w + 1) as f64,
+            mae: t[0][w] * scale,
+            rmse: t[1][w] * scale,
+            variance: t[2][w] * scale,
+            sd: t[3][w] * scale,
+            mean: 0.0,
+            samples: 30_000,
+        }
+    }
+
+    #[test]
+    fn tables_2_3_beside_a_run() {
+        let exact = run_with((0..6).map(|w| window(w, 1.0)).collect());
+        let t = paper_comparison(&exact, "true angle").unwrap();
+        assert!(t.contains("Table 2 (AIT2FLSC), true angle"), "{t}");
+        assert!(t.contains("(150, 180]"), "{t}");
+        assert!(t.contains("24 of 24 values within 1 %"), "{t}");
+        assert!(!t.contains("note:"), "{t}");
+        // Table 2 + 5 % against Table 3 (over 2 % off everywhere), in a run cut to two windows plus a shorter third one.
+        let mut cut: Vec<_> = (0..3).map(|w| window(w, 1.05)).collect();
+        cut[2].end_s = 75.0;
+        let mut r = run_with(cut);
+        r.scenario = "paper-env2".into();
+        let t = paper_comparison(&r, "x").unwrap();
+        assert!(t.starts_with("\nTable 3 (AIT2FLSC)"), "{t}");
+        assert!(!t.contains("(60, 75]"), "{t}");
+        assert!(t.contains("scored 2 of the table's 6 windows"), "{t}");
+        assert!(t.contains("0 of 8 values within 1 %"), "{t}");
+        r.scenario = "clean-road".into();
+        assert!(paper_comparison(&r, "x").is_none());
     }
 
     #[test]

@@ -18,7 +18,8 @@
 //!
 //! **Who computes the metrics.** On a real bench only the bridge sees the angle, and only as
 //! measured. So `sbw node bridge`, given a scenario (`scenario = ...` in its config; `sbw run`
-//! sets it), scores every period k with the scenario's reference at t_k = k·P and its
+//! sets it), scores every period k with the scenario's reference at t_k = k·P (published before
+//! each sample on `sbw/<rig>/reference`, so a recording holds it) and its
 //! `[metrics]`/`[step_analysis]` on the **measured** angle: the raw potentiometer reading as it
 //! came over Modbus, before the bridge's own (optional) Kalman filter, so the metrics do not
 //! depend on the bridge's filter setting. A failed read holds the last good reading. The
@@ -46,7 +47,9 @@ use sbw_runtime::{
     Flow, LoopSummary, NodeError, Pacing, RigLoop, RigLoopConfig, RigSide, Runtime, Start,
     StartPolicy, StopFlag,
 };
-use sbw_schemas::{ActuatorCommand, ControlCommand, NodeRole, NodeState, NodeStatus, SensorSample};
+use sbw_schemas::{
+    ActuatorCommand, ControlCommand, NodeRole, NodeState, NodeStatus, ReferenceSample, SensorSample,
+};
 
 pub use config::{BridgeNodeConfig, BridgeReport};
 pub use scoring::{BridgeResult, PeriodRecord, Scoring};
@@ -78,6 +81,8 @@ struct BridgeRig<D: Drive, S: AngleSensor> {
     enable_on_start: bool,
     scoring: Option<Scoring>,
     last: Option<AngleSample>,
+    /// t_k of the period being run (s).
+    t: f64,
     watchdog_periods: u64,
     modbus: ModbusStatsOf<D, S>,
 }
@@ -104,6 +109,7 @@ impl<D: Drive, S: AngleSensor> RigSide for BridgeRig<D, S> {
         let origin = self.origin;
         let s = self.rig.sample(|| origin.elapsed().as_nanos() as u64);
         self.last = Some(s);
+        self.t = k as f64 * self.period_s;
         let sample = SensorSample {
             steering_angle: s.angle,
             motor_angle: None,
@@ -112,6 +118,11 @@ impl<D: Drive, S: AngleSensor> RigSide for BridgeRig<D, S> {
             friction_torque: None,
         };
         (sample, (k as f64 * self.period_s * 1e9) as u64)
+    }
+
+    /// With a scenario, the δ_d(t_k) the period is scored against.
+    fn reference(&self) -> Option<ReferenceSample> {
+        self.scoring.as_ref().map(|s| s.reference_at(self.t))
     }
 
     /// Every command reaches the envelope, whose verdict is counted in its interventions.
@@ -269,6 +280,7 @@ fn run_rig<D: Drive, S: AngleSensor>(
         enable_on_start: config.enable_on_start,
         scoring,
         last: None,
+        t: 0.0,
         watchdog_periods: 0,
         modbus,
     };

@@ -5,6 +5,7 @@ use sbw_bridge::EnvelopeOutput;
 use sbw_bridge::rig::AngleSample;
 use sbw_controller::reference::ReferenceGenerator;
 use sbw_controller::{ControlOutput, Reference};
+use sbw_schemas::ReferenceSample;
 use sbw_sim::{ControllerKind, Scenario, Scorer, Truth};
 use serde::Serialize;
 
@@ -90,6 +91,16 @@ impl Scoring {
     /// Control steps of the scenario.
     pub fn steps(&self) -> u64 {
         self.scenario.steps()
+    }
+
+    /// δ_d(t) of the scenario, as a ReferenceSample.
+    pub fn reference_at(&self, t: f64) -> ReferenceSample {
+        let r = self.reference.sample(t);
+        ReferenceSample {
+            delta_d: r.delta_d,
+            delta_d_dot: r.delta_d_dot,
+            delta_d_ddot: r.delta_d_ddot,
+        }
     }
 
     /// One period: the measured angle against δ_d(t_k). A failed read holds the last good

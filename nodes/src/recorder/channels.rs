@@ -1,5 +1,5 @@
-//! The writer's side: one Foxglove channel (an MCAP channel in the file) and CSV file per
-//! topic, and what was written and lost.
+//! The writer's side: one Foxglove channel (an MCAP channel in the file), CSV file and live
+//! channel per topic, and what was written and lost.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -14,12 +14,15 @@ use sbw_schemas::{
 
 use super::format::{Recordable, RecordingSummary, TopicSummary, csv_header, csv_line};
 use super::frames::{Frame, Framed, TOPICS};
+use super::live::{Live, LiveChannel};
 use super::proto::RecordHeader;
 
-/// One recorded topic: its channel and CSV file (the subscriber lives in the reader).
+/// One recorded topic: its channel, CSV file and live channel (the subscriber lives in the
+/// reader).
 pub(crate) struct Channel<T: Recordable> {
     channel: foxglove::Channel<T::Recorded>,
     csv: Option<BufWriter<File>>,
+    live: Option<LiveChannel<T::Recorded>>,
     line: String,
     recorded: u64,
 }
@@ -38,6 +41,7 @@ impl<T: Recordable> Channel<T> {
         ctx: &Arc<foxglove::Context>,
         topic: &Topic,
         csv_path: Option<PathBuf>,
+        live: Option<&Live>,
     ) -> Result<Self> {
         let channel = foxglove::ChannelBuilder::new(topic.as_str())
             .context(ctx)
@@ -55,6 +59,7 @@ impl<T: Recordable> Channel<T> {
         Ok(Self {
             channel,
             csv,
+            live: live.map(|l| l.channel(topic)),
             line: String::new(),
             recorded: 0,
         })
@@ -63,8 +68,11 @@ impl<T: Recordable> Channel<T> {
     /// Logs one frame; the MCAP log time is its reception time.
     fn write(&mut self, f: &Framed<T>) -> Result<()> {
         let header = RecordHeader::from(&f.header);
-        self.channel
-            .log_with_time(&f.message.record(header), f.received_ns);
+        let recorded = f.message.record(header);
+        self.channel.log_with_time(&recorded, f.received_ns);
+        if let Some(live) = &mut self.live {
+            live.offer(&recorded, f.received_ns);
+        }
         if let Some(csv) = &mut self.csv {
             self.line.clear();
             csv_line(&header, &f.message, &mut self.line);

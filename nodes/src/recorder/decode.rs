@@ -67,18 +67,8 @@ impl Decoder {
         &mut self,
         msg: &mcap::Message<'_>,
     ) -> Result<T, DecodeError> {
-        let topic = || msg.channel.topic.clone();
         let desc = self.descriptor(msg)?;
-        let dynamic = DynamicMessage::decode(desc, msg.data.as_ref()).map_err(|source| {
-            DecodeError::Protobuf {
-                topic: topic(),
-                source,
-            }
-        })?;
-        T::deserialize(MessageDe(dynamic)).map_err(|source| DecodeError::Fields {
-            topic: topic(),
-            source,
-        })
+        decode_message(&desc, &msg.channel.topic, msg.data.as_ref())
     }
 
     fn descriptor(&mut self, msg: &mcap::Message<'_>) -> Result<MessageDescriptor, DecodeError> {
@@ -96,17 +86,42 @@ impl Decoder {
         if let Some(d) = self.descriptors.get(&schema.id) {
             return Ok(d.clone());
         }
-        let bad = |reason: String| DecodeError::BadSchema {
-            name: schema.name.clone(),
-            reason,
-        };
-        let pool = DescriptorPool::decode(schema.data.as_ref()).map_err(|e| bad(e.to_string()))?;
-        let d = pool
-            .get_message_by_name(&schema.name)
-            .ok_or_else(|| bad("the descriptor set does not define it".into()))?;
+        let d = message_descriptor(&schema.name, schema.data.as_ref())?;
         self.descriptors.insert(schema.id, d.clone());
         Ok(d)
     }
+}
+
+/// The message `name` of a protobuf schema: a serialized descriptor set, as an MCAP schema
+/// record or a Foxglove WebSocket `advertise` (base64-decoded) carries it.
+pub fn message_descriptor(
+    name: &str,
+    descriptor_set: &[u8],
+) -> Result<MessageDescriptor, DecodeError> {
+    let bad = |reason: String| DecodeError::BadSchema {
+        name: name.to_owned(),
+        reason,
+    };
+    let pool = DescriptorPool::decode(descriptor_set).map_err(|e| bad(e.to_string()))?;
+    pool.get_message_by_name(name)
+        .ok_or_else(|| bad("the descriptor set does not define it".into()))
+}
+
+/// One message of `topic` encoded with `desc`, as a `T` (fields matched by name).
+pub fn decode_message<T: DeserializeOwned>(
+    desc: &MessageDescriptor,
+    topic: &str,
+    data: &[u8],
+) -> Result<T, DecodeError> {
+    let dynamic =
+        DynamicMessage::decode(desc.clone(), data).map_err(|source| DecodeError::Protobuf {
+            topic: topic.to_owned(),
+            source,
+        })?;
+    T::deserialize(MessageDe(dynamic)).map_err(|source| DecodeError::Fields {
+        topic: topic.to_owned(),
+        source,
+    })
 }
 
 /// A decoded message as a serde map of its fields; a proto3 `optional` field that is absent is

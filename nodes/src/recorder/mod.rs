@@ -3,9 +3,9 @@
 //!
 //! **Encoding choice.** Each topic is one MCAP channel of protobuf messages whose schema (a
 //! descriptor set) is in the file: Foxglove decodes and plots them with no plug-in, a binary
-//! encoding keeps a 180 s run at a few tens of MB, and doubles are stored as they are (bit for
-//! bit, non-finite ones included; `sbw report` recomputes the metrics from a recording
-//! exactly). Chunks are zstd-compressed (`recorder.compress`).
+//! encoding keeps a 180 s run at 10 kHz to a third of its JSON size, and doubles are stored as
+//! they are (bit for bit, non-finite ones included; `sbw report` recomputes the metrics from a
+//! recording exactly). Chunks are zstd-compressed (`recorder.compress`).
 //!
 //! Each message is the wire message's fields plus a `header`: `source`, `sequence`,
 //! `sim_time_ns`, `mono_time_ns` of the sbw frame ([`proto`]). The MCAP `log_time` is the
@@ -14,6 +14,9 @@
 //!
 //! Only frames that pass the end-to-end checks are written; the others are counted (NodeStatus
 //! and the log at the end).
+//!
+//! With `[recorder.live]` the recorder also serves its channels to Foxglove over a WebSocket,
+//! thinned to a few tens of messages per second ([`live`]).
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -36,10 +39,11 @@ pub mod decode;
 mod export;
 pub mod format;
 mod frames;
+mod live;
 pub mod proto;
 mod readers;
 
-pub use decode::{DecodeError, Decoder};
+pub use decode::{DecodeError, Decoder, decode_message, message_descriptor};
 pub use export::write_csv;
 pub use format::{
     Envelope, METADATA_NAME, RecordHeader, Recordable, RecordingSummary, TopicSummary, csv_path,
@@ -47,6 +51,7 @@ pub use format::{
 
 use self::channels::{Channel, Channels};
 use self::frames::Frame;
+use self::live::Live;
 use self::readers::Readers;
 use crate::config::NodeConfig;
 
@@ -57,6 +62,8 @@ pub struct RecorderNode {
     writer: Option<foxglove::McapWriterHandle<Latched>>,
     write_error: Arc<OnceLock<String>>,
     channels: Channels,
+    /// The live view's server; its channels are in `channels`.
+    live: Option<Live>,
     rx: Receiver<Frame>,
     reader: Option<JoinHandle<Result<()>>>,
     quit: Arc<AtomicBool>,
@@ -117,18 +124,23 @@ impl RecorderNode {
                 .map(|t| witness(bus, t, s))
                 .collect::<Result<_>>()?,
         };
-        let w = &ctx;
+        let live = rc
+            .live
+            .as_ref()
+            .map(|l| Live::start(l, &cfg.rig))
+            .transpose()?;
+        let (w, l) = (&ctx, live.as_ref());
         let channels = Channels {
-            sensor: Channel::open(w, &ts, csv("sensor"))?,
-            command: Channel::open(w, &tc, csv("command"))?,
-            reference: Channel::open(w, &tr, csv("reference"))?,
-            telemetry: Channel::open(w, &tt, csv("telemetry"))?,
-            control: Channel::open(w, &tl, csv("control"))?,
+            sensor: Channel::open(w, &ts, csv("sensor"), l)?,
+            command: Channel::open(w, &tc, csv("command"), l)?,
+            reference: Channel::open(w, &tr, csv("reference"), l)?,
+            telemetry: Channel::open(w, &tt, csv("telemetry"), l)?,
+            control: Channel::open(w, &tl, csv("control"), l)?,
             statuses: rc
                 .nodes
                 .iter()
                 .zip(&status_topics)
-                .map(|(n, t)| Channel::open(w, t, csv(&format!("status-{n}"))))
+                .map(|(n, t)| Channel::open(w, t, csv(&format!("status-{n}")), l))
                 .collect::<Result<_>>()?,
             e2e: [E2eCounters::default(); 5],
         };
@@ -145,6 +157,7 @@ impl RecorderNode {
             writer: Some(writer),
             write_error,
             channels,
+            live,
             rx,
             reader: Some(reader),
             quit,
@@ -220,6 +233,9 @@ impl RecorderNode {
             return Err(e);
         }
         joined?;
+        if let Some(l) = &mut self.live {
+            l.stop();
+        }
         let fail =
             |e: anyhow::Error| NodeError::node(format!("closing {}: {e:#}", self.output.display()));
         self.channels.finish().map_err(fail)?;

@@ -16,7 +16,7 @@ use sbw_sim::output::{SimJson, metrics_table};
 /// `sbw run` arguments.
 #[derive(Debug, Clone, clap::Args)]
 #[command(
-    after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml\n  sbw run deploy/launch/bench-emulated.toml   # controller - bus - bridge - Modbus TCP - emulated bench, vs Table 5"
+    after_help = "Examples:\n  sbw run\n  sbw run deploy/launch/zenoh.toml --json\n  sbw run --transport zenoh --scenario deploy/scenarios/paper-env2.toml\n  sbw run deploy/launch/bench-emulated.toml   # controller - bus - bridge - Modbus TCP - emulated bench, vs Table 5\n  sbw run --live   # and watch it in Foxglove at ws://127.0.0.1:8765"
 )]
 pub struct Args {
     /// Launch manifest (TOML; see deploy/launch/). Default: deploy/launch/local.toml.
@@ -52,6 +52,17 @@ pub struct Args {
     /// (`sbw report --csv DIR` makes them from any recording later).
     #[arg(long, conflicts_with = "no_recorder")]
     pub csv: bool,
+    /// Serve the recorded channels live to Foxglove on ADDR (default 127.0.0.1:8765; 0.0.0.0:PORT
+    /// for other machines), each thinned to `[recorder.live] rate_hz` (default 30 Hz). In
+    /// Foxglove: Open connection > Foxglove WebSocket > ws://ADDR; layout deploy/foxglove/sbw.json.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = "127.0.0.1:8765",
+        conflicts_with = "no_recorder"
+    )]
+    pub live: Option<std::net::SocketAddr>,
 }
 
 /// Exit status of a lockstep run whose recording lost frames (a lockstep recording loses
@@ -75,6 +86,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         out: a.out,
         no_recorder: a.no_recorder,
         csv: a.csv,
+        live: a.live,
         max_steps: None,
         progress: !a.json,
         realtime: None,
@@ -162,12 +174,15 @@ fn print_table(
             rt.rate_hz, rt.deadline_misses, rt.overruns, rt.late, rt.jitter.p99_us
         )?;
     }
-    if !bridge.is_empty() {
-        write!(stdout, "{bridge}")?;
-        let what = "measured angle, emulated bench";
-        if let Some(t) = sbw_studies::paper::paper_comparison(result, what) {
-            write!(stdout, "{t}")?;
-        }
+    write!(stdout, "{bridge}")?;
+    let what = match bridge.is_empty() {
+        true => "true angle, simulated plant",
+        false => "measured angle, emulated bench",
+    };
+    if result.diverged.is_none()
+        && let Some(t) = sbw_studies::paper::paper_comparison(result, what)
+    {
+        write!(stdout, "{t}")?;
     }
     Ok(())
 }

@@ -61,6 +61,12 @@ pub fn run(a: Args) -> Result<ExitCode> {
         writeln!(stdout)?;
     } else {
         write!(stdout, "{}", metrics_table(&result))?;
+        let what = "true angle, in-process";
+        if result.diverged.is_none()
+            && let Some(t) = sbw_studies::paper::paper_comparison(&result, what)
+        {
+            write!(stdout, "{t}")?;
+        }
     }
     if let Some(d) = &result.diverged {
         tracing::error!(t = d.t, "run diverged: {}", d.reason);

@@ -78,15 +78,6 @@ pub struct Reproduction {
     pub results: Vec<(&'static str, RunResult)>,
 }
 
-fn metric_of(w: &sbw_controller::metrics::WindowStats, m: Metric) -> f64 {
-    match m {
-        Metric::Mae => w.mae,
-        Metric::Rmse => w.rmse,
-        Metric::Variance => w.variance,
-        Metric::Sd => w.sd,
-    }
-}
-
 fn metric_name(m: Metric) -> &'static str {
     match m {
         Metric::Mae => "mae",
@@ -212,7 +203,7 @@ fn tables_2_3(
                         label,
                         metric_name(m),
                         paper_value,
-                        stats.map(|s| metric_of(s, m)),
+                        stats.map(|s| m.of(s)),
                         Some(TOLERANCE),
                     ));
                 }
@@ -223,7 +214,7 @@ fn tables_2_3(
             let mut worse = Vec::new();
             for (i, (wa, wb)) in a.metrics.windows.iter().zip(&b.metrics.windows).enumerate() {
                 for m in Metric::ALL {
-                    if metric_of(wa, m) >= metric_of(wb, m) {
+                    if m.of(wa) >= m.of(wb) {
                         worse.push(format!("{} {}", window_label(i, wa), m.label()));
                     }
                 }
@@ -298,10 +289,7 @@ fn table5(
     ] {
         if let Some(r) = find(results, "hil-sine", kind) {
             for (mi, m) in Metric::ALL.into_iter().enumerate() {
-                let ours = r
-                    .diverged
-                    .is_none()
-                    .then(|| metric_of(&r.metrics.overall, m));
+                let ours = r.diverged.is_none().then(|| m.of(&r.metrics.overall));
                 comparisons.push(compare(
                     "table5",
                     "hil-sine",
@@ -321,7 +309,7 @@ fn table5(
     ) {
         let better = Metric::ALL
             .iter()
-            .all(|&m| metric_of(&a.metrics.overall, m) < metric_of(&b.metrics.overall, m));
+            .all(|&m| m.of(&a.metrics.overall) < m.of(&b.metrics.overall));
         claims.push(Claim {
             experiment: "hil-sine",
             claim: "AIT2FLSC better than AT1FLSC in every metric (Table 5)".into(),

@@ -1,19 +1,29 @@
-"""Reference encoder/decoder of the sbw wire format (schemas/WIRE.md), standard library only.
+"""Encoder/decoder of the sbw wire format (schemas/WIRE.md), standard library only.
 
 Written from WIRE.md alone; the Rust test schemas/tests/golden.rs checks that the Rust encoder
-produces exactly the bytes this module produces (`python3 sbw_wire.py` prints the vectors).
+produces exactly the bytes this module produces (`python3 -m sbw_wire` prints the vectors).
 
-Use it with the Zenoh Python binding, for example:
+Install it with `pip install ./schemas/python` (add `[zenoh]` for the Zenoh binding the example
+controller uses, `[mcap]` for reading recordings). With Zenoh, for example:
 
     import zenoh, sbw_wire
     s = zenoh.open(conf)
     s.declare_subscriber("sbw/rig1/sensor",
-        lambda smp: print(sbw_wire.decode(bytes(smp.payload))))
+        lambda smp: print(sbw_wire.decode(smp.payload.to_bytes())))
     s.put("sbw/rig1/command", sbw_wire.encode("ActuatorCommand",
         {"torque": 1.0, "mode": 0, "answers": 42}, source=2, sequence=0))
+
+`examples/pid_controller.py` closes the loop against `sbw node plant`;
+`examples/read_recording.py` reads an MCAP recording of `sbw run`.
 """
 
+from __future__ import annotations
+
 import struct
+from typing import Any, Dict, List, Tuple, Union
+
+Kind = Union[str, Tuple[Any, ...]]
+Fields = Dict[str, Any]
 
 SCHEMA_VERSION = 3
 HEADER = struct.Struct("<BBHIIQQI")  # 32 bytes
@@ -21,11 +31,33 @@ assert HEADER.size == 32
 THETA_CAPACITY = 16
 
 
-def crc32_autosar(data: bytes, crc: int = 0xFFFFFFFF) -> int:
+def crc32_autosar_bitwise(data: bytes, crc: int = 0xFFFFFFFF) -> int:
+    """CRC-32/AUTOSAR (reflected polynomial 0xC8DF352F), bit by bit, as WIRE.md states it."""
     for b in data:
         crc ^= b
         for _ in range(8):
             crc = (crc >> 1) ^ 0xC8DF352F if crc & 1 else crc >> 1
+    return crc ^ 0xFFFFFFFF
+
+
+def _crc_table() -> List[int]:
+    table = []
+    for n in range(256):
+        c = n
+        for _ in range(8):
+            c = (c >> 1) ^ 0xC8DF352F if c & 1 else c >> 1
+        table.append(c)
+    return table
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc32_autosar(data: bytes, crc: int = 0xFFFFFFFF) -> int:
+    """CRC-32/AUTOSAR, a byte at a time (eight times the bitwise speed, same result)."""
+    table = _CRC_TABLE
+    for b in data:
+        crc = (crc >> 8) ^ table[(crc ^ b) & 0xFF]
     return crc ^ 0xFFFFFFFF
 
 
@@ -43,7 +75,7 @@ def put_varint(out: bytearray, v: int) -> None:
             return
 
 
-def get_varint(buf: bytes, pos: int, bits: int):
+def get_varint(buf: bytes, pos: int, bits: int) -> Tuple[int, int]:
     """Unsigned LEB128 of at most `bits` bits (32: at most 5 bytes, 64: at most 10)."""
     v = 0
     for i in range((bits + 6) // 7):
@@ -60,7 +92,7 @@ def get_varint(buf: bytes, pos: int, bits: int):
 
 
 # Field kinds: "f64", "u32", "u64", ("opt", kind), ("enum", n_variants), ("arr", kind, n), "theta"
-MESSAGES = {
+MESSAGES: Dict[str, Tuple[int, List[Tuple[str, Kind]]]] = {
     "SensorSample": (1, [
         ("steering_angle", "f64"),
         ("motor_angle", ("opt", "f64")),
@@ -131,7 +163,7 @@ MESSAGES = {
 BY_ID = {v[0]: k for k, v in MESSAGES.items()}
 
 
-def _put(out: bytearray, kind, v) -> None:
+def _put(out: bytearray, kind: Kind, v: Any) -> None:
     if kind == "f64":
         out += struct.pack("<d", v)
     elif kind in ("u32", "u64"):
@@ -158,7 +190,7 @@ def _put(out: bytearray, kind, v) -> None:
         raise ValueError(kind)
 
 
-def _get(buf: bytes, pos: int, kind):
+def _get(buf: bytes, pos: int, kind: Kind) -> Tuple[Any, int]:
     if kind == "f64":
         if pos + 8 > len(buf):
             raise ValueError("truncated f64")
@@ -199,8 +231,9 @@ def _get(buf: bytes, pos: int, kind):
     raise ValueError(kind)
 
 
-def encode(name: str, fields: dict, source: int, sequence: int,
+def encode(name: str, fields: Fields, source: int, sequence: int,
            sim_time_ns: int = 0, mono_time_ns: int = 0) -> bytes:
+    """One frame of message `name` (a key of MESSAGES) with the header fields given."""
     data_id, layout = MESSAGES[name]
     body = bytearray()
     for fname, kind in layout:
@@ -211,7 +244,7 @@ def encode(name: str, fields: dict, source: int, sequence: int,
     return head[:28] + struct.pack("<I", crc) + bytes(body)
 
 
-def decode(frame: bytes):
+def decode(frame: bytes) -> Tuple[str, Fields, Fields]:
     """Returns (name, header dict, fields dict); raises ValueError on a CORRUPT or
     WRONG_VERSION frame (sequence checks are the receiver's, see WIRE.md section 4)."""
     if len(frame) < 32:
@@ -238,7 +271,7 @@ def decode(frame: bytes):
 
 # --- golden vectors (keep in sync with schemas/tests/golden.rs) ----------------------------------
 
-GOLDEN = [
+GOLDEN: List[Tuple[str, str, Fields, Fields]] = [
     ("sensor", "SensorSample",
      dict(steering_angle=0.3, motor_angle=5.25, motor_velocity=None, status=0,
           friction_torque=-1.5),
@@ -268,10 +301,13 @@ GOLDEN = [
      dict(source=100, sequence=0xFFFFFFFF, sim_time_ns=0, mono_time_ns=5)),
 ]
 
-if __name__ == "__main__":
+def golden_lines() -> List[str]:
+    """The golden vectors as `tag: hex` lines (what `python3 -m sbw_wire` prints)."""
     assert crc32_autosar(b"123456789") == 0x1697D06A
+    lines = []
     for tag, name, fields, meta in GOLDEN:
         frame = encode(name, fields, **meta)
-        n, h, f = decode(frame)
+        n, _h, f = decode(frame)
         assert n == name and f == fields, (f, fields)
-        print(f"{tag}: {frame.hex()}")
+        lines.append(f"{tag}: {frame.hex()}")
+    return lines
