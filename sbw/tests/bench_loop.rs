@@ -39,59 +39,63 @@ fn run(link: Link, json: bool) -> (std::process::ExitStatus, String) {
 
 #[test]
 fn closed_loop_over_modbus_tcp_json() {
-    let (st, out) = run(Link::Tcp(free_ports(1)), true);
-    assert!(st.success(), "sbw run failed: {st}\n{out}");
-    let v: serde_json::Value = serde_json::from_str(out.trim())
-        .unwrap_or_else(|e| panic!("not one JSON object ({e}): {out:?}"));
-    // The same keys as `sbw sim --json`.
-    for k in [
-        "scenario",
-        "controller",
-        "windows",
-        "overall",
-        "steps",
-        "wall_s",
-    ] {
-        assert!(v.get(k).is_some(), "key {k} missing: {v}");
-    }
-    assert_eq!(v["scenario"], "hil-sine");
-    assert_eq!(v["controller"], "ait2fls");
-    assert_eq!(v["steps"].as_u64(), Some((SECONDS * 1e3) as u64));
-    let mae = v["overall"]["mae"].as_f64().unwrap();
-    let rmse = v["overall"]["rmse"].as_f64().unwrap();
-    eprintln!(
-        "emulated bench over TCP, {SECONDS} s of hil-sine: MAE {mae:.4e} rad, RMSE {rmse:.4e} rad (measured angle)"
-    );
-    assert!(mae < MAE_BOUND, "MAE {mae} rad: {v}");
-    assert!(rmse < RMSE_BOUND, "RMSE {rmse} rad: {v}");
-    assert!(rmse > 0.0 && rmse <= mae);
+    alone("closed_loop_over_modbus_tcp_json", || {
+        let (st, out) = run(Link::Tcp(free_ports(1)), true);
+        assert!(st.success(), "sbw run failed: {st}\n{out}");
+        let v: serde_json::Value = serde_json::from_str(out.trim())
+            .unwrap_or_else(|e| panic!("not one JSON object ({e}): {out:?}"));
+        // The same keys as `sbw sim --json`.
+        for k in [
+            "scenario",
+            "controller",
+            "windows",
+            "overall",
+            "steps",
+            "wall_s",
+        ] {
+            assert!(v.get(k).is_some(), "key {k} missing: {v}");
+        }
+        assert_eq!(v["scenario"], "hil-sine");
+        assert_eq!(v["controller"], "ait2fls");
+        assert_eq!(v["steps"].as_u64(), Some((SECONDS * 1e3) as u64));
+        let mae = v["overall"]["mae"].as_f64().unwrap();
+        let rmse = v["overall"]["rmse"].as_f64().unwrap();
+        eprintln!(
+            "emulated bench over TCP, {SECONDS} s of hil-sine: MAE {mae:.4e} rad, RMSE {rmse:.4e} rad (measured angle)"
+        );
+        assert!(mae < MAE_BOUND, "MAE {mae} rad: {v}");
+        assert!(rmse < RMSE_BOUND, "RMSE {rmse} rad: {v}");
+        assert!(rmse > 0.0 && rmse <= mae);
+    });
 }
 
 #[test]
 fn closed_loop_over_modbus_rtu_on_a_pty_table() {
-    let dir = tempfile::tempdir().unwrap();
-    let link = Link::Rtu(dir.path().join(format!("{}.pty", unique("rtu"))));
-    let (st, out) = run(link, false);
-    assert!(st.success(), "sbw run failed: {st}\n{out}");
-    eprintln!("{out}");
-    let overall = out
-        .lines()
-        .find(|l| l.trim_start().starts_with("overall"))
-        .unwrap_or_else(|| panic!("no overall row: {out}"));
-    let cols: Vec<f64> = overall
-        .split_whitespace()
-        .skip(1)
-        .map(|x| x.parse().unwrap())
-        .collect();
-    let (mae, rmse) = (cols[0], cols[1]);
-    assert!(
-        mae < MAE_BOUND && rmse < RMSE_BOUND,
-        "MAE {mae}, RMSE {rmse}: {out}"
-    );
-    // The bridge's figures and the Table 5 comparison follow the table.
-    assert!(out.contains("Modbus read_angle"), "{out}");
-    assert!(out.contains("Table 5"), "{out}");
-    // A 4 s cut is said not to be comparable with the 180 s of Table 5.
-    assert!(out.contains("not comparable"), "{out}");
-    assert!(out.contains("realtime 1000 Hz"), "{out}");
+    alone("closed_loop_over_modbus_rtu_on_a_pty_table", || {
+        let dir = tempfile::tempdir().unwrap();
+        let link = Link::Rtu(dir.path().join(format!("{}.pty", unique("rtu"))));
+        let (st, out) = run(link, false);
+        assert!(st.success(), "sbw run failed: {st}\n{out}");
+        eprintln!("{out}");
+        let overall = out
+            .lines()
+            .find(|l| l.trim_start().starts_with("overall"))
+            .unwrap_or_else(|| panic!("no overall row: {out}"));
+        let cols: Vec<f64> = overall
+            .split_whitespace()
+            .skip(1)
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let (mae, rmse) = (cols[0], cols[1]);
+        assert!(
+            mae < MAE_BOUND && rmse < RMSE_BOUND,
+            "MAE {mae}, RMSE {rmse}: {out}"
+        );
+        // The bridge's figures and the Table 5 comparison follow the table.
+        assert!(out.contains("Modbus read_angle"), "{out}");
+        assert!(out.contains("Table 5"), "{out}");
+        // A 4 s cut is said not to be comparable with the 180 s of Table 5.
+        assert!(out.contains("not comparable"), "{out}");
+        assert!(out.contains("realtime 1000 Hz"), "{out}");
+    });
 }

@@ -33,92 +33,97 @@ fn signal(pid: u32, sig: Signal) {
 
 #[test]
 fn watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive() {
-    let dir = tempfile::tempdir().unwrap();
-    let rig = unique("wd");
-    let scenario = shipped("deploy/scenarios/hil-sine.toml");
-    // The emulator in-process, on a free port.
-    let emu_cfg = emulator_config(dir.path(), &scenario, &Link::Tcp(0));
-    let emu = sbw_nodes::emulator::start(&emu_cfg, None).expect("emulator");
-    let port = emu.tcp_addr().unwrap().port();
-    let result = dir.path().join("bridge-result.json");
-    let bridge = bridge_config(
-        dir.path(),
-        &Link::Tcp(port),
-        &rig,
-        &format!("result = {:?}", result.display().to_string()),
+    alone(
+        "watchdog_on_a_stalled_and_on_a_killed_controller_measured_at_the_drive",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let rig = unique("wd");
+            let scenario = shipped("deploy/scenarios/hil-sine.toml");
+            // The emulator in-process, on a free port.
+            let emu_cfg = emulator_config(dir.path(), &scenario, &Link::Tcp(0));
+            let emu = sbw_nodes::emulator::start(&emu_cfg, None).expect("emulator");
+            let port = emu.tcp_addr().unwrap().port();
+            let result = dir.path().join("bridge-result.json");
+            let bridge = bridge_config(
+                dir.path(),
+                &Link::Tcp(port),
+                &rig,
+                &format!("result = {:?}", result.display().to_string()),
+            );
+            let controller = bench_controller_config(dir.path(), &rig, &scenario);
+            let _clean = Iox2Cleanup;
+            let bus = launcher_iox2_bus();
+            let mut ports = LoopPorts::open(&bus, &rig);
+
+            let mut b = sbw();
+            b.arg("node").arg("bridge").arg("--config").arg(&bridge);
+            let bridge_proc = Guard::spawn(b, "sbw node bridge");
+            let mut c = sbw();
+            c.arg("node")
+                .arg("controller")
+                .arg("--config")
+                .arg(&controller);
+            let ctrl_proc = Guard::spawn(c, "sbw node controller");
+
+            // Launcher's part: both Ready, then Start until the bridge runs.
+            ports.start();
+            let mut last_bridge_status = None;
+            // Let the loop run a second with torque flowing.
+            let t_run = emu.elapsed_s();
+            until(&emu, "torque commanded for 1 s", |s| {
+                s.wall_s > t_run + 1.0
+                    && s.last_torque_command_s.is_some_and(|t| t > t_run + 0.9)
+                    && s.torque_zero_since_s.is_none()
+                    && s.enabled
+            });
+
+            let zero_stall = stall(&emu, ctrl_proc.pid());
+            let (dead, zero_kill, disable_kill) = kill(&emu, ctrl_proc.pid());
+            eprintln!(
+                "watchdog at the drive: stall → zero torque after {:.1} ms; kill → zero torque after {:.1} ms, drive disabled after {:.1} ms (stages {} / {} ms, period {} ms)",
+                zero_stall * 1e3,
+                zero_kill * 1e3,
+                disable_kill * 1e3,
+                ZERO_S * 1e3,
+                DISABLE_S * 1e3,
+                PERIOD_S * 1e3
+            );
+            for (what, v, bound) in [
+                ("stall: zero torque", zero_stall, ZERO_S),
+                ("kill: zero torque", zero_kill, ZERO_S),
+                ("kill: disabled", disable_kill, DISABLE_S),
+            ] {
+                assert!(
+                    v > 0.0 && v <= bound + PERIOD_S + SLACK_S,
+                    "{what} after {v} s (bound {bound} s + one period + slack)"
+                );
+            }
+            assert!(disable_kill > zero_kill);
+            assert!(!dead.enabled && dead.applied_torque == 0.0, "{dead:?}");
+
+            // Stop the bridge; its report and its last NodeStatus carry the interventions.
+            ports.stop();
+            let out = bridge_proc.wait(Duration::from_secs(60));
+            assert!(out.status.success(), "bridge: {:?}", out.status);
+            while let Some(s) = ports.bridge.try_recv().unwrap() {
+                last_bridge_status = Some(s.message);
+            }
+            let st = last_bridge_status.expect("bridge status");
+            assert_eq!(st.state, NodeState::Stopped);
+            assert!(st.interventions.watchdog_zero >= 2, "{st:?}");
+            assert_eq!(st.interventions.watchdog_disable, 1, "{st:?}");
+            assert!(st.timeouts > 0, "{st:?}");
+            let report: serde_json::Value =
+                serde_json::from_str(&std::fs::read_to_string(&result).unwrap()).unwrap();
+            assert_eq!(report["final_state"], "WatchdogDisabled", "{report}");
+            assert_eq!(
+                report["interventions"]["watchdog_zero"].as_u64(),
+                Some(st.interventions.watchdog_zero)
+            );
+            drop(ctrl_proc);
+            emu.stop();
+        },
     );
-    let controller = bench_controller_config(dir.path(), &rig, &scenario);
-    let _clean = Iox2Cleanup;
-    let bus = launcher_iox2_bus();
-    let mut ports = LoopPorts::open(&bus, &rig);
-
-    let mut b = sbw();
-    b.arg("node").arg("bridge").arg("--config").arg(&bridge);
-    let bridge_proc = Guard::spawn(b, "sbw node bridge");
-    let mut c = sbw();
-    c.arg("node")
-        .arg("controller")
-        .arg("--config")
-        .arg(&controller);
-    let ctrl_proc = Guard::spawn(c, "sbw node controller");
-
-    // Launcher's part: both Ready, then Start until the bridge runs.
-    ports.start();
-    let mut last_bridge_status = None;
-    // Let the loop run a second with torque flowing.
-    let t_run = emu.elapsed_s();
-    until(&emu, "torque commanded for 1 s", |s| {
-        s.wall_s > t_run + 1.0
-            && s.last_torque_command_s.is_some_and(|t| t > t_run + 0.9)
-            && s.torque_zero_since_s.is_none()
-            && s.enabled
-    });
-
-    let zero_stall = stall(&emu, ctrl_proc.pid());
-    let (dead, zero_kill, disable_kill) = kill(&emu, ctrl_proc.pid());
-    eprintln!(
-        "watchdog at the drive: stall → zero torque after {:.1} ms; kill → zero torque after {:.1} ms, drive disabled after {:.1} ms (stages {} / {} ms, period {} ms)",
-        zero_stall * 1e3,
-        zero_kill * 1e3,
-        disable_kill * 1e3,
-        ZERO_S * 1e3,
-        DISABLE_S * 1e3,
-        PERIOD_S * 1e3
-    );
-    for (what, v, bound) in [
-        ("stall: zero torque", zero_stall, ZERO_S),
-        ("kill: zero torque", zero_kill, ZERO_S),
-        ("kill: disabled", disable_kill, DISABLE_S),
-    ] {
-        assert!(
-            v > 0.0 && v <= bound + PERIOD_S + SLACK_S,
-            "{what} after {v} s (bound {bound} s + one period + slack)"
-        );
-    }
-    assert!(disable_kill > zero_kill);
-    assert!(!dead.enabled && dead.applied_torque == 0.0, "{dead:?}");
-
-    // Stop the bridge; its report and its last NodeStatus carry the interventions.
-    ports.stop();
-    let out = bridge_proc.wait(Duration::from_secs(60));
-    assert!(out.status.success(), "bridge: {:?}", out.status);
-    while let Some(s) = ports.bridge.try_recv().unwrap() {
-        last_bridge_status = Some(s.message);
-    }
-    let st = last_bridge_status.expect("bridge status");
-    assert_eq!(st.state, NodeState::Stopped);
-    assert!(st.interventions.watchdog_zero >= 2, "{st:?}");
-    assert_eq!(st.interventions.watchdog_disable, 1, "{st:?}");
-    assert!(st.timeouts > 0, "{st:?}");
-    let report: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&result).unwrap()).unwrap();
-    assert_eq!(report["final_state"], "WatchdogDisabled", "{report}");
-    assert_eq!(
-        report["interventions"]["watchdog_zero"].as_u64(),
-        Some(st.interventions.watchdog_zero)
-    );
-    drop(ctrl_proc);
-    emu.stop();
 }
 
 /// SIGSTOP of the controller for 100 ms (beyond the zero stage, short of the disable stage):

@@ -31,29 +31,34 @@ fn nastsm_input_scenario(dir: &std::path::Path) -> std::path::PathBuf {
 
 #[test]
 fn nastsm_with_friction_input_over_iceoryx2_equals_sim() {
-    let dir = tempfile::tempdir().unwrap();
-    let scenario = nastsm_input_scenario(dir.path());
-    let sim = sim_json(&scenario);
-    assert_eq!(sim["steps"], 5_000, "{sim}");
-    assert_eq!(sim["controller"], "nastsm", "{sim}");
-    let mut c = sbw();
-    c.arg("run")
-        .arg("deploy/launch/local.toml")
-        .arg("--scenario")
-        .arg(&scenario)
-        .arg("--controller")
-        .arg("nastsm")
-        .arg("--rig")
-        .arg(unique("na"))
-        .arg("--transport")
-        .arg("iceoryx2")
-        .arg("--no-recorder")
-        .arg("--json");
-    let (st, stdout) = run_to_end(c, "sbw run (NASTSM)", Duration::from_secs(600));
-    assert!(st.success(), "sbw run failed: {st}");
-    assert_eq!(
-        metrics_json(&stdout),
-        sim,
-        "NASTSM over iceoryx2 differs from sbw sim"
+    alone(
+        "nastsm_with_friction_input_over_iceoryx2_equals_sim",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let scenario = nastsm_input_scenario(dir.path());
+            let sim = sim_json(&scenario);
+            assert_eq!(sim["steps"], 5_000, "{sim}");
+            assert_eq!(sim["controller"], "nastsm", "{sim}");
+            let mut c = sbw();
+            c.arg("run")
+                .arg("deploy/launch/local.toml")
+                .arg("--scenario")
+                .arg(&scenario)
+                .arg("--controller")
+                .arg("nastsm")
+                .arg("--rig")
+                .arg(unique("na"))
+                .arg("--transport")
+                .arg("iceoryx2")
+                .arg("--no-recorder")
+                .arg("--json");
+            let (st, stdout) = run_to_end(c, "sbw run (NASTSM)", Duration::from_secs(600));
+            assert!(st.success(), "sbw run failed: {st}");
+            assert_eq!(
+                metrics_json(&stdout),
+                sim,
+                "NASTSM over iceoryx2 differs from sbw sim"
+            );
+        },
     );
 }

@@ -203,9 +203,14 @@ fn python_reads_a_recording(python: &Path, dir: &Path, scenario: &Path) {
 
 #[test]
 fn python_controller_and_reader_against_the_real_nodes() {
-    let dir = tempfile::tempdir().unwrap();
-    let scenario = short_scenario(dir.path());
-    let python = venv(dir.path());
-    python_pid_closes_the_loop(&python, dir.path(), &scenario);
-    python_reads_a_recording(&python, dir.path(), &scenario);
+    alone(
+        "python_controller_and_reader_against_the_real_nodes",
+        || {
+            let dir = tempfile::tempdir().unwrap();
+            let scenario = short_scenario(dir.path());
+            let python = venv(dir.path());
+            python_pid_closes_the_loop(&python, dir.path(), &scenario);
+            python_reads_a_recording(&python, dir.path(), &scenario);
+        },
+    );
 }

@@ -148,12 +148,14 @@ fn mcap_counts(path: &std::path::Path) -> std::collections::BTreeMap<String, u64
 
 #[test]
 fn lockstep_over_iceoryx2_and_zenoh_equals_sim() {
-    let dir = tempfile::tempdir().unwrap();
-    let scenario = short_scenario(dir.path());
-    let sim = sim_json(&scenario);
-    assert_eq!(sim["steps"], 20_000);
-    let iox = sbw_run(&scenario, &dir.path().join("iox"), "iceoryx2");
-    assert_eq!(iox, sim, "lockstep over iceoryx2 differs from sbw sim");
-    let zenoh = sbw_run(&scenario, &dir.path().join("zenoh"), "zenoh");
-    assert_eq!(zenoh, sim, "lockstep over Zenoh differs from sbw sim");
+    alone("lockstep_over_iceoryx2_and_zenoh_equals_sim", || {
+        let dir = tempfile::tempdir().unwrap();
+        let scenario = short_scenario(dir.path());
+        let sim = sim_json(&scenario);
+        assert_eq!(sim["steps"], 20_000);
+        let iox = sbw_run(&scenario, &dir.path().join("iox"), "iceoryx2");
+        assert_eq!(iox, sim, "lockstep over iceoryx2 differs from sbw sim");
+        let zenoh = sbw_run(&scenario, &dir.path().join("zenoh"), "zenoh");
+        assert_eq!(zenoh, sim, "lockstep over Zenoh differs from sbw sim");
+    });
 }

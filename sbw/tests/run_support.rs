@@ -2,6 +2,10 @@
 //! tests; as a test target of its own it has just one self-test).
 #![allow(dead_code)]
 
+#[path = "alone.rs"]
+mod alone_impl;
+pub use alone_impl::alone;
+
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
@@ -34,12 +38,16 @@ pub fn unique(prefix: &str) -> String {
     )
 }
 
-/// A base port such that `base..base + n` are free on 127.0.0.1 right now.
+/// A base port such that `base..base + n` are free on 127.0.0.1 right now. Calls from tests on
+/// parallel threads of one process (`cargo test`) start their search at different places.
 pub fn free_ports(n: u16) -> u16 {
+    use std::sync::atomic::{AtomicU16, Ordering};
+    static CALLS: AtomicU16 = AtomicU16::new(0);
     let seed = std::process::id() as u16
         ^ (std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
-            .map_or(0, |d| d.subsec_nanos()) as u16);
+            .map_or(0, |d| d.subsec_nanos()) as u16)
+        ^ CALLS.fetch_add(1, Ordering::Relaxed).wrapping_mul(4_099);
     for attempt in 0..2000u16 {
         let base = 20_000 + (seed.wrapping_add(attempt.wrapping_mul(37)) % 40_000);
         let all_free = (0..n).all(|i| TcpListener::bind(("127.0.0.1", base + i)).is_ok());
@@ -173,9 +181,12 @@ pub fn children_of_launcher(pid: u32) -> Vec<u32> {
 
 #[test]
 fn free_ports_are_free() {
-    let base = free_ports(3);
-    for i in 0..3 {
-        assert!(TcpListener::bind(("127.0.0.1", base + i)).is_ok());
-    }
-    assert_ne!(unique("a"), unique("a"));
+    // Alone: a graph of processes started by another test meanwhile takes ports of its own.
+    alone("free_ports_are_free", || {
+        let base = free_ports(3);
+        for i in 0..3 {
+            assert!(TcpListener::bind(("127.0.0.1", base + i)).is_ok());
+        }
+        assert_ne!(unique("a"), unique("a"));
+    });
 }

@@ -288,140 +288,149 @@ fn controller_attempt(b: &Bundle, ep: &str) -> Attempt {
 
 #[test]
 fn publishers_without_valid_credentials_are_refused() {
-    let Some(ns) = namespaces_or_skip("publishers_without_valid_credentials_are_refused") else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
-    let rig = unique("sec");
-    let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    // Another CA issuing the same names: what an attacker can make without our CA key.
-    let rogue = bundle(dir, "rogue", &rig, &ns.addr_a);
-    let ep = format!("tls/{}:{PORT}", ns.addr_a);
-    let ctrl = b.identity("controller").unwrap();
-    let ctrl_text = std::fs::read_to_string(&ctrl.zenoh_peer).unwrap();
-    let file = |name: &str, text: &str| write_text(&dir.join(name), text);
-    let no_cert = file(
-        "no-cert.json5",
-        &without_lines(&ctrl_text, &["connect_private_key", "connect_certificate"]),
-    );
-    let rogue_cert = file(
-        "rogue-cert.json5",
-        &ctrl_text
-            .replace(
-                &format!("{}/controller.pem", b.dir.display()),
-                &format!("{}/controller.pem", rogue.dir.display()),
-            )
-            .replace(
-                &format!("{}/controller-key.pem", b.dir.display()),
-                &format!("{}/controller-key.pem", rogue.dir.display()),
-            ),
-    );
-    let wrong_pw = file(
-        "wrong-password.json5",
-        &ctrl_text.replace(&ctrl.password, "not-the-password"),
-    );
-    let no_pw = file(
-        "no-password.json5",
-        &without_lines(&ctrl_text, &["user:", "password:"]),
-    );
-    let attempts = vec![
-        controller_attempt(&b, &ep),
-        Attempt {
-            what: "no client certificate",
-            source: 11,
-            bus: zenoh_bus(Some(&no_cert), std::slice::from_ref(&ep), &[]),
-            authenticated: false,
-        },
-        Attempt {
-            what: "controller CN signed by another CA",
-            source: 12,
-            bus: zenoh_bus(Some(&rogue_cert), std::slice::from_ref(&ep), &[]),
-            authenticated: false,
-        },
-        Attempt {
-            what: "valid controller certificate, wrong password",
-            source: 13,
-            bus: zenoh_bus(Some(&wrong_pw), std::slice::from_ref(&ep), &[]),
-            authenticated: false,
-        },
-        Attempt {
-            what: "valid controller certificate, no user/password",
-            source: 14,
-            bus: zenoh_bus(Some(&no_pw), std::slice::from_ref(&ep), &[]),
-            authenticated: false,
-        },
-        Attempt {
-            what: "plain TCP to the TLS port",
-            source: 15,
-            bus: zenoh_bus(None, &[format!("tcp/{}:{PORT}", ns.addr_a)], &[]),
-            authenticated: false,
-        },
-    ];
-    let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
-    check(&outcome, &attempts);
-    drop(ns);
+    alone("publishers_without_valid_credentials_are_refused", || {
+        let Some(ns) = namespaces_or_skip("publishers_without_valid_credentials_are_refused")
+        else {
+            return;
+        };
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let rig = unique("sec");
+        let b = bundle(dir, "certs", &rig, &ns.addr_a);
+        // Another CA issuing the same names: what an attacker can make without our CA key.
+        let rogue = bundle(dir, "rogue", &rig, &ns.addr_a);
+        let ep = format!("tls/{}:{PORT}", ns.addr_a);
+        let ctrl = b.identity("controller").unwrap();
+        let ctrl_text = std::fs::read_to_string(&ctrl.zenoh_peer).unwrap();
+        let file = |name: &str, text: &str| write_text(&dir.join(name), text);
+        let no_cert = file(
+            "no-cert.json5",
+            &without_lines(&ctrl_text, &["connect_private_key", "connect_certificate"]),
+        );
+        let rogue_cert = file(
+            "rogue-cert.json5",
+            &ctrl_text
+                .replace(
+                    &format!("{}/controller.pem", b.dir.display()),
+                    &format!("{}/controller.pem", rogue.dir.display()),
+                )
+                .replace(
+                    &format!("{}/controller-key.pem", b.dir.display()),
+                    &format!("{}/controller-key.pem", rogue.dir.display()),
+                ),
+        );
+        let wrong_pw = file(
+            "wrong-password.json5",
+            &ctrl_text.replace(&ctrl.password, "not-the-password"),
+        );
+        let no_pw = file(
+            "no-password.json5",
+            &without_lines(&ctrl_text, &["user:", "password:"]),
+        );
+        let attempts = vec![
+            controller_attempt(&b, &ep),
+            Attempt {
+                what: "no client certificate",
+                source: 11,
+                bus: zenoh_bus(Some(&no_cert), std::slice::from_ref(&ep), &[]),
+                authenticated: false,
+            },
+            Attempt {
+                what: "controller CN signed by another CA",
+                source: 12,
+                bus: zenoh_bus(Some(&rogue_cert), std::slice::from_ref(&ep), &[]),
+                authenticated: false,
+            },
+            Attempt {
+                what: "valid controller certificate, wrong password",
+                source: 13,
+                bus: zenoh_bus(Some(&wrong_pw), std::slice::from_ref(&ep), &[]),
+                authenticated: false,
+            },
+            Attempt {
+                what: "valid controller certificate, no user/password",
+                source: 14,
+                bus: zenoh_bus(Some(&no_pw), std::slice::from_ref(&ep), &[]),
+                authenticated: false,
+            },
+            Attempt {
+                what: "plain TCP to the TLS port",
+                source: 15,
+                bus: zenoh_bus(None, &[format!("tcp/{}:{PORT}", ns.addr_a)], &[]),
+                authenticated: false,
+            },
+        ];
+        let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
+        check(&outcome, &attempts);
+        drop(ns);
+    });
 }
 
 #[test]
 fn authenticated_but_unauthorised_publishers_are_refused() {
-    let Some(ns) = namespaces_or_skip("authenticated_but_unauthorised_publishers_are_refused")
-    else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
-    let rig = unique("sea");
-    let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    let ep = format!("tls/{}:{PORT}", ns.addr_a);
-    // Configs of the generic peer template (no access control of their own, so that nothing
-    // but the rig side's access control can stop them).
-    let peer = |identity: &str, creds_of: &str, name: &str| {
-        let c = b.identity(creds_of).unwrap();
-        let text = render(
-            templates::PEER,
-            &rig,
-            &b.dir,
-            identity,
-            &c.user,
-            &c.password,
-        )
-        .unwrap();
-        write_text(&dir.join(name), &text)
-    };
-    let recorder = b.identity("recorder").unwrap().zenoh_peer.clone();
-    let attempts = vec![
-        controller_attempt(&b, &ep),
-        Attempt {
-            what: "the recorder's identity (may only listen)",
-            source: 21,
-            bus: zenoh_bus(Some(&recorder), std::slice::from_ref(&ep), &[]),
-            authenticated: true,
+    alone(
+        "authenticated_but_unauthorised_publishers_are_refused",
+        || {
+            let Some(ns) =
+                namespaces_or_skip("authenticated_but_unauthorised_publishers_are_refused")
+            else {
+                return;
+            };
+            let tmp = tempfile::tempdir().unwrap();
+            let dir = tmp.path();
+            let rig = unique("sea");
+            let b = bundle(dir, "certs", &rig, &ns.addr_a);
+            let ep = format!("tls/{}:{PORT}", ns.addr_a);
+            // Configs of the generic peer template (no access control of their own, so that nothing
+            // but the rig side's access control can stop them).
+            let peer = |identity: &str, creds_of: &str, name: &str| {
+                let c = b.identity(creds_of).unwrap();
+                let text = render(
+                    templates::PEER,
+                    &rig,
+                    &b.dir,
+                    identity,
+                    &c.user,
+                    &c.password,
+                )
+                .unwrap();
+                write_text(&dir.join(name), &text)
+            };
+            let recorder = b.identity("recorder").unwrap().zenoh_peer.clone();
+            let attempts = vec![
+                controller_attempt(&b, &ep),
+                Attempt {
+                    what: "the recorder's identity (may only listen)",
+                    source: 21,
+                    bus: zenoh_bus(Some(&recorder), std::slice::from_ref(&ep), &[]),
+                    authenticated: true,
+                },
+                Attempt {
+                    what: "the bridge's own identity dialling in",
+                    source: 22,
+                    bus: zenoh_bus(
+                        Some(&peer("bridge", "bridge", "as-bridge.json5")),
+                        std::slice::from_ref(&ep),
+                        &[],
+                    ),
+                    authenticated: true,
+                },
+                Attempt {
+                    what: "controller certificate with the recorder's user/password",
+                    source: 23,
+                    bus: zenoh_bus(
+                        Some(&peer("controller", "recorder", "mixed.json5")),
+                        std::slice::from_ref(&ep),
+                        &[],
+                    ),
+                    authenticated: true,
+                },
+            ];
+            let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
+            check(&outcome, &attempts);
+            drop(ns);
         },
-        Attempt {
-            what: "the bridge's own identity dialling in",
-            source: 22,
-            bus: zenoh_bus(
-                Some(&peer("bridge", "bridge", "as-bridge.json5")),
-                std::slice::from_ref(&ep),
-                &[],
-            ),
-            authenticated: true,
-        },
-        Attempt {
-            what: "controller certificate with the recorder's user/password",
-            source: 23,
-            bus: zenoh_bus(
-                Some(&peer("controller", "recorder", "mixed.json5")),
-                std::slice::from_ref(&ep),
-                &[],
-            ),
-            authenticated: true,
-        },
-    ];
-    let outcome = run_attempts(&ns, dir, &rig, &rig_listener_bus(&ns, &b), &attempts);
-    check(&outcome, &attempts);
-    drop(ns);
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -440,72 +449,78 @@ fn give_up_after_3_s(text: &str) -> String {
 
 #[test]
 fn router_topology_carries_the_authorised_identities_only() {
-    let Some(ns) = namespaces_or_skip("router_topology_carries_the_authorised_identities_only")
-    else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
-    let rig = unique("ser");
-    let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    // The router as shipped: `sbw router` with the router.json5 `sbw certs` rendered, unchanged
-    // (its listener tls/0.0.0.0:7447 is netns A's own).
-    let shipped_router = std::fs::read_to_string(&b.zenoh_router).unwrap();
-    assert!(shipped_router.contains("tls/0.0.0.0:7447"));
-    let (router, ep) = start_router(&ns, &b, dir);
-    let client = |id: &str| b.identity(id).unwrap().zenoh_client.clone();
-    let file = |name: &str, text: &str| write_text(&dir.join(name), text);
-    let ctrl_text = std::fs::read_to_string(client("controller")).unwrap();
-    let no_cert = file(
-        "client-no-cert.json5",
-        &give_up_after_3_s(&without_lines(
-            &ctrl_text,
-            &["connect_private_key", "connect_certificate"],
-        )),
+    alone(
+        "router_topology_carries_the_authorised_identities_only",
+        || {
+            let Some(ns) =
+                namespaces_or_skip("router_topology_carries_the_authorised_identities_only")
+            else {
+                return;
+            };
+            let tmp = tempfile::tempdir().unwrap();
+            let dir = tmp.path();
+            let rig = unique("ser");
+            let b = bundle(dir, "certs", &rig, &ns.addr_a);
+            // The router as shipped: `sbw router` with the router.json5 `sbw certs` rendered, unchanged
+            // (its listener tls/0.0.0.0:7447 is netns A's own).
+            let shipped_router = std::fs::read_to_string(&b.zenoh_router).unwrap();
+            assert!(shipped_router.contains("tls/0.0.0.0:7447"));
+            let (router, ep) = start_router(&ns, &b, dir);
+            let client = |id: &str| b.identity(id).unwrap().zenoh_client.clone();
+            let file = |name: &str, text: &str| write_text(&dir.join(name), text);
+            let ctrl_text = std::fs::read_to_string(client("controller")).unwrap();
+            let no_cert = file(
+                "client-no-cert.json5",
+                &give_up_after_3_s(&without_lines(
+                    &ctrl_text,
+                    &["connect_private_key", "connect_certificate"],
+                )),
+            );
+            let wrong_pw = file(
+                "client-wrong-password.json5",
+                &give_up_after_3_s(
+                    &ctrl_text.replace(&b.identity("controller").unwrap().password, "not-it"),
+                ),
+            );
+            let attempts = vec![
+                Attempt {
+                    what: "the controller (router client, authorised)",
+                    source: CONTROLLER_SOURCE,
+                    bus: client_bus(&client("controller"), &ep),
+                    authenticated: true,
+                },
+                Attempt {
+                    what: "the recorder via the router (may only listen)",
+                    source: 31,
+                    bus: client_bus(&client("recorder"), &ep),
+                    authenticated: true,
+                },
+                Attempt {
+                    what: "the operator via the router (control, never torque)",
+                    source: 32,
+                    bus: client_bus(&client("operator"), &ep),
+                    authenticated: true,
+                },
+                Attempt {
+                    what: "router client without a client certificate",
+                    source: 33,
+                    bus: client_bus(&no_cert, &ep),
+                    authenticated: false,
+                },
+                Attempt {
+                    what: "router client with a wrong password",
+                    source: 34,
+                    bus: client_bus(&wrong_pw, &ep),
+                    authenticated: false,
+                },
+            ];
+            let rig_bus = client_bus(&client("bridge"), &ep);
+            let outcome = run_attempts(&ns, dir, &rig, &rig_bus, &attempts);
+            check(&outcome, &attempts);
+            stop_router(router);
+            drop(ns);
+        },
     );
-    let wrong_pw = file(
-        "client-wrong-password.json5",
-        &give_up_after_3_s(
-            &ctrl_text.replace(&b.identity("controller").unwrap().password, "not-it"),
-        ),
-    );
-    let attempts = vec![
-        Attempt {
-            what: "the controller (router client, authorised)",
-            source: CONTROLLER_SOURCE,
-            bus: client_bus(&client("controller"), &ep),
-            authenticated: true,
-        },
-        Attempt {
-            what: "the recorder via the router (may only listen)",
-            source: 31,
-            bus: client_bus(&client("recorder"), &ep),
-            authenticated: true,
-        },
-        Attempt {
-            what: "the operator via the router (control, never torque)",
-            source: 32,
-            bus: client_bus(&client("operator"), &ep),
-            authenticated: true,
-        },
-        Attempt {
-            what: "router client without a client certificate",
-            source: 33,
-            bus: client_bus(&no_cert, &ep),
-            authenticated: false,
-        },
-        Attempt {
-            what: "router client with a wrong password",
-            source: 34,
-            bus: client_bus(&wrong_pw, &ep),
-            authenticated: false,
-        },
-    ];
-    let rig_bus = client_bus(&client("bridge"), &ep);
-    let outcome = run_attempts(&ns, dir, &rig, &rig_bus, &attempts);
-    check(&outcome, &attempts);
-    stop_router(router);
-    drop(ns);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -592,201 +607,207 @@ fn shipped_node(rel: &str, out: &Path, edit: impl FnOnce(&mut sbw_nodes::NodeCon
 
 #[test]
 fn closed_loop_over_mutual_tls() {
-    let Some(ns) = namespaces_or_skip("closed_loop_over_mutual_tls") else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
-    let rig = unique("sel");
-    let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    let scenario = short_hil_sine(dir, SECONDS);
-    let ep = format!("tls/{}:{PORT}", ns.addr_a);
-    let result = dir.join("bridge-result.json");
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
-    let spawn = |which: &str, args: &[&str], cfg: &Path, what: &str| {
-        let mut c = ns.command(which, &exe);
-        c.args(args).arg("--config").arg(cfg);
-        c.env("RUST_LOG", "warn").stdout(Stdio::null());
-        Guard::spawn(c, what)
-    };
+    alone("closed_loop_over_mutual_tls", || {
+        let Some(ns) = namespaces_or_skip("closed_loop_over_mutual_tls") else {
+            return;
+        };
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let rig = unique("sel");
+        let b = bundle(dir, "certs", &rig, &ns.addr_a);
+        let scenario = short_hil_sine(dir, SECONDS);
+        let ep = format!("tls/{}:{PORT}", ns.addr_a);
+        let result = dir.join("bridge-result.json");
+        let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+        let spawn = |which: &str, args: &[&str], cfg: &Path, what: &str| {
+            let mut c = ns.command(which, &exe);
+            c.args(args).arg("--config").arg(cfg);
+            c.env("RUST_LOG", "warn").stdout(Stdio::null());
+            Guard::spawn(c, what)
+        };
 
-    // Netns A, its own loopback: the emulated drive and angle sensor (Modbus TCP).
-    let modbus_port = free_ports(1);
-    let modbus = format!("127.0.0.1:{modbus_port}");
-    let emulator_cfg = emulator_config(dir, &scenario, &Link::Tcp(modbus_port));
-    let emulator = spawn(
-        &ns.a,
-        &["emulator"],
-        &emulator_cfg,
-        "sbw emulator in netns A",
-    );
-    probe(&ns, &ns.a, &modbus, dir);
+        // Netns A, its own loopback: the emulated drive and angle sensor (Modbus TCP).
+        let modbus_port = free_ports(1);
+        let modbus = format!("127.0.0.1:{modbus_port}");
+        let emulator_cfg = emulator_config(dir, &scenario, &Link::Tcp(modbus_port));
+        let emulator = spawn(
+            &ns.a,
+            &["emulator"],
+            &emulator_cfg,
+            "sbw emulator in netns A",
+        );
+        probe(&ns, &ns.a, &modbus, dir);
 
-    // Netns A: the bridge, from the shipped bench-PC config, listening on A's veth address.
-    let zenoh = b.identity("bridge").unwrap().zenoh_peer.clone();
-    let bridge_cfg = bridge_tls_config(dir, &rig, modbus, &ep, zenoh, &scenario, &result);
-    let bridge = spawn(
-        &ns.a,
-        &["node", "bridge"],
-        &bridge_cfg,
-        "sbw node bridge in netns A",
-    );
-    // The bridge's TLS listener is up (seen from the control machine's side).
-    probe(&ns, &ns.b, &format!("{}:{PORT}", ns.addr_a), dir);
+        // Netns A: the bridge, from the shipped bench-PC config, listening on A's veth address.
+        let zenoh = b.identity("bridge").unwrap().zenoh_peer.clone();
+        let bridge_cfg = bridge_tls_config(dir, &rig, modbus, &ep, zenoh, &scenario, &result);
+        let bridge = spawn(
+            &ns.a,
+            &["node", "bridge"],
+            &bridge_cfg,
+            "sbw node bridge in netns A",
+        );
+        // The bridge's TLS listener is up (seen from the control machine's side).
+        probe(&ns, &ns.b, &format!("{}:{PORT}", ns.addr_a), dir);
 
-    // Netns B: the controller and the operator's console, from the shipped control-machine
-    // configs, dialling the bridge.
-    let ctrl_cfg = shipped_node(
-        "deploy/nodes/controller-tls.toml",
-        &dir.join("controller.toml"),
-        |c| {
-            c.rig = rig.clone();
-            c.scenario = scenario.clone();
-            c.controller_kind = Some(sbw_sim::ControllerKind::Ait2fls);
-            c.bus.zenoh.connect = vec![ep.clone()];
-            c.bus.zenoh.config_file = Some(b.identity("controller").unwrap().zenoh_peer.clone());
-        },
-    );
-    // The operator starts the loop once the controller says "controller ready" (deploy/README.md:
-    // `journalctl -u sbw-controller`). Earlier, the bridge would arm the drive at the Start and
-    // then wait for the controller's subscription with the command watchdog already running:
-    // more than watchdog_disable_ms (200 ms) of that and the drive is disabled from sample 0.
-    let mut c = ns.command(&ns.b, &exe);
-    c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
-    c.env("RUST_LOG", "warn,sbw=info")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-    let mut controller = Guard::spawn(c, "sbw node controller in netns B");
-    let ready = log_line(&mut controller, "controller ready");
-    assert!(
-        ready.recv_timeout(Duration::from_secs(120)).is_ok(),
-        "the controller did not log \"controller ready\" within 120 s"
-    );
-    let operator_cfg = shipped_node(
-        "deploy/systemd/operator-tls.toml",
-        &dir.join("operator.toml"),
-        |c| {
-            c.rig = rig.clone();
-            c.bus.zenoh.connect = vec![ep.clone()];
-            c.bus.zenoh.config_file = Some(b.identity("operator").unwrap().zenoh_peer.clone());
-        },
-    );
-    let mut start = ns.command(&ns.b, &exe);
-    start
-        .args(["control", "start", "--wait-s", "60", "--config"])
-        .arg(&operator_cfg);
-    let (st, _) = run_to_end(
-        start,
-        "sbw control start (operator, netns B)",
-        Duration::from_secs(120),
-    );
-    assert!(st.success(), "sbw control start failed: {st}");
+        // Netns B: the controller and the operator's console, from the shipped control-machine
+        // configs, dialling the bridge.
+        let ctrl_cfg = shipped_node(
+            "deploy/nodes/controller-tls.toml",
+            &dir.join("controller.toml"),
+            |c| {
+                c.rig = rig.clone();
+                c.scenario = scenario.clone();
+                c.controller_kind = Some(sbw_sim::ControllerKind::Ait2fls);
+                c.bus.zenoh.connect = vec![ep.clone()];
+                c.bus.zenoh.config_file =
+                    Some(b.identity("controller").unwrap().zenoh_peer.clone());
+            },
+        );
+        // The operator starts the loop once the controller says "controller ready" (deploy/README.md:
+        // `journalctl -u sbw-controller`). Earlier, the bridge would arm the drive at the Start and
+        // then wait for the controller's subscription with the command watchdog already running:
+        // more than watchdog_disable_ms (200 ms) of that and the drive is disabled from sample 0.
+        let mut c = ns.command(&ns.b, &exe);
+        c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
+        c.env("RUST_LOG", "warn,sbw=info")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped());
+        let mut controller = Guard::spawn(c, "sbw node controller in netns B");
+        let ready = log_line(&mut controller, "controller ready");
+        assert!(
+            ready.recv_timeout(Duration::from_secs(120)).is_ok(),
+            "the controller did not log \"controller ready\" within 120 s"
+        );
+        let operator_cfg = shipped_node(
+            "deploy/systemd/operator-tls.toml",
+            &dir.join("operator.toml"),
+            |c| {
+                c.rig = rig.clone();
+                c.bus.zenoh.connect = vec![ep.clone()];
+                c.bus.zenoh.config_file = Some(b.identity("operator").unwrap().zenoh_peer.clone());
+            },
+        );
+        let mut start = ns.command(&ns.b, &exe);
+        start
+            .args(["control", "start", "--wait-s", "60", "--config"])
+            .arg(&operator_cfg);
+        let (st, _) = run_to_end(
+            start,
+            "sbw control start (operator, netns B)",
+            Duration::from_secs(120),
+        );
+        assert!(st.success(), "sbw control start failed: {st}");
 
-    let out = bridge.wait(Duration::from_secs(300));
-    assert!(
-        out.status.success(),
-        "bridge failed: {:?}{}",
-        out.status,
-        crash_note(out.status)
-    );
-    // The bridge stopped after the scenario's periods; the controller runs until stopped, as
-    // `systemctl stop sbw-controller` does: SIGTERM, exit 0.
-    controller.signal("TERM");
-    let out = controller.wait(Duration::from_secs(60));
-    assert!(
-        out.status.success(),
-        "controller failed: {:?}{}",
-        out.status,
-        crash_note(out.status)
-    );
-    drop(emulator);
+        let out = bridge.wait(Duration::from_secs(300));
+        assert!(
+            out.status.success(),
+            "bridge failed: {:?}{}",
+            out.status,
+            crash_note(out.status)
+        );
+        // The bridge stopped after the scenario's periods; the controller runs until stopped, as
+        // `systemctl stop sbw-controller` does: SIGTERM, exit 0.
+        controller.signal("TERM");
+        let out = controller.wait(Duration::from_secs(60));
+        assert!(
+            out.status.success(),
+            "controller failed: {:?}{}",
+            out.status,
+            crash_note(out.status)
+        );
+        drop(emulator);
 
-    check_closed_loop(&result);
-    drop(ns);
+        check_closed_loop(&result);
+        drop(ns);
+    });
 }
 
 #[test]
 fn simulated_plant_over_mutual_tls_equals_sbw_sim() {
-    let Some(ns) = namespaces_or_skip("simulated_plant_over_mutual_tls_equals_sbw_sim") else {
-        return;
-    };
-    let tmp = tempfile::tempdir().unwrap();
-    let dir = tmp.path();
-    let rig = unique("sep");
-    let b = bundle(dir, "certs", &rig, &ns.addr_a);
-    let scenario = short_scenario(dir);
-    let sim = sim_json(&scenario);
-    let ep = format!("tls/{}:{PORT}", ns.addr_a);
-    let result = dir.join("result.json");
+    alone("simulated_plant_over_mutual_tls_equals_sbw_sim", || {
+        let Some(ns) = namespaces_or_skip("simulated_plant_over_mutual_tls_equals_sbw_sim") else {
+            return;
+        };
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path();
+        let rig = unique("sep");
+        let b = bundle(dir, "certs", &rig, &ns.addr_a);
+        let scenario = short_scenario(dir);
+        let sim = sim_json(&scenario);
+        let ep = format!("tls/{}:{PORT}", ns.addr_a);
+        let result = dir.join("result.json");
 
-    // Rig side: the simulated plant with the bridge's identity and config.
-    let plant_bus = zenoh_bus(
-        Some(&b.identity("bridge").unwrap().zenoh_peer),
-        &[],
-        std::slice::from_ref(&ep),
-    );
-    let plant_cfg = write_text(
-        &dir.join("plant.toml"),
-        &node_config(
-            "plant",
-            1,
-            &rig,
-            &scenario,
-            &plant_bus,
-            &format!(
-                "[plant]\nmode = \"lockstep\"\nstart = \"ready\"\nwait_for = [\"controller\"]\nsettle_ms = 500\nresult = \"{}\"\n",
-                result.display()
+        // Rig side: the simulated plant with the bridge's identity and config.
+        let plant_bus = zenoh_bus(
+            Some(&b.identity("bridge").unwrap().zenoh_peer),
+            &[],
+            std::slice::from_ref(&ep),
+        );
+        let plant_cfg = write_text(
+            &dir.join("plant.toml"),
+            &node_config(
+                "plant",
+                1,
+                &rig,
+                &scenario,
+                &plant_bus,
+                &format!(
+                    "[plant]\nmode = \"lockstep\"\nstart = \"ready\"\nwait_for = [\"controller\"]\nsettle_ms = 500\nresult = \"{}\"\n",
+                    result.display()
+                ),
             ),
-        ),
-    );
-    let ctrl_bus = zenoh_bus(
-        Some(&b.identity("controller").unwrap().zenoh_peer),
-        &[ep],
-        &[],
-    );
-    let ctrl_cfg = write_text(
-        &dir.join("controller.toml"),
-        // Lockstep: no SafeStop on a late sample (a SafeStop command would answer no sample).
-        &node_config(
-            "controller",
-            2,
-            &rig,
-            &scenario,
-            &ctrl_bus,
-            "[controller]\nsafe_after_missed = 0\n",
-        ),
-    );
-    let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
-    let mut p = ns.command(&ns.a, &exe);
-    p.args(["node", "plant", "--config"]).arg(&plant_cfg);
-    p.stdout(Stdio::null());
-    let plant = Guard::spawn(p, "plant (bridge identity) in netns A");
-    let mut c = ns.command(&ns.b, &exe);
-    c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
-    c.stdout(Stdio::null());
-    let controller = Guard::spawn(c, "controller in netns B");
+        );
+        let ctrl_bus = zenoh_bus(
+            Some(&b.identity("controller").unwrap().zenoh_peer),
+            &[ep],
+            &[],
+        );
+        let ctrl_cfg = write_text(
+            &dir.join("controller.toml"),
+            // Lockstep: no SafeStop on a late sample (a SafeStop command would answer no sample).
+            &node_config(
+                "controller",
+                2,
+                &rig,
+                &scenario,
+                &ctrl_bus,
+                "[controller]\nsafe_after_missed = 0\n",
+            ),
+        );
+        let exe = PathBuf::from(env!("CARGO_BIN_EXE_sbw"));
+        let mut p = ns.command(&ns.a, &exe);
+        p.args(["node", "plant", "--config"]).arg(&plant_cfg);
+        p.stdout(Stdio::null());
+        let plant = Guard::spawn(p, "plant (bridge identity) in netns A");
+        let mut c = ns.command(&ns.b, &exe);
+        c.args(["node", "controller", "--config"]).arg(&ctrl_cfg);
+        c.stdout(Stdio::null());
+        let controller = Guard::spawn(c, "controller in netns B");
 
-    let out = plant.wait(Duration::from_secs(600));
-    assert!(out.status.success(), "plant failed: {:?}", out.status);
-    // The plant's Stop does not pass the access control (only the operator may put
-    // `control`): the controller is stopped as `systemctl stop` would.
-    controller.signal("TERM");
-    let out = controller.wait(Duration::from_secs(60));
-    assert!(out.status.success(), "controller failed: {:?}", out.status);
+        let out = plant.wait(Duration::from_secs(600));
+        assert!(out.status.success(), "plant failed: {:?}", out.status);
+        // The plant's Stop does not pass the access control (only the operator may put
+        // `control`): the controller is stopped as `systemctl stop` would.
+        controller.signal("TERM");
+        let out = controller.wait(Duration::from_secs(60));
+        assert!(out.status.success(), "controller failed: {:?}", out.status);
 
-    let text = std::fs::read_to_string(&result).expect("plant result");
-    let r: sbw_nodes::result::PlantResult = serde_json::from_str(&text).unwrap();
-    eprintln!(
-        "lockstep plant over mTLS across namespaces: {} steps, {:.0} steps/s, round trip p50 {:.0} µs, p99 {:.0} µs",
-        r.steps,
-        r.steps_per_s(),
-        r.rtt.p50_us,
-        r.rtt.p99_us
-    );
-    let mut got = serde_json::to_value(sbw_sim::output::SimJson::of(&r.to_run_result())).unwrap();
-    got.as_object_mut().unwrap().remove("wall_s");
-    assert_eq!(got, sim, "the loop over TLS differs from sbw sim");
-    drop(ns);
+        let text = std::fs::read_to_string(&result).expect("plant result");
+        let r: sbw_nodes::result::PlantResult = serde_json::from_str(&text).unwrap();
+        eprintln!(
+            "lockstep plant over mTLS across namespaces: {} steps, {:.0} steps/s, round trip p50 {:.0} µs, p99 {:.0} µs",
+            r.steps,
+            r.steps_per_s(),
+            r.rtt.p50_us,
+            r.rtt.p99_us
+        );
+        let mut got =
+            serde_json::to_value(sbw_sim::output::SimJson::of(&r.to_run_result())).unwrap();
+        got.as_object_mut().unwrap().remove("wall_s");
+        assert_eq!(got, sim, "the loop over TLS differs from sbw sim");
+        drop(ns);
+    });
 }
 
 /// The shipped bench-PC bridge config (deploy/systemd/bridge-tls.toml) for this rig: the drive
