@@ -150,21 +150,6 @@ fn python_pid_closes_the_loop(python: &Path, dir: &Path, scenario: &Path) {
     assert_close(&got, &sim, 1e-9, "metrics");
 }
 
-/// Messages per topic, by the Rust `mcap` reader.
-fn mcap_counts(path: &Path) -> serde_json::Map<String, serde_json::Value> {
-    let bytes = std::fs::read(path).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
-    let stats = summary.stats.expect("statistics");
-    summary
-        .channels
-        .iter()
-        .map(|(id, ch)| {
-            let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
-            (ch.topic.clone(), n.into())
-        })
-        .collect()
-}
-
 fn python_reads_a_recording(python: &Path, dir: &Path, scenario: &Path) {
     let rig = unique("pr");
     let out = dir.join("out");
@@ -187,9 +172,13 @@ fn python_reads_a_recording(python: &Path, dir: &Path, scenario: &Path) {
     let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     let counts = mcap_counts(&rec);
     let topics = v["topics"].as_object().unwrap();
-    for (topic, n) in &counts {
-        if n.as_u64() > Some(0) {
-            assert_eq!(topics.get(topic), Some(n), "{topic}: {v}");
+    for (topic, &n) in &counts {
+        if n > 0 {
+            assert_eq!(
+                topics.get(topic).and_then(|t| t.as_u64()),
+                Some(n),
+                "{topic}: {v}"
+            );
         }
     }
     let t = &v["tracking"];

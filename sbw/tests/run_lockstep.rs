@@ -129,23 +129,6 @@ fn sbw_run(
     run
 }
 
-/// Messages per channel topic, from the file's summary statistics.
-fn mcap_counts(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
-    let bytes = std::fs::read(path).unwrap();
-    let summary = mcap::Summary::read(&bytes)
-        .unwrap()
-        .expect("the recording has a summary");
-    let stats = summary.stats.expect("the summary has statistics");
-    summary
-        .channels
-        .iter()
-        .map(|(id, ch)| {
-            let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
-            (ch.topic.clone(), n)
-        })
-        .collect()
-}
-
 #[test]
 fn lockstep_over_iceoryx2_and_zenoh_equals_sim() {
     alone("lockstep_over_iceoryx2_and_zenoh_equals_sim", || {

@@ -131,6 +131,24 @@ pub fn short_scenario(dir: &Path) -> PathBuf {
     sbw_bench::short_scenario(dir, 1e-4, 20_000).expect("short scenario")
 }
 
+/// Messages per channel topic of an MCAP file, from its summary statistics (the `mcap`
+/// crate's reader, independent of the Foxglove SDK that writes the recordings).
+pub fn mcap_counts(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes)
+        .unwrap()
+        .expect("the recording has a summary");
+    let stats = summary.stats.expect("the summary has statistics");
+    summary
+        .channels
+        .iter()
+        .map(|(id, ch)| {
+            let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
+            (ch.topic.clone(), n)
+        })
+        .collect()
+}
+
 /// The `--json` object without `wall_s` (and without `sbw run`'s `recording`).
 pub fn metrics_json(stdout: &str) -> serde_json::Value {
     let mut v: serde_json::Value = serde_json::from_str(stdout.trim())
