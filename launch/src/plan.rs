@@ -237,11 +237,10 @@ impl Common<'_> {
                 cfg.recorder.nodes = self.names.clone();
                 cfg.recorder.csv |= self.options.csv;
                 if let Some(addr) = self.options.live {
-                    let rate = cfg.recorder.live.as_ref().map(|l| l.rate_hz);
-                    cfg.recorder.live = Some(sbw_nodes::LiveConfig {
-                        addr,
-                        rate_hz: rate.unwrap_or(sbw_nodes::LiveConfig::default().rate_hz),
-                    });
+                    // The address asked for, at the config's own rate if it has a live section.
+                    let mut live = cfg.recorder.live.take().unwrap_or_default();
+                    live.addr = addr;
+                    cfg.recorder.live = Some(live);
                 }
                 let report = format!("{}-recording.json", cfg.name);
                 cfg.recorder.report = Some(self.run_dir.join(report));

@@ -219,11 +219,7 @@ impl ControllerNode {
         };
         if let Some(sub) = &mut self.reference {
             while let Some(r) = sub.try_recv()? {
-                self.latest_ref = Some(Reference {
-                    delta_d: r.message.delta_d,
-                    delta_d_dot: r.message.delta_d_dot,
-                    delta_d_ddot: r.message.delta_d_ddot,
-                });
+                self.latest_ref = Some(crate::reference::from_wire(&r.message));
             }
         }
         let r = self

@@ -22,6 +22,7 @@ pub mod echo;
 pub mod emulator;
 pub mod plant;
 pub mod recorder;
+pub mod reference;
 pub mod report;
 pub mod result;
 pub mod role;

@@ -118,12 +118,7 @@ impl RigSide for SimulatedPlant {
 
     #[inline]
     fn reference(&self) -> Option<ReferenceSample> {
-        let r = &self.current.1;
-        Some(ReferenceSample {
-            delta_d: r.delta_d,
-            delta_d_dot: r.delta_d_dot,
-            delta_d_ddot: r.delta_d_ddot,
-        })
+        Some(crate::reference::to_wire(&self.current.1))
     }
 
     #[inline]

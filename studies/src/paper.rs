@@ -150,6 +150,15 @@ fn rel(ours: f64, paper: f64) -> f64 {
 /// Width of the windows of Tables 2-3 (s).
 const TABLE23_WINDOW_S: f64 = 30.0;
 
+/// Tolerance of Tables 2-3 (relative).
+pub const TOLERANCE: f64 = 0.01;
+
+/// `[0, 30]` for the first window, `(30, 60]` for the others: the paper's window labels.
+pub fn window_label(i: usize, w: &WindowStats) -> String {
+    let open = if i == 0 { '[' } else { '(' };
+    format!("{open}{}, {}]", w.start_s, w.end_s)
+}
+
 /// Tables 2 / 3 / 5 / 6 next to a run of `paper-env1` / `paper-env2` / `hil-sine` /
 /// `hil-step` with AIT2FLSC or AT1FLSC (None for other scenarios and controllers).
 pub fn paper_comparison(r: &RunResult, what: &str) -> Option<String> {
@@ -287,15 +296,10 @@ fn window_table(s: &mut String, r: &RunResult, number: u8, table: &WindowTable, 
         if !on_grid || stats.samples == 0 {
             continue;
         }
-        let open = if w == 0 { '[' } else { '(' };
-        let _ = write!(
-            s,
-            "{:<12}",
-            format!("{open}{}, {}]", stats.start_s, stats.end_s)
-        );
+        let _ = write!(s, "{:<12}", window_label(w, stats));
         for (mi, m) in Metric::ALL.into_iter().enumerate() {
             let d = rel(m.of(stats), table[mi][w]);
-            within += usize::from(d.abs() <= 0.01);
+            within += usize::from(d.abs() <= TOLERANCE);
             let _ = write!(s, " {:>9.3e} {:>+6.2}%", table[mi][w], 100.0 * d);
         }
         let _ = writeln!(s);
@@ -310,8 +314,9 @@ fn window_table(s: &mut String, r: &RunResult, number: u8, table: &WindowTable, 
     if shown > 0 {
         let _ = writeln!(
             s,
-            "{within} of {} values within 1 % of the paper",
-            4 * shown
+            "{within} of {} values within {} % of the paper",
+            4 * shown,
+            100.0 * TOLERANCE
         );
     }
 }
@@ -396,7 +401,8 @@ mod tests {
         assert!(t.contains("(150, 180]"), "{t}");
         assert!(t.contains("24 of 24 values within 1 %"), "{t}");
         assert!(!t.contains("note:"), "{t}");
-        // Table 2 + 5 % against Table 3 (over 2 % off everywhere), in a run cut to two windows plus a shorter third one.
+        // Table 2 + 5 % against Table 3 (over 2 % off everywhere), in a run cut to two windows
+        // plus a shorter third one.
         let mut cut: Vec<_> = (0..3).map(|w| window(w, 1.05)).collect();
         cut[2].end_s = 75.0;
         let mut r = run_with(cut);

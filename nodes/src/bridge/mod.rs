@@ -117,7 +117,7 @@ impl<D: Drive, S: AngleSensor> RigSide for BridgeRig<D, S> {
             status: s.status,
             friction_torque: None,
         };
-        (sample, (k as f64 * self.period_s * 1e9) as u64)
+        (sample, (self.t * 1e9) as u64)
     }
 
     /// With a scenario, the δ_d(t_k) the period is scored against.

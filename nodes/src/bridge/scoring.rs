@@ -95,12 +95,7 @@ impl Scoring {
 
     /// δ_d(t) of the scenario, as a ReferenceSample.
     pub fn reference_at(&self, t: f64) -> ReferenceSample {
-        let r = self.reference.sample(t);
-        ReferenceSample {
-            delta_d: r.delta_d,
-            delta_d_dot: r.delta_d_dot,
-            delta_d_ddot: r.delta_d_ddot,
-        }
+        crate::reference::to_wire(&self.reference.sample(t))
     }
 
     /// One period: the measured angle against δ_d(t_k). A failed read holds the last good

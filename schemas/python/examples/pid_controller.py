@@ -78,6 +78,7 @@ class Pid:
         previous = x if self.previous is None else self.previous
         self.derivative = self.d_pole * self.derivative + self.d_gain * (x - previous)
         self.previous = x
+        # No feedforward: pid.rs adds its 0 first too (the same sum, the same double).
         u = 0.0 + c.kp * r + self.integral + self.derivative
         tau = u if c.output_limit is None else max(-c.output_limit, min(c.output_limit, u))
         di = c.ki * c.ts * r

@@ -7,9 +7,7 @@ use serde::Serialize;
 
 use super::experiments::find;
 use crate::paper::{self, Metric, WindowTable};
-
-/// Tolerance of Tables 2-3 (relative).
-pub const TOLERANCE: f64 = 0.01;
+pub use crate::paper::{TOLERANCE, window_label};
 
 /// One number compared with the paper.
 #[derive(Debug, Clone, Serialize)]
@@ -111,11 +109,6 @@ fn compare(
         tolerance,
         within_tolerance: tolerance.map(|t| rel.is_some_and(|r| r.abs() <= t)),
     }
-}
-
-pub(super) fn window_label(i: usize, w: &sbw_controller::metrics::WindowStats) -> String {
-    let open = if i == 0 { '[' } else { '(' };
-    format!("{open}{}, {}]", w.start_s, w.end_s)
 }
 
 /// Compares the runs with the paper.
