@@ -131,6 +131,48 @@ fn signal_of(topic: &str) -> &str {
 }
 
 impl Recording {
+    /// The payload of one message's rows (their headers already read).
+    fn take(
+        &mut self,
+        signal: &str,
+        decoder: &mut Decoder,
+        msg: &mcap::Message<'_>,
+        headers: &[HeaderOnly],
+    ) {
+        let r = self;
+        if signal == "sensor" {
+            r.sensor_seqs
+                .extend(headers.iter().map(|h| h.header.sequence));
+        } else if signal == "command" {
+            match decoder.rows::<Envelope<ActuatorCommand>>(msg) {
+                Ok(rows) => r.commands.extend(rows.into_iter().map(|e| CommandAt {
+                    mono_ns: e.header.mono_time_ns,
+                    answers: e.message.answers,
+                    mode: e.message.mode,
+                })),
+                Err(_) => r.undecodable += 1,
+            }
+        } else if signal == "telemetry" {
+            match decoder.rows::<Envelope<ControllerTelemetry>>(msg) {
+                Ok(rows) => r
+                    .telemetry_answers
+                    .extend(rows.into_iter().map(|e| e.message.answers)),
+                Err(_) => r.undecodable += 1,
+            }
+        } else if let Some(node) = signal.strip_prefix("status/") {
+            match decoder.rows::<Envelope<NodeStatus>>(msg) {
+                Ok(rows) => {
+                    let at = r.statuses.entry(node.to_owned()).or_default();
+                    at.extend(rows.into_iter().map(|e| StatusAt {
+                        mono_ns: e.header.mono_time_ns,
+                        status: e.message,
+                    }));
+                }
+                Err(_) => r.undecodable += 1,
+            }
+        }
+    }
+
     /// Reads an MCAP file written by the recorder.
     pub fn read(path: &Path) -> Result<Self> {
         let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
@@ -143,45 +185,20 @@ impl Recording {
         for msg in stream {
             let msg = msg.with_context(|| format!("{}: damaged MCAP record", path.display()))?;
             let signal = signal_of(&msg.channel.topic).to_owned();
-            *counts.entry(signal.clone()).or_default() += 1;
-            let Ok(h) = decoder.decode::<HeaderOnly>(&msg) else {
+            let Ok(headers) = decoder.rows::<HeaderOnly>(&msg) else {
+                *counts.entry(signal.clone()).or_default() += 1;
                 r.undecodable += 1;
                 continue;
             };
-            let h = h.header;
-            r.sources.insert(h.source);
-            seqs.entry((signal.clone(), h.source))
-                .or_default()
-                .push(h.sequence, h.mono_time_ns);
-            if signal == "sensor" {
-                r.sensor_seqs.insert(h.sequence);
-            } else if signal == "command" {
-                match decoder.decode::<Envelope<ActuatorCommand>>(&msg) {
-                    Ok(e) => r.commands.push(CommandAt {
-                        mono_ns: h.mono_time_ns,
-                        answers: e.message.answers,
-                        mode: e.message.mode,
-                    }),
-                    Err(_) => r.undecodable += 1,
-                }
-            } else if signal == "telemetry" {
-                match decoder.decode::<Envelope<ControllerTelemetry>>(&msg) {
-                    Ok(e) => r.telemetry_answers.push(e.message.answers),
-                    Err(_) => r.undecodable += 1,
-                }
-            } else if let Some(node) = signal.strip_prefix("status/") {
-                match decoder.decode::<Envelope<NodeStatus>>(&msg) {
-                    Ok(e) => r
-                        .statuses
-                        .entry(node.to_owned())
-                        .or_default()
-                        .push(StatusAt {
-                            mono_ns: h.mono_time_ns,
-                            status: e.message,
-                        }),
-                    Err(_) => r.undecodable += 1,
-                }
+            *counts.entry(signal.clone()).or_default() += headers.len() as u64;
+            for h in &headers {
+                let h = &h.header;
+                r.sources.insert(h.source);
+                seqs.entry((signal.clone(), h.source))
+                    .or_default()
+                    .push(h.sequence, h.mono_time_ns);
             }
+            r.take(&signal, &mut decoder, &msg, &headers);
         }
         for ((signal, source), mut s) in seqs {
             s.close();

@@ -204,6 +204,15 @@ pub struct RecorderNodeConfig {
     pub linger_ms: u64,
     /// zstd-compress the MCAP chunks.
     pub compress: bool,
+    /// Samples per recorded message on the loop's topics (sensor, command, reference,
+    /// telemetry): more than 1 writes column batches (a fifth of the size of one message per
+    /// sample; `sbw report` and the Python reader read them, Foxglove shows each batch as one
+    /// message); 1 writes every sample as its own message, which Foxglove plots directly.
+    pub batch: u32,
+    /// Record one telemetry message in this many (by its sequence; the controller's internal
+    /// state is the largest part of a recording); 1 records every one. Thinned messages are
+    /// counted (`thinned`), never lost.
+    pub telemetry_every: u32,
     /// Frames the reader thread may queue ahead of the writer (MCAP, CSV). Beyond it the
     /// reader waits (and with `bus.iceoryx2.lossless` topics so do the publishers).
     pub buffer: usize,
@@ -259,6 +268,8 @@ impl Default for RecorderNodeConfig {
             nodes: vec!["plant".into(), "controller".into(), "recorder".into()],
             linger_ms: 300,
             compress: true,
+            batch: 1000,
+            telemetry_every: 10,
             buffer: 65_536,
             report: None,
             live: None,
@@ -270,6 +281,12 @@ impl RecorderNodeConfig {
     /// The queue and the linger bounded.
     pub fn validate(&self) -> Result<(), FieldError> {
         in_range("recorder.buffer", self.buffer, 1..=1 << 24)?;
+        in_range("recorder.batch", self.batch, 1..=100_000)?;
+        in_range(
+            "recorder.telemetry_every",
+            self.telemetry_every,
+            1..=100_000,
+        )?;
         at_most("recorder.linger_ms", self.linger_ms, MAX_PAUSE_MS)?;
         if let Some(l) = &self.live {
             l.validate()?;

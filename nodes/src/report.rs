@@ -98,28 +98,34 @@ fn samples(bytes: &[u8]) -> Result<Samples> {
         let msg = msg?;
         let topic = msg.channel.topic.as_str();
         let ok = if topic.ends_with("/sensor") {
-            decoder.decode::<Envelope<SensorSample>>(&msg).map(|e| {
-                let k = extend_sequence(last_sensor, e.header.sequence);
-                last_sensor = Some(k);
-                put(&mut s.delta, k as usize, e.message.steering_angle);
+            decoder.rows::<Envelope<SensorSample>>(&msg).map(|rows| {
+                for e in rows {
+                    let k = extend_sequence(last_sensor, e.header.sequence);
+                    last_sensor = Some(k);
+                    put(&mut s.delta, k as usize, e.message.steering_angle);
+                }
             })
         } else if topic.ends_with("/command") {
-            decoder.decode::<Envelope<ActuatorCommand>>(&msg).map(|e| {
-                let k = extend_sequence(last_cmd, e.message.answers);
-                last_cmd = Some(k);
-                let tau = match e.message.mode {
-                    CommandMode::Run => e.message.torque,
-                    CommandMode::SafeStop | CommandMode::Disable => 0.0,
-                };
-                put(&mut s.torque, k as usize, tau);
+            decoder.rows::<Envelope<ActuatorCommand>>(&msg).map(|rows| {
+                for e in rows {
+                    let k = extend_sequence(last_cmd, e.message.answers);
+                    last_cmd = Some(k);
+                    let tau = match e.message.mode {
+                        CommandMode::Run => e.message.torque,
+                        CommandMode::SafeStop | CommandMode::Disable => 0.0,
+                    };
+                    put(&mut s.torque, k as usize, tau);
+                }
             })
         } else if topic.ends_with("/telemetry") {
             decoder
-                .decode::<Envelope<ControllerTelemetry>>(&msg)
-                .map(|e| {
-                    let k = extend_sequence(last_tel, e.message.answers);
-                    last_tel = Some(k);
-                    put(&mut s.telemetry, k as usize, e.message);
+                .rows::<Envelope<ControllerTelemetry>>(&msg)
+                .map(|rows| {
+                    for e in rows {
+                        let k = extend_sequence(last_tel, e.message.answers);
+                        last_tel = Some(k);
+                        put(&mut s.telemetry, k as usize, e.message);
+                    }
                 })
         } else {
             Ok(())

@@ -12,25 +12,58 @@ use sbw_schemas::{
     SensorSample, Topic,
 };
 
+use super::columns::{BatchBuilder, ColumnBatch, Pushed};
 use super::format::{Recordable, RecordingSummary, TopicSummary, csv_header, csv_line};
 use super::frames::{Frame, Framed, TOPICS};
 use super::live::{Live, LiveChannel};
 use super::proto::RecordHeader;
 
+/// How a topic is recorded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct Layout {
+    /// Samples per recorded message: 1 writes each sample as its own message (the wire
+    /// message's schema), more writes [`ColumnBatch`]es of up to that many.
+    pub batch: u32,
+    /// Record one sample in `every` (by header sequence); the others are counted as thinned.
+    pub every: u32,
+}
+
+impl Layout {
+    /// Every sample, one message each.
+    pub(crate) const MESSAGES: Self = Self { batch: 1, every: 1 };
+}
+
+/// Where a topic's samples go in the file.
+enum Sink<T: Recordable> {
+    Messages(foxglove::Channel<T::Recorded>),
+    Columns {
+        channel: foxglove::Channel<ColumnBatch>,
+        batch: BatchBuilder,
+        /// Reception time of the batch's last row (the batch's MCAP log time).
+        last_ns: u64,
+    },
+}
+
 /// One recorded topic: its channel, CSV file and live channel (the subscriber lives in the
 /// reader).
 pub(crate) struct Channel<T: Recordable> {
-    channel: foxglove::Channel<T::Recorded>,
+    sink: Sink<T>,
+    layout: Layout,
+    topic: String,
     csv: Option<BufWriter<File>>,
     live: Option<LiveChannel<T::Recorded>>,
     line: String,
     recorded: u64,
+    thinned: u64,
+    /// The latest thinned frame, recorded at the end (a run's final state is always there).
+    held: Option<Framed<T>>,
 }
 
 impl<T: Recordable> std::fmt::Debug for Channel<T> {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Channel")
-            .field("topic", &self.channel.topic())
+            .field("topic", &self.topic)
+            .field("layout", &self.layout)
             .field("recorded", &self.recorded)
             .finish_non_exhaustive()
     }
@@ -42,10 +75,18 @@ impl<T: Recordable> Channel<T> {
         topic: &Topic,
         csv_path: Option<PathBuf>,
         live: Option<&Live>,
+        layout: Layout,
     ) -> Result<Self> {
-        let channel = foxglove::ChannelBuilder::new(topic.as_str())
-            .context(ctx)
-            .build::<T::Recorded>();
+        let builder = foxglove::ChannelBuilder::new(topic.as_str()).context(ctx);
+        let sink = if layout.batch > 1 {
+            Sink::Columns {
+                channel: builder.build::<ColumnBatch>(),
+                batch: BatchBuilder::default(),
+                last_ns: 0,
+            }
+        } else {
+            Sink::Messages(builder.build::<T::Recorded>())
+        };
         let csv = match csv_path {
             Some(p) => {
                 let mut w = BufWriter::new(
@@ -57,21 +98,52 @@ impl<T: Recordable> Channel<T> {
             None => None,
         };
         Ok(Self {
-            channel,
+            sink,
+            layout,
+            topic: topic.as_str().to_owned(),
             csv,
             live: live.map(|l| l.channel(topic)),
             line: String::new(),
             recorded: 0,
+            thinned: 0,
+            held: None,
         })
     }
 
-    /// Logs one frame; the MCAP log time is its reception time.
+    /// Logs one frame; the MCAP log time is its reception time (a batch's: its last row's).
     fn write(&mut self, f: &Framed<T>) -> Result<()> {
         let header = RecordHeader::from(&f.header);
-        let recorded = f.message.record(header);
-        self.channel.log_with_time(&recorded, f.received_ns);
         if let Some(live) = &mut self.live {
-            live.offer(&recorded, f.received_ns);
+            live.offer(f.received_ns, || f.message.record(header));
+        }
+        if self.layout.every > 1 && f.header.sequence % self.layout.every != 0 {
+            self.thinned += 1;
+            self.held = Some(f.clone());
+            return Ok(());
+        }
+        self.held = None;
+        self.record(f, header)
+    }
+
+    fn record(&mut self, f: &Framed<T>, header: RecordHeader) -> Result<()> {
+        match &mut self.sink {
+            Sink::Messages(channel) => {
+                channel.log_with_time(&f.message.record(header), f.received_ns);
+            }
+            Sink::Columns {
+                channel,
+                batch,
+                last_ns,
+            } => {
+                if batch.push(&header, &f.message)? == Pushed::Reshaped {
+                    log_batch(channel, batch, *last_ns);
+                    batch.push(&header, &f.message)?; // an empty batch takes any row
+                }
+                *last_ns = f.received_ns;
+                if batch.rows() >= self.layout.batch {
+                    log_batch(channel, batch, *last_ns);
+                }
+            }
         }
         if let Some(csv) = &mut self.csv {
             self.line.clear();
@@ -82,7 +154,20 @@ impl<T: Recordable> Channel<T> {
         Ok(())
     }
 
+    /// Records the latest thinned frame, logs the batch in progress and flushes the CSV file.
     fn finish(&mut self) -> Result<()> {
+        if let Some(f) = self.held.take() {
+            self.thinned -= 1;
+            self.record(&f, RecordHeader::from(&f.header))?;
+        }
+        if let Sink::Columns {
+            channel,
+            batch,
+            last_ns,
+        } = &mut self.sink
+        {
+            log_batch(channel, batch, *last_ns);
+        }
         if let Some(csv) = &mut self.csv {
             csv.flush()?;
         }
@@ -90,6 +175,11 @@ impl<T: Recordable> Channel<T> {
     }
 }
 
+fn log_batch(channel: &foxglove::Channel<ColumnBatch>, batch: &mut BatchBuilder, time_ns: u64) {
+    if let Some(b) = batch.take() {
+        channel.log_with_time(&b, time_ns);
+    }
+}
 /// The writer's side: MCAP channels and CSV files.
 #[derive(Debug)]
 pub(crate) struct Channels {
@@ -144,13 +234,21 @@ impl Channels {
             self.telemetry.recorded,
             self.control.recorded,
         ];
+        let thinned = [
+            self.sensor.thinned,
+            self.command.thinned,
+            self.reference.thinned,
+            self.telemetry.thinned,
+            self.control.thinned,
+        ];
         let topics = TOPICS
             .iter()
-            .zip(written)
+            .zip(written.into_iter().zip(thinned))
             .zip(&self.e2e)
-            .map(|((name, written), e)| {
+            .map(|((name, (written, thinned)), e)| {
                 let t = TopicSummary {
                     written,
+                    thinned,
                     lost: e.lost,
                     rejected: e.rejected() - e.foreign,
                     foreign: e.foreign,

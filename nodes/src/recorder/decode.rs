@@ -13,6 +13,9 @@ use serde::de::value::{Error as DeError, MapDeserializer, SeqDeserializer};
 use serde::de::{DeserializeOwned, Error as _, IntoDeserializer, Visitor};
 use serde::forward_to_deserialize_any;
 
+use super::columns::BATCH_SCHEMA;
+use super::rows::{BatchRows, BatchWire};
+
 /// Why a recorded message did not decode.
 #[derive(Debug, thiserror::Error)]
 pub enum DecodeError {
@@ -39,6 +42,14 @@ pub enum DecodeError {
         topic: String,
         /// The protobuf decoder's error.
         source: prost_reflect::prost::DecodeError,
+    },
+    /// A column batch whose columns do not fit together.
+    #[error("batch on {topic}: {reason}")]
+    Batch {
+        /// The channel's topic.
+        topic: String,
+        /// What is wrong.
+        reason: String,
     },
     /// The message does not have the fields asked for.
     #[error("message on {topic}: {source}")]
@@ -69,6 +80,32 @@ impl Decoder {
     ) -> Result<T, DecodeError> {
         let desc = self.descriptor(msg)?;
         decode_message(&desc, &msg.channel.topic, msg.data.as_ref())
+    }
+
+    /// The rows of `msg` as `T`s: one for a message of a topic's own schema, `rows` for a
+    /// [`ColumnBatch`](super::columns::ColumnBatch).
+    pub fn rows<T: DeserializeOwned>(
+        &mut self,
+        msg: &mcap::Message<'_>,
+    ) -> Result<Vec<T>, DecodeError> {
+        let desc = self.descriptor(msg)?;
+        let topic = &msg.channel.topic;
+        if desc.full_name() != BATCH_SCHEMA {
+            return Ok(vec![decode_message(&desc, topic, msg.data.as_ref())?]);
+        }
+        let wire: BatchWire = decode_message(&desc, topic, msg.data.as_ref())?;
+        let batch = BatchRows::new(wire).map_err(|reason| DecodeError::Batch {
+            topic: topic.clone(),
+            reason,
+        })?;
+        (0..batch.len())
+            .map(|i| {
+                T::deserialize(batch.row(i)).map_err(|source| DecodeError::Fields {
+                    topic: topic.clone(),
+                    source,
+                })
+            })
+            .collect()
     }
 
     fn descriptor(&mut self, msg: &mcap::Message<'_>) -> Result<MessageDescriptor, DecodeError> {

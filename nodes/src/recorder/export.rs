@@ -31,7 +31,7 @@ impl Files {
         decoder: &mut Decoder,
         msg: &mcap::Message<'_>,
     ) -> Result<()> {
-        let e: Envelope<T> = decoder.decode(msg)?;
+        let rows: Vec<Envelope<T>> = decoder.rows(msg)?;
         if !self.open.contains_key(signal) {
             let name = signal.replace('/', "-");
             let path = csv_path(&self.dir.join(format!("{}.mcap", self.stem)), &name);
@@ -44,10 +44,13 @@ impl Files {
         let Some((path, w)) = self.open.get_mut(signal) else {
             return Ok(());
         };
-        self.line.clear();
-        csv_line(&e.header, &e.message, &mut self.line);
-        w.write_all(self.line.as_bytes())
-            .with_context(|| format!("writing {}", path.display()))
+        for e in rows {
+            self.line.clear();
+            csv_line(&e.header, &e.message, &mut self.line);
+            w.write_all(self.line.as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
+        Ok(())
     }
 }
 

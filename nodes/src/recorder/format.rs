@@ -1,6 +1,6 @@
 //! The recording's file format: every topic one MCAP channel of protobuf messages (the
 //! Foxglove SDK writes them, each channel with its schema; [`super::proto`] has the
-//! messages), zstd-compressed chunks, and a metadata record `sbw` with the rig, the controller,
+//! messages; the loop's topics as column batches, [`super::columns`]), zstd-compressed chunks, and a metadata record `sbw` with the rig, the controller,
 //! the transport and the scenario file's text; one CSV per topic beside it when asked for.
 //! Read back by `sbw report` and `sbw faults` ([`super::decode`]).
 
@@ -181,6 +181,9 @@ pub struct RecordingSummary {
 pub struct TopicSummary {
     /// Frames written.
     pub written: u64,
+    /// Frames received and left out on purpose (`recorder.telemetry_every`): not a loss.
+    #[serde(default)]
+    pub thinned: u64,
     /// Frames missing between written ones (sequence gaps): lost on the way. In the `recording`
     /// object of `sbw run --json` the sensor topic's count also holds the samples the rig side
     /// published that never arrived at all (a tail still queued when the publisher ended).
@@ -217,12 +220,6 @@ impl RecordingSummary {
 /// Key of the metadata record.
 pub const METADATA_NAME: &str = "sbw";
 
-/// Runs the recorder until Control::Stop (then drains for `linger_ms`) or a signal.
-///
-/// Two threads: a **reader** that only moves frames from the bus into a bounded in-memory queue
-/// of `recorder.buffer` frames (cheap: it keeps up with any loop rate, so subscriber buffers
-/// do not overflow while the writer compresses a chunk), and the **writer** (this thread:
-/// JSON, MCAP, CSV). When the queue is full the reader waits; on `iceoryx2.lossless` topics
 #[cfg(test)]
 mod tests {
     use std::io::Cursor;

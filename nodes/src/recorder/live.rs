@@ -112,12 +112,12 @@ pub(crate) struct LiveChannel<T: Encode> {
 impl<T: Encode> LiveChannel<T> {
     /// Sends `msg` (received at `received_ns`, CLOCK_MONOTONIC) if its interval has had none
     /// yet, stamped with the wall clock (a viewer's timeline shows the time of day).
-    pub(crate) fn offer(&mut self, msg: &T, received_ns: u64) {
+    pub(crate) fn offer(&mut self, received_ns: u64, msg: impl FnOnce() -> T) {
         if self.thin.admit(received_ns) && self.channel.has_sinks() {
             let now = SystemTime::now()
                 .duration_since(UNIX_EPOCH)
                 .map_or(0, |d| d.as_nanos() as u64);
-            self.channel.log_with_time(msg, now);
+            self.channel.log_with_time(&msg(), now);
         }
     }
 }

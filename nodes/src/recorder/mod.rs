@@ -35,6 +35,7 @@ use sbw_runtime::{Ctx, Exit, Flow, Node, NodeError, Runtime, Sources, Start, Sto
 use sbw_schemas::{ControlCommand, E2eCounters, Message, NodeRole, NodeStatus, Signal, Topic};
 
 mod channels;
+pub mod columns;
 pub mod decode;
 mod export;
 pub mod format;
@@ -42,6 +43,7 @@ mod frames;
 mod live;
 pub mod proto;
 mod readers;
+mod rows;
 
 pub use decode::{DecodeError, Decoder, decode_message, message_descriptor};
 pub use export::write_csv;
@@ -49,7 +51,7 @@ pub use format::{
     Envelope, METADATA_NAME, RecordHeader, Recordable, RecordingSummary, TopicSummary, csv_path,
 };
 
-use self::channels::{Channel, Channels};
+use self::channels::{Channel, Channels, Layout};
 use self::frames::Frame;
 use self::live::Live;
 use self::readers::Readers;
@@ -130,17 +132,26 @@ impl RecorderNode {
             .map(|l| Live::start(l, &cfg.rig))
             .transpose()?;
         let (w, l) = (&ctx, live.as_ref());
+        let data = Layout {
+            batch: rc.batch,
+            every: 1,
+        };
+        let thin = Layout {
+            every: rc.telemetry_every,
+            ..data
+        };
+        let one = Layout::MESSAGES;
         let channels = Channels {
-            sensor: Channel::open(w, &ts, csv("sensor"), l)?,
-            command: Channel::open(w, &tc, csv("command"), l)?,
-            reference: Channel::open(w, &tr, csv("reference"), l)?,
-            telemetry: Channel::open(w, &tt, csv("telemetry"), l)?,
-            control: Channel::open(w, &tl, csv("control"), l)?,
+            sensor: Channel::open(w, &ts, csv("sensor"), l, data)?,
+            command: Channel::open(w, &tc, csv("command"), l, data)?,
+            reference: Channel::open(w, &tr, csv("reference"), l, data)?,
+            telemetry: Channel::open(w, &tt, csv("telemetry"), l, thin)?,
+            control: Channel::open(w, &tl, csv("control"), l, one)?,
             statuses: rc
                 .nodes
                 .iter()
                 .zip(&status_topics)
-                .map(|(n, t)| Channel::open(w, t, csv(&format!("status-{n}")), l))
+                .map(|(n, t)| Channel::open(w, t, csv(&format!("status-{n}")), l, one))
                 .collect::<Result<_>>()?,
             e2e: [E2eCounters::default(); 5],
         };
@@ -326,6 +337,8 @@ fn create_file(cfg: &NodeConfig) -> Result<FileParts> {
     meta.insert("transport".to_owned(), cfg.bus.transport.to_string());
     meta.insert("scenario_name".to_owned(), scenario.name.clone());
     meta.insert("scenario_toml".to_owned(), scenario_text);
+    meta.insert("batch".to_owned(), rc.batch.to_string());
+    meta.insert("telemetry_every".to_owned(), rc.telemetry_every.to_string());
     writer.write_metadata(METADATA_NAME, meta)?;
     Ok((ctx, writer, error))
 }

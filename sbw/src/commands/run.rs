@@ -138,7 +138,7 @@ fn account_tail(r: &mut RecordingSummary, published: u64) {
     let Some(t) = r.topics.get_mut("sensor") else {
         return;
     };
-    let seen = t.written + t.lost + t.rejected;
+    let seen = t.written + t.thinned + t.lost + t.rejected;
     t.lost += published.saturating_sub(seen);
 }
 
