@@ -33,15 +33,17 @@ fn venv(dir: &Path) -> PathBuf {
     // pip builds a local package in its folder: build a copy, leave the checkout clean.
     let copy = dir.join("sbw-wire");
     let src = repo_root().join("schemas/python");
-    for f in [
-        "pyproject.toml",
-        "README.md",
-        "sbw_wire/__init__.py",
-        "sbw_wire/__main__.py",
-        "sbw_wire/py.typed",
-    ] {
-        std::fs::create_dir_all(copy.join(f).parent().unwrap()).unwrap();
-        std::fs::copy(src.join(f), copy.join(f)).unwrap_or_else(|e| panic!("{f}: {e}"));
+    let package_files = std::fs::read_dir(src.join("sbw_wire"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.is_file())
+        .map(|p| format!("sbw_wire/{}", p.file_name().unwrap().to_string_lossy()));
+    for f in ["pyproject.toml".to_owned(), "README.md".to_owned()]
+        .into_iter()
+        .chain(package_files)
+    {
+        std::fs::create_dir_all(copy.join(&f).parent().unwrap()).unwrap();
+        std::fs::copy(src.join(&f), copy.join(&f)).unwrap_or_else(|e| panic!("{f}: {e}"));
     }
     let package = format!("{}[zenoh,mcap]", copy.display());
     let mut pip = Command::new(&python);
@@ -183,7 +185,8 @@ fn python_reads_a_recording(python: &Path, dir: &Path, scenario: &Path) {
     }
     let t = &v["tracking"];
     assert_eq!(t["samples"], 20_001, "{v}");
-    assert!(t["telemetry_checked"].as_u64().unwrap() >= 20_000, "{v}");
+    // Telemetry thinned to one in 10 (recorder.telemetry_every), the last one kept.
+    assert!(t["telemetry_checked"].as_u64().unwrap() >= 2_000, "{v}");
     assert!(
         t["telemetry_max_mismatch"].as_f64().unwrap() <= 1e-12,
         "{v}"

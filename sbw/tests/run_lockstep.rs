@@ -44,7 +44,7 @@ fn sbw_run(
     // The run's recording object: written per topic, nothing lost.
     let recording = recording_json(&stdout);
     assert_eq!(recording["complete"], true, "{recording}");
-    for topic in ["sensor", "command", "telemetry"] {
+    for topic in ["sensor", "command", "reference", "telemetry"] {
         let t = &recording["topics"][topic];
         assert_eq!(t["lost"], 0, "{topic}: {recording}");
         assert!(
@@ -58,7 +58,7 @@ fn sbw_run(
         "report of the {transport} recording differs from the run"
     );
     // An independent reader (the `mcap` crate's, not the Foxglove SDK that wrote the file)
-    // counts one message per sample and per answer on their channels.
+    // counts one row per sample and per answer on their channels.
     let counts = mcap_counts(&rec);
     assert_eq!(
         counts.get(&format!("sbw/{rig}/sensor")),
@@ -110,16 +110,28 @@ fn sbw_run(
     // (the controller can see the plant's Stop first).
     let commands = continuous("command");
     assert!(commands >= 20_000, "{commands}");
-    let telemetry = continuous("telemetry");
-    assert!(telemetry >= 20_000, "{telemetry}");
     assert_eq!(continuous("reference"), 20_001);
-    // The recorded δ_d is the one the controller tracked: e = δ_f − δ_d at every step.
-    let (angle, delta_d, e) = (
-        column("sensor", 4),
-        column("reference", 4),
-        column("telemetry", 5),
+    // Telemetry, thinned to one in 10 by its sequence (`recorder.telemetry_every`), the last
+    // one kept: the thinned ones are counted, none is lost.
+    let tel = &recording["topics"]["telemetry"];
+    let telemetry = sequences("telemetry");
+    let (written, thinned) = (tel["written"].as_u64(), tel["thinned"].as_u64());
+    assert_eq!(written, Some(telemetry.len() as u64), "{recording}");
+    let last = *telemetry.last().unwrap();
+    assert!(last >= 19_999, "{telemetry:?}");
+    let kept: Vec<u64> = (0..last).step_by(10).chain([last]).collect();
+    assert_eq!(
+        telemetry, kept,
+        "{transport}: telemetry thinned to one in 10"
     );
-    for (k, e) in e.iter().enumerate() {
+    assert_eq!(written.unwrap() + thinned.unwrap(), last + 1, "{recording}");
+    // The recorded δ_d is the one the controller tracked: e = δ_f − δ_d at every recorded
+    // telemetry step (column 4: the sample it answers).
+    let (angle, delta_d) = (column("sensor", 4), column("reference", 4));
+    let answers = column("telemetry", 4);
+    let e = column("telemetry", 5);
+    for (k, e) in answers.iter().zip(&e) {
+        let k = *k as usize;
         let recorded = angle[k] - delta_d[k];
         assert!(
             (recorded - e).abs() <= 1e-12,

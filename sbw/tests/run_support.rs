@@ -131,22 +131,38 @@ pub fn short_scenario(dir: &Path) -> PathBuf {
     sbw_bench::short_scenario(dir, 1e-4, 20_000).expect("short scenario")
 }
 
-/// Messages per channel topic of an MCAP file, from its summary statistics (the `mcap`
-/// crate's reader, independent of the Foxglove SDK that writes the recordings).
+/// Samples per channel topic of an MCAP file: one per message, `rows` per column batch (the
+/// `mcap` crate's reader and prost-reflect on the file's own schemas, independent of the
+/// Foxglove SDK that writes the recordings and of sbw's decoder).
 pub fn mcap_counts(path: &std::path::Path) -> std::collections::BTreeMap<String, u64> {
+    use prost_reflect::{DescriptorPool, DynamicMessage, Value};
     let bytes = std::fs::read(path).unwrap();
-    let summary = mcap::Summary::read(&bytes)
-        .unwrap()
-        .expect("the recording has a summary");
-    let stats = summary.stats.expect("the summary has statistics");
-    summary
-        .channels
-        .iter()
-        .map(|(id, ch)| {
-            let n = stats.channel_message_counts.get(id).copied().unwrap_or(0);
-            (ch.topic.clone(), n)
-        })
-        .collect()
+    let mut counts = std::collections::BTreeMap::new();
+    let mut pools: std::collections::HashMap<u16, DescriptorPool> = Default::default();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let schema = m
+            .channel
+            .schema
+            .as_ref()
+            .expect("every channel has a schema");
+        let rows = if schema.name == "columnbatch.ColumnBatch" {
+            // A column batch: its `rows` field, read through the schema in the file.
+            let pool = pools
+                .entry(schema.id)
+                .or_insert_with(|| DescriptorPool::decode(schema.data.as_ref()).unwrap());
+            let desc = pool.get_message_by_name(&schema.name).unwrap();
+            let batch = DynamicMessage::decode(desc, m.data.as_ref()).unwrap();
+            match batch.get_field_by_name("rows").as_deref() {
+                Some(Value::U32(n)) => u64::from(*n),
+                other => panic!("{}: rows = {other:?}", m.channel.topic),
+            }
+        } else {
+            1
+        };
+        *counts.entry(m.channel.topic.clone()).or_default() += rows;
+    }
+    counts
 }
 
 /// The `--json` object without `wall_s` (and without `sbw run`'s `recording`).

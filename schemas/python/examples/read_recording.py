@@ -5,9 +5,11 @@ controller's own e in its telemetry.
     pip install './schemas/python[mcap]'
     python3 schemas/python/examples/read_recording.py out/local/local.mcap [--json]
 
-Each channel carries its protobuf schema (the fields of the wire message plus a `header` with
-source, sequence, sim_time_ns, mono_time_ns), so the generic protobuf decoder of the `mcap`
-package reads every message; nothing of sbw is needed but the file.
+Each channel carries its protobuf schema, so the generic protobuf decoder of the `mcap` package
+reads every message. The loop's topics are column batches (`sbw_wire.recording.rows` turns one
+into its samples: the fields of the wire message plus a `header` with source, sequence,
+sim_time_ns, mono_time_ns); control and status are one message per sample. Telemetry is
+thinned to one in `recorder.telemetry_every` (10 unless configured).
 """
 
 from __future__ import annotations
@@ -24,22 +26,28 @@ def read(path: str) -> dict:
     from mcap.reader import make_reader
     from mcap_protobuf.decoder import DecoderFactory
 
+    from sbw_wire.recording import BATCH_SCHEMA, rows
+
     counts: Counter = Counter()
     angle: Dict[int, float] = {}
     delta_d: Dict[int, float] = {}
     telemetry_e: Dict[int, float] = {}
     with open(path, "rb") as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
-        for _schema, channel, _message, m in reader.iter_decoded_messages():
-            counts[channel.topic] += 1
+        for schema, channel, _message, m in reader.iter_decoded_messages():
             signal = channel.topic.split("/", 2)[2]
-            t = m.header.sim_time_ns if hasattr(m, "header") else None
-            if signal == "sensor":
-                angle[t] = m.steering_angle
-            elif signal == "reference":
-                delta_d[t] = m.delta_d
-            elif signal == "telemetry":
-                telemetry_e[t] = m.e
+            samples = rows(m) if schema.name == BATCH_SCHEMA else [None]
+            for row in samples:
+                counts[channel.topic] += 1
+                if row is None:
+                    continue
+                t = row["header"]["sim_time_ns"]
+                if signal == "sensor":
+                    angle[t] = row["steering_angle"]
+                elif signal == "reference":
+                    delta_d[t] = row["delta_d"]
+                elif signal == "telemetry":
+                    telemetry_e[t] = row["e"]
     errors = [angle[t] - delta_d[t] for t in sorted(angle) if t in delta_d]
     mismatch = max((abs(angle[t] - delta_d[t] - e) for t, e in telemetry_e.items()
                     if t in angle and t in delta_d), default=0.0)
@@ -69,7 +77,7 @@ def main() -> int:
         print(json.dumps(out))
         return 0
     for topic, n in out["topics"].items():
-        print(f"{topic:<40} {n:>10} messages")
+        print(f"{topic:<40} {n:>10} samples")
     t = out["tracking"]
     print(f"tracking error over {t['samples']} samples: RMSE {t['rmse']}, MAE {t['mae']}")
     print(f"telemetry e agrees with δ_f − δ_d to {t['telemetry_max_mismatch']:.1e} "

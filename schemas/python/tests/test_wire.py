@@ -9,6 +9,7 @@ import unittest
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import sbw_wire  # noqa: E402
+from sbw_wire import recording  # noqa: E402
 
 
 class Crc(unittest.TestCase):
@@ -68,6 +69,59 @@ class Frames(unittest.TestCase):
             sbw_wire.get_varint(bytes(out), 0, 32)
         with self.assertRaises(ValueError):
             sbw_wire.get_varint(b"\x80\x80", 0, 64)
+
+
+class Columns(unittest.TestCase):
+    """The column batches of a recording, read back as rows."""
+
+    @staticmethod
+    def column(name, kind, values, present=b"", labels=()):
+        import struct
+        from types import SimpleNamespace
+        if kind == "F64":
+            words = [struct.unpack("<Q", struct.pack("<d", v))[0] for v in values]
+        else:
+            words, prev = [], 0
+            for v in values:
+                words.append((v - prev) & recording.MASK)
+                prev = v
+        return SimpleNamespace(name=name, kind=recording.KINDS.index(kind), present=present,
+                               data=recording.split_values(words), labels=list(labels))
+
+    def test_rows_of_a_batch(self) -> None:
+        from types import SimpleNamespace
+        c = self.column
+        batch = SimpleNamespace(rows=3, columns=[
+            c("header.sequence", "UINT", [2**32 - 1, 0, 1]),
+            c("steering_angle", "F64", [0.1, float("nan"), -float("inf")]),
+            c("motor_angle", "F64", [1.5], present=b"\x00\x01\x00"),
+            c("status", "ENUM", [0, 2, 1], labels=["Ok", "Degraded", "Fault"]),
+            c("theta.0", "F64", [1.0, 2.0, 3.0]),
+            c("theta.1", "F64", [4.0, 5.0, 6.0]),
+            c("offset", "INT", [-5, 3, -(2**63)]),
+        ])
+        rows = list(recording.rows(batch))
+        self.assertEqual([r["header"]["sequence"] for r in rows], [2**32 - 1, 0, 1])
+        self.assertEqual(rows[0]["steering_angle"], 0.1)
+        self.assertTrue(math.isnan(rows[1]["steering_angle"]))
+        self.assertEqual(rows[2]["steering_angle"], -math.inf)
+        self.assertEqual([r["motor_angle"] for r in rows], [None, 1.5, None])
+        self.assertEqual([r["status"] for r in rows], ["Ok", "Fault", "Degraded"])
+        self.assertEqual(rows[2]["theta"], [3.0, 6.0])
+        self.assertEqual([r["offset"] for r in rows], [-5, 3, -(2**63)])
+
+    def test_byte_stream_split(self) -> None:
+        data = recording.split_values([0x0102030405060708, 0x1112131415161718])
+        self.assertEqual(data[:2], bytes([0x08, 0x18]))
+        self.assertEqual(recording.unsplit_values(data), [0x0102030405060708, 0x1112131415161718])
+        with self.assertRaises(ValueError):
+            recording.unsplit_values(b"1234567")
+
+    def test_a_damaged_batch_is_refused(self) -> None:
+        from types import SimpleNamespace
+        batch = SimpleNamespace(rows=2, columns=[self.column("x", "F64", [1.0])])
+        with self.assertRaises(ValueError):
+            list(recording.rows(batch))
 
 
 if __name__ == "__main__":
