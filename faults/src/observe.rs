@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use sbw_schemas::{ActuatorCommand, CommandMode, ControllerTelemetry, NodeState, NodeStatus};
 use serde::{Deserialize, Serialize};
 
-use sbw_nodes::recorder::{Decoder, Envelope, RecordHeader};
+use sbw_nodes::recorder::{Decoder, Envelope, METADATA_NAME, RecordHeader};
 
 /// Sequence continuity of one topic in the recording, over every source that published on it.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -30,6 +30,9 @@ pub struct Continuity {
 
 #[derive(Debug, Default)]
 struct SourceSeq {
+    /// Recorded sequence numbers are multiples of this (telemetry thinned by the recorder,
+    /// `telemetry_every`); 0 or 1: every one.
+    step: u32,
     seen: BTreeSet<u32>,
     prev: Option<u32>,
     min: u32,
@@ -45,8 +48,8 @@ struct SourceSeq {
 impl SourceSeq {
     fn close(&mut self) {
         if !self.seen.is_empty() {
-            let span = u64::from(self.max - self.min) + 1;
-            self.missing += span - self.seen.len() as u64;
+            let span = u64::from(self.max - self.min) / u64::from(self.step.max(1)) + 1;
+            self.missing += span.saturating_sub(self.seen.len() as u64);
         }
         self.seen.clear();
     }
@@ -119,6 +122,21 @@ pub struct Recording {
     pub undecodable: u64,
 }
 
+/// The recorder's `telemetry_every` from the file's `sbw` metadata record (1 if the file has
+/// none, e.g. it was cut short).
+fn telemetry_every(bytes: &[u8]) -> u32 {
+    let Ok(Some(summary)) = mcap::Summary::read(bytes) else {
+        return 1;
+    };
+    summary
+        .metadata_indexes
+        .iter()
+        .filter_map(|idx| mcap::read::metadata(bytes, idx).ok())
+        .find(|m| m.name == METADATA_NAME)
+        .and_then(|m| m.metadata.get("telemetry_every")?.parse().ok())
+        .unwrap_or(1)
+}
+
 #[derive(Deserialize)]
 struct HeaderOnly {
     header: RecordHeader,
@@ -182,6 +200,7 @@ impl Recording {
         let stream = mcap::MessageStream::new(&bytes)
             .with_context(|| format!("{}: not an MCAP file", path.display()))?;
         let mut decoder = Decoder::new();
+        let telemetry_every = telemetry_every(&bytes);
         for msg in stream {
             let msg = msg.with_context(|| format!("{}: damaged MCAP record", path.display()))?;
             let signal = signal_of(&msg.channel.topic).to_owned();
@@ -191,11 +210,19 @@ impl Recording {
                 continue;
             };
             *counts.entry(signal.clone()).or_default() += headers.len() as u64;
+            let step = if signal == "telemetry" {
+                telemetry_every
+            } else {
+                1
+            };
             for h in &headers {
                 let h = &h.header;
                 r.sources.insert(h.source);
                 seqs.entry((signal.clone(), h.source))
-                    .or_default()
+                    .or_insert_with(|| SourceSeq {
+                        step,
+                        ..SourceSeq::default()
+                    })
                     .push(h.sequence, h.mono_time_ns);
             }
             r.take(&signal, &mut decoder, &msg, &headers);
@@ -374,6 +401,16 @@ mod tests {
         assert_eq!(s.incarnations, 2);
         assert_eq!(s.missing, 1, "100 is missing");
         assert_eq!(s.duplicates, 1);
+        // Telemetry thinned to multiples of 10: only a missing multiple is missing.
+        let mut s = SourceSeq {
+            step: 10,
+            ..SourceSeq::default()
+        };
+        for q in [0, 10, 20, 40, 50] {
+            s.push(q, u64::from(q));
+        }
+        s.close();
+        assert_eq!((s.missing, s.incarnations), (1, 1), "30 is missing");
     }
 
     #[test]

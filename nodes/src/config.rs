@@ -209,8 +209,8 @@ pub struct RecorderNodeConfig {
     /// sample; `sbw report` and the Python reader read them, Foxglove shows each batch as one
     /// message); 1 writes every sample as its own message, which Foxglove plots directly.
     pub batch: u32,
-    /// Record one telemetry message in this many (by its sequence; the controller's internal
-    /// state is the largest part of a recording); 1 records every one. Thinned messages are
+    /// Record one telemetry message in this many (those whose sequence is a multiple of it; the
+    /// controller's internal state is the largest part of a recording); 1 records every one. Thinned messages are
     /// counted (`thinned`), never lost.
     pub telemetry_every: u32,
     /// Frames the reader thread may queue ahead of the writer (MCAP, CSV). Beyond it the

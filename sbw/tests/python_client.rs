@@ -185,7 +185,7 @@ fn python_reads_a_recording(python: &Path, dir: &Path, scenario: &Path) {
     }
     let t = &v["tracking"];
     assert_eq!(t["samples"], 20_001, "{v}");
-    // Telemetry thinned to one in 10 (recorder.telemetry_every), the last one kept.
+    // Telemetry thinned to one in 10 (recorder.telemetry_every).
     assert!(t["telemetry_checked"].as_u64().unwrap() >= 2_000, "{v}");
     assert!(
         t["telemetry_max_mismatch"].as_f64().unwrap() <= 1e-12,

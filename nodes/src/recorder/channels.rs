@@ -55,8 +55,6 @@ pub(crate) struct Channel<T: Recordable> {
     line: String,
     recorded: u64,
     thinned: u64,
-    /// The latest thinned frame, recorded at the end (a run's final state is always there).
-    held: Option<Framed<T>>,
 }
 
 impl<T: Recordable> std::fmt::Debug for Channel<T> {
@@ -106,7 +104,6 @@ impl<T: Recordable> Channel<T> {
             line: String::new(),
             recorded: 0,
             thinned: 0,
-            held: None,
         })
     }
 
@@ -118,14 +115,8 @@ impl<T: Recordable> Channel<T> {
         }
         if self.layout.every > 1 && f.header.sequence % self.layout.every != 0 {
             self.thinned += 1;
-            self.held = Some(f.clone());
             return Ok(());
         }
-        self.held = None;
-        self.record(f, header)
-    }
-
-    fn record(&mut self, f: &Framed<T>, header: RecordHeader) -> Result<()> {
         match &mut self.sink {
             Sink::Messages(channel) => {
                 channel.log_with_time(&f.message.record(header), f.received_ns);
@@ -154,12 +145,8 @@ impl<T: Recordable> Channel<T> {
         Ok(())
     }
 
-    /// Records the latest thinned frame, logs the batch in progress and flushes the CSV file.
+    /// Logs the batch in progress and flushes the CSV file.
     fn finish(&mut self) -> Result<()> {
-        if let Some(f) = self.held.take() {
-            self.thinned -= 1;
-            self.record(&f, RecordHeader::from(&f.header))?;
-        }
         if let Sink::Columns {
             channel,
             batch,

@@ -2,15 +2,20 @@
 //! one CSV per topic when asked for.
 //!
 //! **Encoding choice.** Each topic is one MCAP channel of protobuf messages whose schema (a
-//! descriptor set) is in the file: Foxglove decodes and plots them with no plug-in, a binary
-//! encoding keeps a 180 s run at 10 kHz to a third of its JSON size, and doubles are stored as
-//! they are (bit for bit, non-finite ones included; `sbw report` recomputes the metrics from a
-//! recording exactly). Chunks are zstd-compressed (`recorder.compress`).
+//! descriptor set) is in the file, and doubles are stored as they are (bit for bit, non-finite
+//! ones included; `sbw report` recomputes the metrics from a recording exactly). Chunks are
+//! zstd-compressed (`recorder.compress`).
 //!
-//! Each message is the wire message's fields plus a `header`: `source`, `sequence`,
-//! `sim_time_ns`, `mono_time_ns` of the sbw frame ([`proto`]). The MCAP `log_time` is the
-//! recorder's CLOCK_MONOTONIC at reception. A metadata record `sbw` holds the rig, the
-//! controller, the transport and the scenario file's text (what `sbw report` needs).
+//! The loop's topics (sensor, reference, command, telemetry) are [`columns::ColumnBatch`]es of
+//! `recorder.batch` samples: one message per sample would cost a record and an index entry each
+//! and interleave noisy mantissas that zstd cannot shrink (480 MB for the README's 180 s run at
+//! 10 kHz; 79 MB in columns). Telemetry, the largest part, is thinned to one in
+//! `recorder.telemetry_every` (those whose sequence is a multiple of it; the others counted). With
+//! `batch = 1` every sample is its own message: the wire message's fields plus a `header`
+//! (`source`, `sequence`, `sim_time_ns`, `mono_time_ns` of the sbw frame, [`proto`]), as control
+//! and status always are. The MCAP `log_time` is the recorder's CLOCK_MONOTONIC at reception (a
+//! batch's: its last sample's). A metadata record `sbw` holds the rig, the controller, the
+//! transport, the scenario file's text (what `sbw report` needs), `batch` and `telemetry_every`.
 //!
 //! Only frames that pass the end-to-end checks are written; the others are counted (NodeStatus
 //! and the log at the end).
