@@ -55,6 +55,14 @@ fn steps(c: &mut Criterion) {
             ..Ait2flsConfig::section5()
         },
     );
+    bench(
+        c,
+        "ait2fls_step_exhaustive",
+        Ait2flsConfig {
+            type_reducer: TypeReducer::Exhaustive,
+            ..Ait2flsConfig::section5()
+        },
+    );
     bench(c, "at1fls_step", Ait2flsConfig::section5_at1fls());
 }
 

@@ -29,12 +29,14 @@ use super::error::FuzzyError;
 
 mod eiasc;
 mod enhanced_karnik_mendel;
+mod exhaustive;
 mod karnik_mendel;
 mod switch_point;
 
 use eiasc::{eiasc_left, eiasc_right};
 use enhanced_karnik_mendel::{ekm_left, ekm_right};
-use karnik_mendel::{km_left, km_right};
+use exhaustive::{search_left, search_right};
+use karnik_mendel::{SwitchSums, km_left, km_right};
 use switch_point::split_sums;
 
 /// Algorithm for the end points of the interval weighted average.
@@ -50,6 +52,9 @@ pub enum TypeReducer {
     /// Enhanced iterative algorithm with stop condition (Wu & Nie 2011): a single sweep from
     /// the all-lower weighting, stopping as soon as the next rule would not improve y.
     Eiasc,
+    /// Eq. 14 at every switch point from prefix and suffix sums, the extremum kept: O(M), no
+    /// iteration; the same end points and switch points as KM.
+    Exhaustive,
 }
 
 /// End points of the type-reduced set and the switch points that produced them.
@@ -86,6 +91,7 @@ pub struct TypeReductionWorkspace {
     hi: Vec<f64>,
     xi_l: Vec<f64>,
     xi_r: Vec<f64>,
+    sums: SwitchSums,
 }
 
 impl TypeReductionWorkspace {
@@ -98,6 +104,7 @@ impl TypeReductionWorkspace {
             hi: vec![0.0; rules],
             xi_l: vec![0.0; rules],
             xi_r: vec![0.0; rules],
+            sums: SwitchSums::new(rules),
         }
     }
 
@@ -121,7 +128,27 @@ impl TypeReductionWorkspace {
         &self.order
     }
 
+    /// Checks the input in one branch-free pass; only a bad input pays for finding the culprit.
+    #[inline]
     fn check(&self, b: &[f64], lower: &[f64], upper: &[f64]) -> Result<(), FuzzyError> {
+        let m = self.rules();
+        let mut ok = b.len() == m && lower.len() == m && upper.len() == m;
+        if ok {
+            for i in 0..m {
+                let (bi, lo, hi) = (b[i], lower[i], upper[i]);
+                // Written so that NaN fails too.
+                ok &= bi.is_finite() & (lo >= 0.0) & (lo <= hi) & hi.is_finite();
+            }
+        }
+        if ok {
+            Ok(())
+        } else {
+            self.culprit(b, lower, upper)
+        }
+    }
+
+    #[cold]
+    fn culprit(&self, b: &[f64], lower: &[f64], upper: &[f64]) -> Result<(), FuzzyError> {
         let m = self.rules();
         for (what, len) in [
             ("consequents", b.len()),
@@ -208,12 +235,32 @@ impl TypeReductionWorkspace {
         let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(hi.len() - 1);
         let (min_l, max_r) = (first + 1, last);
         let (l, r) = match reducer {
-            TypeReducer::KarnikMendel => (km_left(sb, lo, hi, min_l), km_right(sb, lo, hi, max_r)),
+            TypeReducer::KarnikMendel => {
+                self.sums.fill(sb, lo, hi);
+                let s = &self.sums;
+                (
+                    km_left(sb, lo, hi, s, min_l),
+                    km_right(sb, lo, hi, s, max_r),
+                )
+            }
             TypeReducer::EnhancedKarnikMendel => {
                 (ekm_left(sb, lo, hi, min_l), ekm_right(sb, lo, hi, max_r))
             }
             TypeReducer::Eiasc => (eiasc_left(sb, lo, hi), eiasc_right(sb, lo, hi)),
+            TypeReducer::Exhaustive => {
+                self.sums.fill(sb, lo, hi);
+                let m = sb.len();
+                (
+                    search_left(&self.sums, m, min_l),
+                    search_right(&self.sums, max_r),
+                )
+            }
         };
+        let out = self.finish(l, r);
+        if certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r) {
+            return Ok(out);
+        }
+        let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
         let l = polish(sb, hi, lo, l, |a, b| a < b);
         let r = polish(sb, lo, hi, r, |a, b| a > b);
         Ok(self.finish(l, r))
@@ -287,6 +334,16 @@ impl TypeReductionWorkspace {
             fired: true,
         }
     }
+}
+
+/// Whether `y` (an end point computed with fresh sums at switch point `k`) lies strictly between
+/// the consequents around `k` with a margin far above its rounding error (≈ M·ε·max|b|): then
+/// every rule is on its optimal side and `k` is exact (the certificate of [`polish`]).
+#[inline]
+fn certified(b: &[f64], k: usize, y: f64) -> bool {
+    let m = b.len();
+    let margin = 1e-12 * b[0].abs().max(b[m - 1].abs());
+    k > 0 && k < m && b[k - 1] < y - margin && b[k] > y + margin
 }
 
 /// Local check of a switch point with fresh sums: walk towards a better neighbour (smaller y
@@ -403,10 +460,11 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    const ALL: [TypeReducer; 3] = [
+    const ALL: [TypeReducer; 4] = [
         TypeReducer::KarnikMendel,
         TypeReducer::EnhancedKarnikMendel,
         TypeReducer::Eiasc,
+        TypeReducer::Exhaustive,
     ];
 
     fn tol(b: &[f64]) -> f64 {
