@@ -9,6 +9,9 @@
 //!   per-step round trip (sample published → its command received). One closed-loop step
 //!   is one round trip plus the control law and the plant integration, so the target is
 //!   ≥ 0.8 × 1 / (raw round-trip p50) steps per second.
+//! - **wait strategies**: the lockstep loop and the raw round trip once per wait strategy
+//!   (block, spin, spin-then-block), every node of the loop with the same one (not with
+//!   `--wait`, which fixes one).
 //! - **realtime**: the same graph paced by the clock at 1 kHz (Ts = 1 ms) and 10 kHz
 //!   (Ts = 0.1 ms): deadline misses (a command not there before the next sample, or the plant
 //!   waking more than one period late) and the p99 of the wake-up jitter.
@@ -21,14 +24,14 @@ pub mod tls;
 use std::path::Path;
 
 use anyhow::Result;
-use sbw_bus::TransportKind;
+use sbw_bus::{TransportKind, WaitStrategy};
 use sbw_launch::{LaunchOptions, Manifest};
 use sbw_nodes::PlantMode;
 use sbw_runtime::StopFlag;
 
 pub use echo::{raw_rtt, wait_for_echo};
 pub use files::{repo_file, short_scenario};
-pub use report::{LockstepFigures, LoopOptions, LoopReport, RealtimeFigures};
+pub use report::{LockstepFigures, LoopOptions, LoopReport, RealtimeFigures, WaitFigures};
 
 use files::{tempdir, unique};
 
@@ -88,7 +91,12 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
             meets_target: p.steps_per_s() >= target,
             steps: p.steps,
             realtime: Vec::new(),
+            waits: Vec::new(),
         };
+        if a.wait.is_none() {
+            let base = a.zenoh_port + 200 + 20 * i as u16;
+            figures.waits = waits(&manifest, t, a, base, &lock_scn, &dir, stop)?;
+        }
         if !a.no_realtime {
             figures.realtime = realtime(&manifest, t, port, &dir, None, stop)?;
             if let Some(p) = a.rt_priority {
@@ -109,6 +117,58 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     }
     let _ = std::fs::remove_dir_all(&dir);
     Ok(report)
+}
+
+/// The lockstep loop and the raw round trip of transport `t` under each wait strategy.
+fn waits(
+    manifest: &Manifest,
+    t: TransportKind,
+    a: &LoopOptions,
+    port: u16,
+    scenario: &Path,
+    dir: &Path,
+    stop: &StopFlag,
+) -> Result<Vec<WaitFigures>> {
+    let strategies = [
+        WaitStrategy::Block,
+        WaitStrategy::Spin,
+        WaitStrategy::SpinThenBlock { spins: 1000 },
+    ];
+    let mut figures = Vec::new();
+    for (j, wait) in strategies.into_iter().enumerate() {
+        let port = port + 6 * j as u16;
+        eprintln!(
+            "bench loop: {t}: lockstep and raw round trip, wait {}",
+            wait.label()
+        );
+        let raw = raw_rtt(t, wait, a.samples, port, dir, stop)?;
+        let mut m = manifest.clone();
+        m.bus.wait = wait;
+        m.bus.zenoh.wait = None;
+        let o = LaunchOptions {
+            transport: Some(t),
+            rig: Some(unique("bw")),
+            scenario: Some(scenario.to_owned()),
+            mode: Some(PlantMode::Lockstep),
+            zenoh_port: Some(port + 3),
+            no_recorder: true,
+            ..LaunchOptions::default()
+        };
+        let out = sbw_launch::run_graph(&m, &o, stop)?;
+        let _ = std::fs::remove_dir_all(&out.run_dir);
+        figures.push(WaitFigures {
+            wait: wait.label(),
+            steps_per_s: out.plant.steps_per_s(),
+            rtt_p50_us: out.plant.rtt.p50_us,
+            raw_rtt_p50_us: raw.p50_us,
+            raw_steps_per_s: if raw.p50_us > 0.0 {
+                1e6 / raw.p50_us
+            } else {
+                0.0
+            },
+        });
+    }
+    Ok(figures)
 }
 
 /// The realtime loop of transport `t` at 1 kHz and 10 kHz, with `rt` scheduling if given.

@@ -50,6 +50,24 @@ pub struct LockstepFigures {
     pub steps: u64,
     /// Realtime runs at 1 kHz and 10 kHz (empty with `--no-realtime`).
     pub realtime: Vec<RealtimeFigures>,
+    /// The lockstep loop and the raw round trip under each wait strategy (block, spin,
+    /// spin-then-block), every node of the loop with the same one (empty with `--wait`).
+    pub waits: Vec<WaitFigures>,
+}
+
+/// The lockstep loop of one transport under one wait strategy.
+#[derive(Clone, Debug, Serialize)]
+pub struct WaitFigures {
+    /// `block`, `spin`, `spin_then_block(N)`.
+    pub wait: String,
+    /// Closed-loop steps per second.
+    pub steps_per_s: f64,
+    /// Plant-side round trip p50 (µs).
+    pub rtt_p50_us: f64,
+    /// Raw transport round trip p50 (µs) with the same wait strategy.
+    pub raw_rtt_p50_us: f64,
+    /// 1 / raw p50: the steps per second of a loop that did nothing but hand over.
+    pub raw_steps_per_s: f64,
 }
 
 /// Realtime figures of one transport and rate.

@@ -64,6 +64,20 @@ fn bench_loop_json_has_the_documented_keys() {
             assert!(misses <= steps, "{r}");
             assert!(r["jitter_p99_us"].as_f64().is_some_and(|j| j >= 0.0), "{r}");
         }
+        // The lockstep loop under each wait strategy, next to 1 / raw round trip.
+        let waits = t["waits"].as_array().expect("waits array");
+        let names: Vec<&str> = waits.iter().filter_map(|w| w["wait"].as_str()).collect();
+        assert_eq!(names, ["block", "spin", "spin_then_block(1000)"], "{t}");
+        for w in waits {
+            for k in [
+                "steps_per_s",
+                "rtt_p50_us",
+                "raw_rtt_p50_us",
+                "raw_steps_per_s",
+            ] {
+                positive(w, k);
+            }
+        }
     });
 }
 

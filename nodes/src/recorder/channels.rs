@@ -38,7 +38,7 @@ enum Sink<T: Recordable> {
     Messages(foxglove::Channel<T::Recorded>),
     Columns {
         channel: foxglove::Channel<ColumnBatch>,
-        batch: BatchBuilder,
+        batch: Box<BatchBuilder>,
         /// Reception time of the batch's last row (the batch's MCAP log time).
         last_ns: u64,
     },
@@ -79,7 +79,7 @@ impl<T: Recordable> Channel<T> {
         let sink = if layout.batch > 1 {
             Sink::Columns {
                 channel: builder.build::<ColumnBatch>(),
-                batch: BatchBuilder::default(),
+                batch: Box::default(),
                 last_ns: 0,
             }
         } else {
@@ -113,7 +113,7 @@ impl<T: Recordable> Channel<T> {
         if let Some(live) = &mut self.live {
             live.offer(f.received_ns, || f.message.record(header));
         }
-        if self.layout.every > 1 && f.header.sequence % self.layout.every != 0 {
+        if self.layout.every > 1 && !f.header.sequence.is_multiple_of(self.layout.every) {
             self.thinned += 1;
             return Ok(());
         }

@@ -266,7 +266,7 @@ fn encode_values(values: &[u64], kind: ColumnKind) -> bytes::Bytes {
 
 /// The values of a column's `data` (`n` of them), undoing the split and the deltas.
 pub(crate) fn decode_values(data: &[u8], kind: ColumnKind) -> Option<Vec<u64>> {
-    if data.len() % 8 != 0 {
+    if !data.len().is_multiple_of(8) {
         return None;
     }
     let n = data.len() / 8;
@@ -326,7 +326,7 @@ fn unsupported<T>(what: &str) -> Result<T, ColumnError> {
     )))
 }
 
-impl<'a> ser::Serializer for &'a mut Row {
+impl ser::Serializer for &mut Row {
     type Ok = ();
     type Error = ColumnError;
     type SerializeSeq = Self;
@@ -566,7 +566,7 @@ mod tests {
             steering_angle: angle,
             motor_angle: opt,
             motor_velocity: None,
-            status: if k % 3 == 0 {
+            status: if k.is_multiple_of(3) {
                 SensorStatus::Degraded
             } else {
                 SensorStatus::Ok

@@ -132,6 +132,27 @@ fn print_loop(report: &LoopReport, json: bool) -> Result<()> {
                 l.meets_target
             )?;
         }
+        if report.transports.iter().any(|l| !l.waits.is_empty()) {
+            writeln!(
+                stdout,
+                "\n{:>9}  {:<20}  {:>11}  {:>10}  {:>10}  {:>12}",
+                "transport", "lockstep wait", "steps/s", "rtt p50 µs", "raw p50 µs", "1/raw p50"
+            )?;
+            for l in &report.transports {
+                for w in &l.waits {
+                    writeln!(
+                        stdout,
+                        "{:>9}  {:<20}  {:>11.0}  {:>10.1}  {:>10.1}  {:>12.0}",
+                        l.transport,
+                        w.wait,
+                        w.steps_per_s,
+                        w.rtt_p50_us,
+                        w.raw_rtt_p50_us,
+                        w.raw_steps_per_s
+                    )?;
+                }
+            }
+        }
         if report.transports.iter().any(|l| !l.realtime.is_empty()) {
             writeln!(
                 stdout,
