@@ -25,8 +25,10 @@ pub fn wait_for_echo(
 ) -> Result<()> {
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
+        // Ready, or already Running: a subscriber whose link came up late (Zenoh retries its
+        // connect once a second) misses the Ready heartbeats of an echo that starts at once.
         if let Some(s) = status.try_recv()?
-            && s.message.state == NodeState::Ready
+            && matches!(s.message.state, NodeState::Ready | NodeState::Running)
         {
             break;
         }

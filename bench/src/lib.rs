@@ -52,7 +52,6 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
         manifest.bus.wait = w;
         manifest.bus.zenoh.wait = None;
     }
-    let wait = manifest.bus.wait;
     let mut report = LoopReport {
         transports: Vec::new(),
         tls: None,
@@ -60,6 +59,11 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     let lock_scn = short_scenario(&dir, 1e-4, a.steps)?;
     for (i, t) in transports(a.transport).into_iter().enumerate() {
         let port = a.zenoh_port + 20 * i as u16;
+        // The manifest's wait strategy on this transport (`[bus.zenoh] wait` over Zenoh).
+        let wait = match (t, manifest.bus.zenoh.wait) {
+            (TransportKind::Zenoh, Some(w)) => w,
+            _ => manifest.bus.wait,
+        };
         eprintln!("bench loop: {t}: raw round trip ({} samples)", a.samples);
         let raw = raw_rtt(t, wait, a.samples, port, &dir, stop)?;
         eprintln!("bench loop: {t}: lockstep, {} steps", a.steps);
