@@ -49,8 +49,7 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     let mut manifest = Manifest::load(&repo_file(sbw_launch::DEFAULT_MANIFEST))?;
     // One wait strategy for the loop and the raw round trip it is compared with.
     if let Some(w) = a.wait {
-        manifest.bus.wait = w;
-        manifest.bus.zenoh.wait = None;
+        manifest = with_wait(&manifest, w);
     }
     let mut report = LoopReport {
         transports: Vec::new(),
@@ -60,25 +59,15 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     for (i, t) in transports(a.transport).into_iter().enumerate() {
         let port = a.zenoh_port + 20 * i as u16;
         // The manifest's wait strategy on this transport (`[bus.zenoh] wait` over Zenoh).
-        let wait = match (t, manifest.bus.zenoh.wait) {
-            (TransportKind::Zenoh, Some(w)) => w,
-            _ => manifest.bus.wait,
-        };
+        let wait = sbw_bus::BusConfig {
+            transport: t,
+            ..manifest.bus.clone()
+        }
+        .effective_wait();
         eprintln!("bench loop: {t}: raw round trip ({} samples)", a.samples);
         let raw = raw_rtt(t, wait, a.samples, port, &dir, stop)?;
         eprintln!("bench loop: {t}: lockstep, {} steps", a.steps);
-        let o = LaunchOptions {
-            transport: Some(t),
-            rig: Some(unique("bl")),
-            scenario: Some(lock_scn.clone()),
-            mode: Some(PlantMode::Lockstep),
-            zenoh_port: Some(port + 5),
-            no_recorder: true,
-            ..LaunchOptions::default()
-        };
-        let out = sbw_launch::run_graph(&manifest, &o, stop)?;
-        let _ = std::fs::remove_dir_all(&out.run_dir);
-        let p = &out.plant;
+        let p = &lockstep(&manifest, t, &lock_scn, port + 5, stop)?;
         let target = if raw.p50_us > 0.0 {
             0.8e6 / raw.p50_us
         } else {
@@ -123,6 +112,36 @@ pub fn run_loop(a: &LoopOptions, stop: &StopFlag) -> Result<LoopReport> {
     Ok(report)
 }
 
+/// `manifest` with `wait` for every subscriber on every transport.
+fn with_wait(manifest: &Manifest, wait: WaitStrategy) -> Manifest {
+    let mut m = manifest.clone();
+    m.bus.wait = wait;
+    m.bus.zenoh.wait = None;
+    m
+}
+
+/// The lockstep loop (plant + controller, no recorder) of `manifest` on transport `t`.
+fn lockstep(
+    manifest: &Manifest,
+    t: TransportKind,
+    scenario: &Path,
+    zenoh_port: u16,
+    stop: &StopFlag,
+) -> Result<sbw_nodes::result::PlantResult> {
+    let o = LaunchOptions {
+        transport: Some(t),
+        rig: Some(unique("bl")),
+        scenario: Some(scenario.to_owned()),
+        mode: Some(PlantMode::Lockstep),
+        zenoh_port: Some(zenoh_port),
+        no_recorder: true,
+        ..LaunchOptions::default()
+    };
+    let out = sbw_launch::run_graph(manifest, &o, stop)?;
+    let _ = std::fs::remove_dir_all(&out.run_dir);
+    Ok(out.plant)
+}
+
 /// The lockstep loop and the raw round trip of transport `t` under each wait strategy.
 fn waits(
     manifest: &Manifest,
@@ -146,24 +165,11 @@ fn waits(
             wait.label()
         );
         let raw = raw_rtt(t, wait, a.samples, port, dir, stop)?;
-        let mut m = manifest.clone();
-        m.bus.wait = wait;
-        m.bus.zenoh.wait = None;
-        let o = LaunchOptions {
-            transport: Some(t),
-            rig: Some(unique("bw")),
-            scenario: Some(scenario.to_owned()),
-            mode: Some(PlantMode::Lockstep),
-            zenoh_port: Some(port + 3),
-            no_recorder: true,
-            ..LaunchOptions::default()
-        };
-        let out = sbw_launch::run_graph(&m, &o, stop)?;
-        let _ = std::fs::remove_dir_all(&out.run_dir);
+        let p = lockstep(&with_wait(manifest, wait), t, scenario, port + 3, stop)?;
         figures.push(WaitFigures {
             wait: wait.label(),
-            steps_per_s: out.plant.steps_per_s(),
-            rtt_p50_us: out.plant.rtt.p50_us,
+            steps_per_s: p.steps_per_s(),
+            rtt_p50_us: p.rtt.p50_us,
             raw_rtt_p50_us: raw.p50_us,
             raw_steps_per_s: if raw.p50_us > 0.0 {
                 1e6 / raw.p50_us

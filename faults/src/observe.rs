@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use sbw_schemas::{ActuatorCommand, CommandMode, ControllerTelemetry, NodeState, NodeStatus};
 use serde::{Deserialize, Serialize};
 
-use sbw_nodes::recorder::{Decoder, Envelope, METADATA_NAME, RecordHeader};
+use sbw_nodes::recorder::{Decoder, Envelope, RecordHeader, read_metadata};
 
 /// Sequence continuity of one topic in the recording, over every source that published on it.
 #[derive(Clone, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -125,15 +125,9 @@ pub struct Recording {
 /// The recorder's `telemetry_every` from the file's `sbw` metadata record (1 if the file has
 /// none, e.g. it was cut short).
 fn telemetry_every(bytes: &[u8]) -> u32 {
-    let Ok(Some(summary)) = mcap::Summary::read(bytes) else {
-        return 1;
-    };
-    summary
-        .metadata_indexes
-        .iter()
-        .filter_map(|idx| mcap::read::metadata(bytes, idx).ok())
-        .find(|m| m.name == METADATA_NAME)
-        .and_then(|m| m.metadata.get("telemetry_every")?.parse().ok())
+    read_metadata(bytes)
+        .ok()
+        .and_then(|m| m.get("telemetry_every")?.parse().ok())
         .unwrap_or(1)
 }
 

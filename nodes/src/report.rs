@@ -21,7 +21,7 @@ use sbw_schemas::{ActuatorCommand, CommandMode, ControllerTelemetry, SensorSampl
 
 use sbw_runtime::extend_sequence;
 
-use crate::recorder::{Decoder, Envelope, METADATA_NAME};
+use crate::recorder::{Decoder, Envelope, read_metadata};
 use sbw_sim::{ControllerKind, Scenario};
 use sbw_sim::{RunResult, Scorer, Truth};
 
@@ -53,27 +53,7 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
 
 /// The scenario and controller of the recording's `sbw` metadata record.
 fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind)> {
-    let summary = mcap::Summary::read(bytes)
-        .with_context(|| format!("{}: not an MCAP file", path.display()))?
-        .with_context(|| {
-            format!(
-                "{}: no summary section (was the recording finished?)",
-                path.display()
-            )
-        })?;
-    let mut meta = None;
-    for idx in &summary.metadata_indexes {
-        let m = mcap::read::metadata(bytes, idx)?;
-        if m.name == METADATA_NAME {
-            meta = Some(m.metadata);
-        }
-    }
-    let Some(meta) = meta else {
-        bail!(
-            "{}: no `{METADATA_NAME}` metadata record: not written by `sbw node recorder`",
-            path.display()
-        );
-    };
+    let meta = read_metadata(bytes).with_context(|| format!("{}", path.display()))?;
     let text = meta
         .get("scenario_toml")
         .context("metadata has no scenario_toml")?;

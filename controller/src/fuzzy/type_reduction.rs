@@ -36,8 +36,8 @@ mod switch_point;
 use eiasc::{eiasc_left, eiasc_right};
 use enhanced_karnik_mendel::{ekm_left, ekm_right};
 use exhaustive::{search_left, search_right};
-use karnik_mendel::{SwitchSums, km_left, km_right};
-use switch_point::split_sums;
+use karnik_mendel::{km_left, km_right};
+use switch_point::{SwitchSums, split_sums};
 
 /// Algorithm for the end points of the interval weighted average.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -337,8 +337,8 @@ impl TypeReductionWorkspace {
 }
 
 /// Whether `y` (an end point computed with fresh sums at switch point `k`) lies strictly between
-/// the consequents around `k` with a margin far above its rounding error (≈ M·ε·max|b|): then
-/// every rule is on its optimal side and `k` is exact (the certificate of [`polish`]).
+/// the consequents around `k`, b_{k−1} < y < b_k, with a margin far above its rounding error
+/// (≈ M·ε·max|b|): then every rule is on its optimal side and `k` is exact, no walk needed.
 #[inline]
 fn certified(b: &[f64], k: usize, y: f64) -> bool {
     let m = b.len();
@@ -373,13 +373,9 @@ fn polish(
         return k;
     };
     let m = b.len();
-    // Certificate: if b_{k−1} < y(k) < b_k with a margin far above the rounding error of y
-    // (≈ M·ε·max|b|), every rule is on its optimal side and k is exact; no walk needed. The
-    // same inequality certifies y_r's switch point. Ties and near-ties fall through to the walk.
-    let margin = 1e-12 * b[0].abs().max(b[m - 1].abs());
-    let below = k == 0 || b[k - 1] < y0 - margin;
-    let above = k == m || b[k] > y0 + margin;
-    if below && above && k > 0 && k < m {
+    // The same inequality certifies y_l's and y_r's switch point; ties and near-ties fall
+    // through to the walk.
+    if certified(b, k, y0) {
         return k;
     }
     let mut best = (k, y0);

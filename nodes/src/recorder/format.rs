@@ -220,6 +220,35 @@ impl RecordingSummary {
 /// Key of the metadata record.
 pub const METADATA_NAME: &str = "sbw";
 
+/// Why a recording's `sbw` metadata record could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum MetadataError {
+    /// The bytes are not an MCAP file, or its summary is damaged.
+    #[error("not an MCAP file: {0}")]
+    NotMcap(#[from] mcap::McapError),
+    /// The file has no summary section.
+    #[error("no summary section (was the recording finished?)")]
+    NoSummary,
+    /// The summary indexes no `sbw` record.
+    #[error("no `{METADATA_NAME}` metadata record: not written by `sbw node recorder`")]
+    NoRecord,
+}
+
+/// The `sbw` metadata record of a recording: rig, controller, transport, scenario_name,
+/// scenario_toml, batch, telemetry_every.
+pub fn read_metadata(
+    bytes: &[u8],
+) -> Result<std::collections::BTreeMap<String, String>, MetadataError> {
+    let summary = mcap::Summary::read(bytes)?.ok_or(MetadataError::NoSummary)?;
+    for idx in &summary.metadata_indexes {
+        let m = mcap::read::metadata(bytes, idx)?;
+        if m.name == METADATA_NAME {
+            return Ok(m.metadata);
+        }
+    }
+    Err(MetadataError::NoRecord)
+}
+
 #[cfg(test)]
 mod tests {
     use std::io::Cursor;

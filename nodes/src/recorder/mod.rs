@@ -53,7 +53,8 @@ mod rows;
 pub use decode::{DecodeError, Decoder, decode_message, message_descriptor};
 pub use export::write_csv;
 pub use format::{
-    Envelope, METADATA_NAME, RecordHeader, Recordable, RecordingSummary, TopicSummary, csv_path,
+    Envelope, METADATA_NAME, MetadataError, RecordHeader, Recordable, RecordingSummary,
+    TopicSummary, csv_path, read_metadata,
 };
 
 use self::channels::{Channel, Channels, Layout};

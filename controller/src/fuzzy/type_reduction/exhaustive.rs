@@ -4,7 +4,7 @@
 //! where an iteration waits for its previous division; for the few rules of a steering
 //! controller this is the fastest exact reducer.
 
-use super::karnik_mendel::SwitchSums;
+use super::switch_point::SwitchSums;
 
 /// The switch point of y_l: the smallest y over k = `min_l`..=M (ties: the larger k, as KM's
 /// "b_i ≤ y takes f̄").
