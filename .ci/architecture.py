@@ -30,6 +30,7 @@ LAYERS = [
     ("foundations", ["sbw-schemas", "sbw-stats"]),
     ("configuration", ["sbw-config"]),
     ("pure cores", ["sbw-plant", "sbw-controller"]),
+    ("identification", ["sbw-identify"]),
     ("transport, hardware, in-process loop", ["sbw-bus", "sbw-bridge", "sbw-sim"]),
     ("node runtime, studies", ["sbw-runtime", "sbw-studies"]),
     ("nodes", ["sbw-nodes"]),
@@ -46,7 +47,7 @@ DOMAIN = ["sbw-plant", "sbw-controller", "sbw-sim", "sbw-studies", "sbw-bridge",
 # (crates, crates they must not depend on through normal dependencies, transitively, why)
 FORBIDDEN = [
     (
-        ["sbw-schemas", "sbw-plant", "sbw-controller", "sbw-stats", "sbw-config"],
+        ["sbw-schemas", "sbw-plant", "sbw-controller", "sbw-stats", "sbw-config", "sbw-identify"],
         TRANSPORT,
         "pure cores and leaves do no I/O",
     ),

@@ -1,0 +1,117 @@
+//! The identification data: the measured angle y_k and the command u_k of every control period.
+
+use crate::error::IdentifyError;
+
+/// Fewest samples a record must hold.
+pub const MIN_SAMPLES: usize = 200;
+
+/// A recorded run at a fixed control period: sample k was measured at t_k = k·Ts, and the command
+/// u_k that answered it was held over [t_k, t_{k+1}) (zero-order hold, as the rig applies it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Record {
+    ts: f64,
+    angle: Vec<f64>,
+    torque: Vec<f64>,
+}
+
+impl Record {
+    /// A record of `angle[k]` = y_k (rad; NaN where the sample was lost) and `torque[k]` = u_k
+    /// (N·m, motor side; NaN where the command was lost: the previous one is held, as the rig
+    /// holds it).
+    pub fn new(ts: f64, angle: Vec<f64>, mut torque: Vec<f64>) -> Result<Self, IdentifyError> {
+        if !(ts.is_finite() && ts > 0.0) {
+            return Err(IdentifyError::Record(format!(
+                "control period ts = {ts}: must be a positive number"
+            )));
+        }
+        if angle.len() != torque.len() {
+            return Err(IdentifyError::Record(format!(
+                "{} angles but {} torques: one command per sample",
+                angle.len(),
+                torque.len()
+            )));
+        }
+        let valid = angle.iter().filter(|y| y.is_finite()).count();
+        if valid < MIN_SAMPLES {
+            return Err(IdentifyError::Record(format!(
+                "{valid} usable angle samples: at least {MIN_SAMPLES} needed"
+            )));
+        }
+        let mut held = 0.0;
+        for u in &mut torque {
+            if u.is_finite() {
+                held = *u;
+            } else {
+                *u = held;
+            }
+        }
+        Ok(Self { ts, angle, torque })
+    }
+
+    /// The control period Ts (s).
+    pub fn ts(&self) -> f64 {
+        self.ts
+    }
+
+    /// y_k (rad), NaN where lost.
+    pub fn angle(&self) -> &[f64] {
+        &self.angle
+    }
+
+    /// u_k (N·m), lost commands replaced by the one held.
+    pub fn torque(&self) -> &[f64] {
+        &self.torque
+    }
+
+    /// Number of control periods.
+    pub fn len(&self) -> usize {
+        self.angle.len()
+    }
+
+    /// True when the record holds no sample (never, once built).
+    pub fn is_empty(&self) -> bool {
+        self.angle.is_empty()
+    }
+
+    /// Samples whose angle was recorded.
+    pub fn valid(&self) -> usize {
+        self.angle.iter().filter(|y| y.is_finite()).count()
+    }
+
+    /// The angle at rest before the run: the mean of the first `n` recorded angles (one reading
+    /// alone carries its noise into every sample a simulation holds still).
+    pub fn initial_angle(&self, n: usize) -> f64 {
+        let first: Vec<f64> = self
+            .angle
+            .iter()
+            .copied()
+            .filter(|y| y.is_finite())
+            .take(n.max(1))
+            .collect();
+        first.iter().sum::<f64>() / first.len().max(1) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn refuses_short_mismatched_or_timeless_records() {
+        let y = vec![0.0; 300];
+        assert!(Record::new(0.0, y.clone(), y.clone()).is_err());
+        assert!(Record::new(1e-3, y.clone(), vec![0.0; 299]).is_err());
+        let e = Record::new(1e-3, vec![0.0; 10], vec![0.0; 10]).unwrap_err();
+        assert!(e.to_string().contains("10 usable"), "{e}");
+    }
+
+    #[test]
+    fn lost_commands_hold_the_previous_one() {
+        let mut u = vec![1.0; 300];
+        u[5] = f64::NAN;
+        u[0] = f64::NAN;
+        let r = Record::new(1e-3, vec![0.0; 300], u).unwrap();
+        assert_eq!(r.torque()[0], 0.0);
+        assert_eq!(r.torque()[5], 1.0);
+    }
+}
