@@ -1,7 +1,7 @@
 //! Reference trajectories: δ_d(t) with δ̇_d(t) and δ̈_d(t), analytic wherever possible.
 //!
 //! One serde-tagged enum, [`ReferenceConfig`], describes a reference in TOML
-//! (`kind = "sine" | "steps" | "ramp" | "chirp" | "csv" | "preset"`); a
+//! (`kind = "sine" | "steps" | "ramp" | "chirp" | "path" | "csv" | "preset"`); a
 //! [`ReferenceGenerator`] built from it answers [`ReferenceGenerator::sample`] at any time
 //! without allocating (every table is built at construction).
 //!
@@ -24,6 +24,7 @@ use crate::Reference;
 
 mod chirp;
 mod error;
+mod path;
 mod ramp;
 mod sine;
 mod steps;
@@ -31,6 +32,7 @@ mod table;
 
 pub use chirp::{Chirp, ChirpConfig};
 pub use error::ReferenceError;
+pub use path::{MAX_PATH_POINTS, Path, PathConfig};
 pub use ramp::{Ramp, RampConfig};
 pub use sine::{Sine, SineConfig};
 pub use steps::{StepSchedule, StepsConfig, Transition};
@@ -60,6 +62,8 @@ pub enum ReferenceConfig {
     Ramp(RampConfig),
     /// A linear frequency sweep.
     Chirp(ChirpConfig),
+    /// Straight lines through points: constant-velocity moves.
+    Path(PathConfig),
     /// Samples from a CSV file.
     Csv(CsvConfig),
     /// A named reference of the paper.
@@ -106,6 +110,8 @@ pub enum ReferenceGenerator {
     Ramp(Ramp),
     /// Chirp.
     Chirp(Chirp),
+    /// Path.
+    Path(Path),
     /// Tabulated (CSV).
     Table(TableReference),
 }
@@ -125,6 +131,7 @@ impl ReferenceGenerator {
             ReferenceConfig::Steps(c) => Self::Steps(StepSchedule::new(c)?),
             ReferenceConfig::Ramp(c) => Self::Ramp(Ramp::new(*c)?),
             ReferenceConfig::Chirp(c) => Self::Chirp(Chirp::new(*c)?),
+            ReferenceConfig::Path(c) => Self::Path(Path::new(c)?),
             ReferenceConfig::Csv(c) => {
                 let text =
                     std::fs::read_to_string(&c.path).map_err(|source| ReferenceError::Io {
@@ -145,6 +152,7 @@ impl ReferenceGenerator {
             Self::Steps(r) => r.sample(t),
             Self::Ramp(r) => r.sample(t),
             Self::Chirp(r) => r.sample(t),
+            Self::Path(r) => r.sample(t),
             Self::Table(r) => r.sample(t),
         }
     }

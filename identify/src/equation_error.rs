@@ -86,6 +86,23 @@ fn vs_grid() -> impl Iterator<Item = f64> {
     (0..40).map(|i| 10f64.powf(-3.0 + 3.0 * f64::from(i) / 39.0))
 }
 
+/// The measured friction curve: at every moving sample, (δ̇, k ū − J_e δ̈ − η tanh δ) with the
+/// smoothed signals and `rig`'s J_e and η: the friction plus viscous torque the record shows,
+/// to set against [`Rig::static_friction`].
+pub fn friction_points(
+    record: &Record,
+    rig: &Rig,
+    k_ratio: f64,
+    half_width: usize,
+    v_min: f64,
+) -> Vec<(f64, f64)> {
+    let sg = SavitzkyGolay::new(half_width);
+    rows(record, k_ratio, &sg, v_min)
+        .into_iter()
+        .map(|(v, r)| (v, r.target - rig.j_e * r.x[0] - rig.eta * r.x[2]))
+        .collect()
+}
+
 /// The `q`-quantile of |δ̇| over the rows.
 fn rate_quantile(rows: &[(f64, Row)], q: f64) -> f64 {
     let mut v: Vec<f64> = rows.iter().map(|(v, _)| v.abs()).collect();

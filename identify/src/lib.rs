@@ -97,6 +97,11 @@ pub struct Identification {
     pub converged: bool,
     /// Levenberg-Marquardt's termination reason.
     pub termination: String,
+    /// The regression's smoothing half-width (samples) and rest threshold (rad/s), for
+    /// [`equation_error::friction_points`].
+    pub half_width: usize,
+    /// Rate below which a sample counted as at rest (rad/s).
+    pub v_min: f64,
 }
 
 impl Identification {
@@ -164,7 +169,7 @@ pub fn identify(
         segment: ((options.segment_s / ts).round() as usize).max(10),
         half_width,
     };
-    let fit = output_error::fit(record, base, structure, &start, oe, progress);
+    let fit = output_error::fit(record, base, structure, &start, oe, 1.1 * noise, progress);
     let q = sensor::quantization(record.angle());
     let noise_std = (fit.residual_rms.powi(2) - q * q / 12.0).max(0.0).sqrt();
     let initial = regression.rig.to_vec(structure);
@@ -196,5 +201,7 @@ pub fn identify(
         simulations: fit.simulations,
         converged: fit.converged,
         termination: fit.termination,
+        half_width,
+        v_min,
     })
 }

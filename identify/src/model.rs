@@ -143,6 +143,17 @@ impl Rig {
         }
     }
 
+    /// The steady-state friction plus viscous torque at rate `v`:
+    /// sgn(v) (F_c + (F_s − F_c) e^{−(v/v_s)²}) + B v (LuGre's and Stribeck's static curve).
+    pub fn static_friction(&self, v: f64) -> f64 {
+        let stribeck = if self.vs.is_finite() && self.vs > 0.0 {
+            (self.fs - self.fc) * (-(v / self.vs).powi(2)).exp()
+        } else {
+            0.0
+        };
+        v.signum() * (self.fc + stribeck) + self.viscous * v
+    }
+
     /// The same motion with J_e anchored at `j_e` instead of the torque gain: returns the rig
     /// scaled by c = j_e / Ĵ_e (every torque coefficient) and the torque gain c.
     pub fn with_inertia(&self, j_e: f64) -> (Self, f64) {

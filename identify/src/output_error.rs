@@ -23,6 +23,11 @@ use crate::smooth::SavitzkyGolay;
 /// Residual of a sample the model cannot simulate (rad): large, so the step is refused.
 const FAILED_RESIDUAL: f64 = 10.0;
 
+/// Relative tolerance on the cost and on the parameters at which Levenberg-Marquardt stops:
+/// parameters settle to about 1e-5 relative, far inside their standard errors, and the last
+/// iterations that only polish digits are not run.
+const TOLERANCE: f64 = 1e-10;
+
 /// Relative step of the forward-difference Jacobian.
 const JACOBIAN_STEP: f64 = 1e-6;
 
@@ -359,6 +364,8 @@ fn minimise(mut ctx: Context, start: &Rig, patience: usize, progress: &dyn Fn(us
     };
     problem.set_params(&DVector::from_element(n, 1.0));
     let (mut problem, report) = LevenbergMarquardt::new()
+        .with_ftol(TOLERANCE)
+        .with_xtol(TOLERANCE)
         .with_patience(patience.max(1))
         .minimize(problem);
     // The LM may end on a trial point: settle on its reported parameters.
@@ -382,45 +389,67 @@ fn minimise(mut ctx: Context, start: &Rig, patience: usize, progress: &dyn Fn(us
     }
 }
 
+/// The samples of the residual: every `stride`-th recorded one, without the first `burn`
+/// samples of every segment but the first (its start from a smoothed, noisy state is a
+/// transient the model need not explain; fitting it would favour damping that hides it).
+fn fitted_samples(record: &Record, segments: &[Segment], stride: usize, burn: usize) -> Vec<usize> {
+    let mut out = Vec::new();
+    for (i, s) in segments.iter().enumerate() {
+        let from = if i == 0 { s.start } else { (s.start + burn).min(s.end) };
+        out.extend(
+            (from..s.end)
+                .filter(|k| k % stride == 0 && record.angle()[*k].is_finite()),
+        );
+    }
+    out
+}
+
 /// Minimises the output error from `start`; `progress(simulations, rms)` after each residual.
 ///
-/// Three stages: the grids of [`grid_start`], Levenberg-Marquardt over the shooting segments
-/// (robust from a rough start), then Levenberg-Marquardt over one free run of the whole record
-/// from there (no segment starts from noisy states: unbiased, but with local minima far from
-/// the optimum). The free run's result is kept when its free-run error is not worse.
+/// First the grids of [`grid_start`] and Levenberg-Marquardt on one free run of the whole record
+/// (the model from the record's initial rest under all its commands: no state is guessed, so
+/// its optimum is unbiased). When that ends above `accept` (rad RMS; the noise floor) — a long
+/// free run drifts, and a stick position off by a little stays off, so far from the optimum
+/// its error has local minima — the same from shooting segments (each from the smoothed state
+/// at its start, robust from a rough start), refined by a free run from there. The fit with
+/// the least free-run error is kept.
 pub fn fit(
     record: &Record,
     base: &PlantConfig,
     structure: Structure,
     start: &Rig,
     options: Options,
+    accept: f64,
     progress: &dyn Fn(usize, f64),
 ) -> Fit {
     let stride = options.stride.max(1);
-    let fitted: Vec<usize> = (0..record.len())
-        .step_by(stride)
-        .filter(|&k| record.angle()[k].is_finite())
-        .collect();
-    let context = |segment: usize| Context {
-        record,
-        base,
-        structure,
-        scale: Vec::new(),
-        fitted: fitted.clone(),
-        segments: segments(record, &Options { segment, ..options }),
+    let context = |segment: usize, burn: usize| {
+        let segments = segments(record, &Options { segment, ..options });
+        Context {
+            record,
+            base,
+            structure,
+            scale: Vec::new(),
+            fitted: fitted_samples(record, &segments, stride, burn),
+            segments,
+        }
     };
-    let shooting = context(options.segment);
-    let (start, grid_runs) = grid_start(start, &shooting);
-    let mut fit = minimise(shooting, &start, options.patience, progress);
-    let mut runs = grid_runs + fit.simulations;
-    if options.segment < record.len() {
-        let free = context(usize::MAX);
-        let before = rms_of(&fit.rig, &free);
-        let refined = minimise(free, &fit.rig, options.patience, &|n, rms| {
-            progress(runs + n, rms)
+    let (free_start, mut runs) = grid_start(start, &context(usize::MAX, 0));
+    let mut fit = minimise(context(usize::MAX, 0), &free_start, options.patience, progress);
+    runs += fit.simulations;
+    if fit.residual_rms > accept && options.segment < record.len() {
+        let shooting = context(options.segment, options.segment / 5);
+        let (start, grid) = grid_start(start, &shooting);
+        runs += grid;
+        let at = runs;
+        let shot = minimise(shooting, &start, options.patience, &|n, r| progress(at + n, r));
+        runs += shot.simulations;
+        let at = runs;
+        let refined = minimise(context(usize::MAX, 0), &shot.rig, options.patience, &|n, r| {
+            progress(at + n, r)
         });
-        runs += 1 + refined.simulations;
-        if refined.residual_rms <= before {
+        runs += refined.simulations;
+        if refined.residual_rms < fit.residual_rms {
             fit = refined;
         }
     }

@@ -20,6 +20,7 @@ pub mod config;
 pub mod controller;
 pub mod echo;
 pub mod emulator;
+pub mod identify;
 pub mod plant;
 pub mod recorder;
 pub mod reference;

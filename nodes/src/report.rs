@@ -51,6 +51,44 @@ pub fn analyse(path: &Path) -> Result<RunResult> {
     score(&scenario, kind, &s)
 }
 
+/// The control loop of a recording: its scenario and, per sample k, the measured angle y_k and
+/// the command u_k that answered it (NaN where lost; a SafeStop or Disable counts as 0 N·m).
+#[derive(Debug, Clone)]
+pub struct RecordedLoop {
+    /// The scenario of the run.
+    pub scenario: Scenario,
+    /// Its TOML text as the recording holds it.
+    pub scenario_toml: String,
+    /// y_k (rad).
+    pub angle: Vec<f64>,
+    /// u_k (N·m, motor side).
+    pub torque: Vec<f64>,
+}
+
+/// Reads the loop of a recording.
+pub fn recorded_loop(path: &Path) -> Result<RecordedLoop> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let (scenario, _) = metadata(&bytes, path)?;
+    let meta = read_metadata(&bytes).with_context(|| format!("{}", path.display()))?;
+    let scenario_toml = meta.get("scenario_toml").cloned().unwrap_or_default();
+    let s = samples(&bytes)?;
+    if s.delta.is_empty() {
+        bail!("{}: no sensor samples recorded", path.display());
+    }
+    let n = s.delta.len();
+    let column = |v: &[Option<f64>]| -> Vec<f64> {
+        (0..n)
+            .map(|k| v.get(k).copied().flatten().unwrap_or(f64::NAN))
+            .collect()
+    };
+    Ok(RecordedLoop {
+        scenario,
+        scenario_toml,
+        angle: column(&s.delta),
+        torque: column(&s.torque),
+    })
+}
+
 /// The scenario and controller of the recording's `sbw` metadata record.
 fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind)> {
     let meta = read_metadata(bytes).with_context(|| format!("{}", path.display()))?;

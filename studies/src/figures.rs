@@ -40,3 +40,76 @@ pub fn warn_if_no_font() {
         }
     });
 }
+
+/// `points` sorted by x and averaged over `bins` groups of equal count.
+fn binned(points: &[(f64, f64)], bins: usize) -> Vec<(f64, f64)> {
+    let mut p: Vec<(f64, f64)> = points
+        .iter()
+        .copied()
+        .filter(|(x, y)| x.is_finite() && y.is_finite())
+        .collect();
+    p.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let per = p.len().div_ceil(bins.max(1)).max(1);
+    p.chunks(per)
+        .map(|c| {
+            let n = c.len() as f64;
+            (
+                c.iter().map(|q| q.0).sum::<f64>() / n,
+                c.iter().map(|q| q.1).sum::<f64>() / n,
+            )
+        })
+        .collect()
+}
+
+/// The identification figure: (a) the measured angle against the identified model's free run
+/// under the recorded commands, (b) the friction the record shows at its moving samples (binned by
+/// rate) against the identified static curve. Writes `stem.png` and `stem.svg`.
+pub fn write_identification_figure(
+    stem: &Path,
+    t: &[f64],
+    measured: &[f64],
+    simulated: &[f64],
+    points: &[(f64, f64)],
+    curve: &[(f64, f64)],
+) -> Result<Vec<PathBuf>> {
+    use crate::plot::{Panel, Series, decimate};
+    warn_if_no_font();
+    let tracking = Panel {
+        title: "(a) Measured and simulated angle".into(),
+        x_label: "t (s)".into(),
+        y_label: "δ_f (rad)".into(),
+        series: vec![
+            Series {
+                label: "measured".into(),
+                points: decimate(t, measured, 2000),
+                dashed: false,
+            },
+            Series {
+                label: "identified model".into(),
+                points: decimate(t, simulated, 2000),
+                dashed: true,
+            },
+        ],
+        markers: false,
+    };
+    let friction = Panel {
+        title: "(b) Friction: measured points and identified curve".into(),
+        x_label: "δ̇_f (rad/s)".into(),
+        y_label: "τ_fric + B δ̇ (N·m)".into(),
+        series: vec![
+            Series {
+                label: "k ū − J_e δ̈ − η tanh δ (binned means)".into(),
+                points: binned(points, 80),
+                dashed: false,
+            },
+            Series {
+                label: "identified".into(),
+                points: curve.to_vec(),
+                dashed: true,
+            },
+        ],
+        markers: true,
+    };
+    crate::plot::write_figure(stem, &[tracking, friction], 2)
+        .map_err(|e| anyhow::anyhow!("plotting {}: {e}", stem.display()))
+}

@@ -12,6 +12,7 @@ mod certs;
 mod control;
 mod emulator;
 mod faults;
+mod identify;
 mod node;
 mod report;
 mod reproduce;
@@ -55,6 +56,9 @@ pub enum Command {
     Emulator(emulator::Args),
     /// Metrics and plots from an MCAP recording.
     Report(report::Args),
+    /// Identify the rig of a recording: plant, friction, motor lag and sensor, as a scenario and
+    /// an emulator file.
+    Identify(identify::Args),
     /// Benchmarks of the closed loop over the bus and of the bus itself.
     #[command(subcommand)]
     Bench(bench::Command),
@@ -78,6 +82,7 @@ pub fn execute(cli: Cli) -> Result<ExitCode> {
         Command::Run(a) => run::run(a),
         Command::Node(a) => node::run(a),
         Command::Emulator(a) => emulator::run(a),
+        Command::Identify(a) => identify::run(a),
         Command::Report(a) => report::run(a),
         Command::Bench(c) => bench::run(c),
         Command::Faults(a) => faults::run(a),
