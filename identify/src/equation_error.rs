@@ -86,9 +86,14 @@ fn vs_grid() -> impl Iterator<Item = f64> {
     (0..40).map(|i| 10f64.powf(-3.0 + 3.0 * f64::from(i) / 39.0))
 }
 
-/// The measured friction curve: at every moving sample, (δ̇, k ū − J_e δ̈ − η tanh δ) with the
-/// smoothed signals and `rig`'s J_e and η: the friction plus viscous torque the record shows,
-/// to set against [`Rig::static_friction`].
+/// Largest |δ̈| (rad/s²) of a sample on the measured friction curve: the curve is the friction
+/// in steady motion, and the smoothed δ̈ of a sharp turn is not to be trusted.
+pub const STEADY_ACCELERATION: f64 = 1.0;
+
+/// The measured friction curve: at every moving sample in steady motion (|δ̈| at most
+/// [`STEADY_ACCELERATION`]), (δ̇, k ū − J_e δ̈ − η tanh δ) with the smoothed signals and `rig`'s
+/// J_e and η: the friction plus viscous torque the record shows, to set against
+/// [`Rig::static_friction`].
 pub fn friction_points(
     record: &Record,
     rig: &Rig,
@@ -99,6 +104,7 @@ pub fn friction_points(
     let sg = SavitzkyGolay::new(half_width);
     rows(record, k_ratio, &sg, v_min)
         .into_iter()
+        .filter(|(_, r)| r.x[0].abs() <= STEADY_ACCELERATION)
         .map(|(v, r)| (v, r.target - rig.j_e * r.x[0] - rig.eta * r.x[2]))
         .collect()
 }

@@ -148,6 +148,9 @@ fn samples(bytes: &[u8]) -> Result<Samples> {
         } else {
             Ok(())
         };
+        if let Err(e) = &ok {
+            tracing::debug!(topic, error = %e, "undecodable message");
+        }
         bad += u64::from(ok.is_err());
     }
     if bad > 0 {

@@ -167,7 +167,10 @@ pub struct ControllerTelemetry {
     pub tau_r: f64,
     /// τ_sm = τ_c + τ_r: commanded torque [N·m].
     pub tau_sm: f64,
-    /// Θ: fuzzy consequent parameters, Eq. 16.
+    /// Θ: fuzzy consequent parameters, Eq. 16 (empty for a law without them: PID, NASTSM).
+    /// A recording's column batch holds no column for an empty Θ, so a row read back without
+    /// one has the empty Θ (postcard always carries the field).
+    #[serde(default)]
     pub theta: Theta,
     /// ζ: Nussbaum argument.
     pub zeta: f64,

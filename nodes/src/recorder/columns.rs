@@ -636,6 +636,27 @@ mod tests {
         assert_eq!(back[2].message.answers, 2);
     }
 
+    /// PID and NASTSM publish no Θ: the batch has no `theta.*` column, and its rows read back
+    /// with an empty Θ.
+    #[test]
+    fn an_empty_theta_reads_back_empty() {
+        let t = |k: u32| ControllerTelemetry {
+            answers: k,
+            tau_c: f64::from(k),
+            ..ControllerTelemetry::default()
+        };
+        let mut b = BatchBuilder::default();
+        for k in 0..3 {
+            assert_eq!(b.push(&header(k), &t(k)).unwrap(), Pushed::Added);
+        }
+        let batch = b.take().unwrap();
+        assert!(batch.columns.iter().all(|c| !c.name.starts_with("theta")));
+        let back = write_and_read::<ControllerTelemetry>(vec![batch]);
+        assert_eq!(back.len(), 3);
+        assert!(back.iter().all(|e| e.message.theta.is_empty()));
+        assert_eq!(back[2].message.tau_c, 2.0);
+    }
+
     #[test]
     fn integer_columns_hold_deltas_and_wrap() {
         let v = [u64::MAX, 0, 7, 7, 7, 3];
