@@ -395,11 +395,12 @@ fn minimise(mut ctx: Context, start: &Rig, patience: usize, progress: &dyn Fn(us
 fn fitted_samples(record: &Record, segments: &[Segment], stride: usize, burn: usize) -> Vec<usize> {
     let mut out = Vec::new();
     for (i, s) in segments.iter().enumerate() {
-        let from = if i == 0 { s.start } else { (s.start + burn).min(s.end) };
-        out.extend(
-            (from..s.end)
-                .filter(|k| k % stride == 0 && record.angle()[*k].is_finite()),
-        );
+        let from = if i == 0 {
+            s.start
+        } else {
+            (s.start + burn).min(s.end)
+        };
+        out.extend((from..s.end).filter(|k| k % stride == 0 && record.angle()[*k].is_finite()));
     }
     out
 }
@@ -435,19 +436,30 @@ pub fn fit(
         }
     };
     let (free_start, mut runs) = grid_start(start, &context(usize::MAX, 0));
-    let mut fit = minimise(context(usize::MAX, 0), &free_start, options.patience, progress);
+    let at = runs;
+    let mut fit = minimise(
+        context(usize::MAX, 0),
+        &free_start,
+        options.patience,
+        &|n, r| progress(at + n, r),
+    );
     runs += fit.simulations;
     if fit.residual_rms > accept && options.segment < record.len() {
         let shooting = context(options.segment, options.segment / 5);
         let (start, grid) = grid_start(start, &shooting);
         runs += grid;
         let at = runs;
-        let shot = minimise(shooting, &start, options.patience, &|n, r| progress(at + n, r));
-        runs += shot.simulations;
-        let at = runs;
-        let refined = minimise(context(usize::MAX, 0), &shot.rig, options.patience, &|n, r| {
+        let shot = minimise(shooting, &start, options.patience, &|n, r| {
             progress(at + n, r)
         });
+        runs += shot.simulations;
+        let at = runs;
+        let refined = minimise(
+            context(usize::MAX, 0),
+            &shot.rig,
+            options.patience,
+            &|n, r| progress(at + n, r),
+        );
         runs += refined.simulations;
         if refined.residual_rms < fit.residual_rms {
             fit = refined;

@@ -79,7 +79,12 @@ fn window(n: usize, ts: f64, from_s: Option<f64>, to_s: Option<f64>) -> Result<(
 }
 
 /// The identified scenario's TOML: the recording's scenario with `[plant]` replaced.
-fn scenario_text(base_toml: &str, base: &Scenario, plant: &PlantConfig, source: &str) -> Result<String> {
+fn scenario_text(
+    base_toml: &str,
+    base: &Scenario,
+    plant: &PlantConfig,
+    source: &str,
+) -> Result<String> {
     let mut table: toml::Table =
         toml::from_str(base_toml).context("the recording's scenario_toml is not TOML")?;
     table.insert(
@@ -89,7 +94,11 @@ fn scenario_text(base_toml: &str, base: &Scenario, plant: &PlantConfig, source: 
     table.insert("name".into(), format!("{}-identified", base.name).into());
     table.insert(
         "description".into(),
-        format!("{}: plant identified by sbw identify from {source}", base.description).into(),
+        format!(
+            "{}: plant identified by sbw identify from {source}",
+            base.description
+        )
+        .into(),
     );
     let body = toml::to_string(&table).context("writing the identified scenario")?;
     let text = format!(
@@ -111,8 +120,12 @@ pub fn identify(path: &Path, req: &Request, progress: &dyn Fn(usize, f64)) -> Re
     let base = recorded.scenario;
     let ts = base.ts;
     let (a, b) = window(recorded.angle.len(), ts, req.from_s, req.to_s)?;
-    let record = Record::new(ts, recorded.angle[a..b].to_vec(), recorded.torque[a..b].to_vec())
-        .with_context(|| format!("{}", path.display()))?;
+    let record = Record::new(
+        ts,
+        recorded.angle[a..b].to_vec(),
+        recorded.torque[a..b].to_vec(),
+    )
+    .with_context(|| format!("{}", path.display()))?;
     let options = Options {
         structure: Structure {
             friction: req.friction,
@@ -267,12 +280,20 @@ pub fn table(id: &Identified) -> String {
         s,
         "{} model{}, {} samples ({} moving), Ts = {} s",
         r.structure.friction.name(),
-        if r.structure.lag { " with motor lag" } else { "" },
+        if r.structure.lag {
+            " with motor lag"
+        } else {
+            ""
+        },
         r.samples,
         r.moving,
         id.record.ts()
     );
-    let _ = writeln!(s, "{:<8} {:>14} {:>12} {:>14}  unit", "param", "value", "std error", "regression");
+    let _ = writeln!(
+        s,
+        "{:<8} {:>14} {:>12} {:>14}  unit",
+        "param", "value", "std error", "regression"
+    );
     for p in &r.parameters {
         let _ = writeln!(
             s,
@@ -298,7 +319,11 @@ pub fn table(id: &Identified) -> String {
         r.sensor.quantization,
         r.residual_rms,
         r.simulations,
-        if r.converged { "converged" } else { "not converged" }
+        if r.converged {
+            "converged"
+        } else {
+            "not converged"
+        }
     );
     s
 }

@@ -106,7 +106,12 @@ mod tests {
 
     #[test]
     fn refuses_too_few_points_and_times_that_do_not_increase() {
-        assert!(path(&[(0.0, 0.0)]).unwrap_err().to_string().contains("2 to"));
+        assert!(
+            path(&[(0.0, 0.0)])
+                .unwrap_err()
+                .to_string()
+                .contains("2 to")
+        );
         let e = path(&[(0.0, 0.0), (1.0, 0.1), (1.0, 0.2)]).unwrap_err();
         assert!(e.to_string().contains("points[2][0]"), "{e}");
         let e = path(&[(0.0, 0.0), (1.0, f64::NAN)]).unwrap_err();

@@ -11,7 +11,7 @@ use anyhow::{Context, Result};
 use sbw_identify::FrictionKind;
 use sbw_identify::equation_error::friction_points;
 use sbw_identify::output_error::simulate;
-use sbw_nodes::identify::{IdentifyJson, Identified, Request, identify, table, write_models};
+use sbw_nodes::identify::{Identified, IdentifyJson, Request, identify, table, write_models};
 use sbw_studies::figures::write_identification_figure;
 
 /// The friction model to fit.
@@ -87,8 +87,14 @@ pub struct Args {
 fn figure(id: &Identified, dir: &std::path::Path) -> Result<Vec<PathBuf>> {
     let r = &id.identification;
     let rec = &id.record;
-    let simulated = simulate(&r.rig, r.structure, &id.base.plant, rec, 2 * r.half_width + 1)
-        .context("simulating the identified plant")?;
+    let simulated = simulate(
+        &r.rig,
+        r.structure,
+        &id.base.plant,
+        rec,
+        2 * r.half_width + 1,
+    )
+    .context("simulating the identified plant")?;
     let ts = rec.ts();
     let t: Vec<f64> = (0..rec.len())
         .map(|k| (id.first_k + k) as f64 * ts)
@@ -102,7 +108,14 @@ fn figure(id: &Identified, dir: &std::path::Path) -> Result<Vec<PathBuf>> {
             (v, r.rig.static_friction(v))
         })
         .collect();
-    write_identification_figure(&dir.join("identify"), &t, rec.angle(), &simulated, &points, &curve)
+    write_identification_figure(
+        &dir.join("identify"),
+        &t,
+        rec.angle(),
+        &simulated,
+        &points,
+        &curve,
+    )
 }
 
 /// Runs `sbw identify`.
