@@ -40,6 +40,9 @@ pub struct Options {
     pub half_width: Option<usize>,
     /// Levenberg-Marquardt patience (about this many Jacobians at most). Default 40.
     pub patience: usize,
+    /// Periods between a sample and the command acting on the rig ([`Record::delayed`]).
+    /// Default 0: the command answering sample k acts over [t_k, t_{k+1}), as in lockstep.
+    pub delay: usize,
     /// Length of the output-error fit's shooting segments (s). Default 1.
     pub segment_s: f64,
     /// Most samples in the output-error residual (the record is strided down to it).
@@ -53,6 +56,7 @@ impl Default for Options {
             structure: Structure::default(),
             half_width: None,
             patience: 40,
+            delay: 0,
             segment_s: 1.0,
             max_residuals: 100_000,
         }
@@ -91,6 +95,8 @@ pub struct Identification {
     pub samples: usize,
     /// Moving samples in the regression.
     pub moving: usize,
+    /// Periods between a sample and the command acting on the rig ([`Record::delayed`]).
+    pub delay: usize,
     /// Simulations the output-error fit ran.
     pub simulations: usize,
     /// Whether the output-error fit converged, and why it stopped.
@@ -160,8 +166,6 @@ pub fn identify(
     let noise = sensor::quick_noise(record.angle());
     let rate_noise = smooth::SavitzkyGolay::new(half_width).rate_noise(noise, ts);
     let v_min = (4.0 * rate_noise).max(1e-3);
-    let regression = equation_error::estimate(record, structure, base.params.k, half_width, v_min)?;
-    let start = starting_point(&regression.rig, structure, base, ts);
     let stride = record.len().div_ceil(options.max_residuals.max(1));
     let oe = output_error::Options {
         patience: options.patience,
@@ -169,7 +173,12 @@ pub fn identify(
         segment: ((options.segment_s / ts).round() as usize).max(10),
         half_width,
     };
-    let fit = output_error::fit(record, base, structure, &start, oe, 1.1 * noise, progress);
+    let delay = options.delay;
+    let delayed = record.delayed(delay);
+    let regression =
+        equation_error::estimate(&delayed, structure, base.params.k, half_width, v_min)?;
+    let start = starting_point(&regression.rig, structure, base, ts);
+    let fit = output_error::fit(&delayed, base, structure, &start, oe, 1.1 * noise, progress);
     let q = sensor::quantization(record.angle());
     let noise_std = (fit.residual_rms.powi(2) - q * q / 12.0).max(0.0).sqrt();
     let initial = regression.rig.to_vec(structure);
@@ -198,6 +207,7 @@ pub fn identify(
         equation_error_rms: regression.residual_rms,
         samples: record.len(),
         moving: regression.moving,
+        delay,
         simulations: fit.simulations,
         converged: fit.converged,
         termination: fit.termination,

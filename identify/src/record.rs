@@ -63,6 +63,22 @@ impl Record {
         &self.torque
     }
 
+    /// The same record with each command acting `d` periods after its sample: u'_k = u_{k−d}
+    /// (0 before the first). A rig on a clock applies a command when it arrives, and one that
+    /// arrives after the rig's next step acts a period late: a dead time the lockstep model has
+    /// not.
+    pub fn delayed(&self, d: usize) -> Self {
+        let n = self.torque.len();
+        let torque = (0..n)
+            .map(|k| if k >= d { self.torque[k - d] } else { 0.0 })
+            .collect();
+        Self {
+            ts: self.ts,
+            angle: self.angle.clone(),
+            torque,
+        }
+    }
+
     /// Number of control periods.
     pub fn len(&self) -> usize {
         self.angle.len()
@@ -103,6 +119,14 @@ mod tests {
         assert!(Record::new(1e-3, y.clone(), vec![0.0; 299]).is_err());
         let e = Record::new(1e-3, vec![0.0; 10], vec![0.0; 10]).unwrap_err();
         assert!(e.to_string().contains("10 usable"), "{e}");
+    }
+
+    #[test]
+    fn a_delay_shifts_the_commands() {
+        let u: Vec<f64> = (0..300).map(f64::from).collect();
+        let r = Record::new(1e-3, vec![0.0; 300], u).unwrap().delayed(2);
+        assert_eq!(&r.torque()[..4], &[0.0, 0.0, 0.0, 1.0]);
+        assert_eq!(r.len(), 300);
     }
 
     #[test]

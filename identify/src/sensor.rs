@@ -33,14 +33,14 @@ pub fn quick_noise(y: &[f64]) -> f64 {
 }
 
 /// The step q of the grid the readings lie on: the smallest gap between distinct readings, if
-/// (nearly) every reading is a multiple of it and readings repeat (a quantised signal revisits
-/// its levels). 0 otherwise.
+/// (nearly) every reading is on the grid of that step through the lowest one and some readings
+/// repeat (a quantised signal revisits its levels; continuous noise never does). 0 otherwise.
 pub fn quantization(y: &[f64]) -> f64 {
     let mut v: Vec<f64> = y.iter().copied().filter(|v| v.is_finite()).collect();
     v.sort_by(f64::total_cmp);
     let n = v.len();
     v.dedup();
-    if v.len() < 2 || v.len() * 2 > n {
+    if v.len() < 2 || v.len() == n {
         return 0.0;
     }
     let q = v
@@ -51,10 +51,11 @@ pub fn quantization(y: &[f64]) -> f64 {
     if !q.is_finite() {
         return 0.0;
     }
+    let lowest = v[0];
     let on_grid = v
         .iter()
         .filter(|x| {
-            let r = *x / q;
+            let r = (*x - lowest) / q;
             (r - r.round()).abs() < 1e-3
         })
         .count();

@@ -34,6 +34,8 @@ pub struct Request {
     pub to_s: Option<f64>,
     /// Report the parameters anchored on this known J_e (kg·m²) with the torque gain they imply.
     pub inertia: Option<f64>,
+    /// Periods between a sample and the command acting on the rig.
+    pub delay: usize,
     /// Levenberg-Marquardt patience.
     pub patience: usize,
 }
@@ -132,6 +134,7 @@ pub fn identify(path: &Path, req: &Request, progress: &dyn Fn(usize, f64)) -> Re
             lag: req.lag,
         },
         patience: req.patience,
+        delay: req.delay,
         ..Options::default()
     };
     let identification = sbw_identify::identify(&record, &base.plant, &options, progress)
@@ -212,6 +215,7 @@ pub struct IdentifyJson<'a> {
     scenario: &'a str,
     model: &'static str,
     lag: bool,
+    delay_samples: usize,
     window_s: [f64; 2],
     samples: usize,
     moving: usize,
@@ -239,6 +243,7 @@ impl<'a> IdentifyJson<'a> {
             scenario: &id.base.name,
             model: r.structure.friction.name(),
             lag: r.structure.lag,
+            delay_samples: r.delay,
             window_s: [
                 id.first_k as f64 * ts,
                 (id.first_k + id.record.len()) as f64 * ts,
@@ -278,7 +283,7 @@ pub fn table(id: &Identified) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{} model{}, {} samples ({} moving), Ts = {} s",
+        "{} model{}, {} samples ({} moving), Ts = {} s, commands acting {} period(s) after their sample",
         r.structure.friction.name(),
         if r.structure.lag {
             " with motor lag"
@@ -287,7 +292,8 @@ pub fn table(id: &Identified) -> String {
         },
         r.samples,
         r.moving,
-        id.record.ts()
+        id.record.ts(),
+        r.delay
     );
     let _ = writeln!(
         s,

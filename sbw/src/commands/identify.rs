@@ -75,6 +75,11 @@ pub struct Args {
     /// With --out: also write DIR/emulator.toml, this emulator file on the identified rig.
     #[arg(long, value_name = "FILE", requires = "out")]
     emulator: Option<PathBuf>,
+    /// Periods between a sample and the command acting on the rig: 0 when the command answering
+    /// sample k acts over [t_k, t_{k+1}) (lockstep, and a bridge whose drive updates within the
+    /// period); N when a command acts N periods late.
+    #[arg(long, value_name = "N", default_value_t = 0, value_parser = clap::value_parser!(u32).range(0..=1000))]
+    delay: u32,
     /// Levenberg-Marquardt patience: at most about this many iterations per stage.
     #[arg(long, default_value_t = 40, value_parser = clap::value_parser!(u32).range(1..=10_000))]
     patience: u32,
@@ -86,7 +91,7 @@ pub struct Args {
 /// Writes the figure of `id` under `dir`.
 fn figure(id: &Identified, dir: &std::path::Path) -> Result<Vec<PathBuf>> {
     let r = &id.identification;
-    let rec = &id.record;
+    let rec = &id.record.delayed(r.delay);
     let simulated = simulate(
         &r.rig,
         r.structure,
@@ -126,6 +131,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         from_s: a.from,
         to_s: a.to,
         inertia: a.inertia,
+        delay: a.delay as usize,
         patience: a.patience as usize,
     };
     let started = Instant::now();
