@@ -31,8 +31,9 @@ const TOLERANCE: f64 = 1e-10;
 /// Relative step of the forward-difference Jacobian.
 const JACOBIAN_STEP: f64 = 1e-6;
 
-/// The simulated angle ŷ_k of `rig` for every sample of `record`, from the mean of its first
-/// `rest` angles (the rig at rest), each command held over its period.
+/// The simulated angle ŷ_k of `rig` for every sample of `record` in one free run: from the mean
+/// of its first `rest` angles at rest (the bristle where it balances the torques), each command
+/// held over its period. This is the run the fit's final stage minimises.
 pub fn simulate(
     rig: &Rig,
     structure: Structure,
@@ -40,21 +41,13 @@ pub fn simulate(
     record: &Record,
     rest: usize,
 ) -> Result<Vec<f64>, FieldError> {
-    let mut config = rig.plant(structure.friction, base, SensorConfig::default());
-    config.initial.angle = record.initial_angle(rest);
-    config.initial.rate = 0.0;
-    config.initial.bristle = 0.0;
-    let mut plant = Plant::new(config)?;
-    let ts = record.ts();
-    Ok(record
-        .torque()
-        .iter()
-        .map(|&u| {
-            let y = plant.angle();
-            plant.step(u, ts);
-            y
-        })
-        .collect())
+    let run = Segment {
+        start: 0,
+        end: record.len(),
+        angle: record.initial_angle(rest),
+        rate: 0.0,
+    };
+    simulate_segments(rig, structure, base, record, &[run])
 }
 
 /// The options of the fit.
