@@ -110,14 +110,14 @@ fn lagged_torque(record: &Record, lag: Option<f64>) -> Vec<f64> {
     let Some(t) = lag.filter(|t| *t > 0.0) else {
         return Vec::new();
     };
-    let decay = (-record.ts() / t).exp();
     let mut tau = 0.0;
     record
         .torque()
         .iter()
-        .map(|&u| {
+        .zip(record.dt())
+        .map(|(&u, &dt)| {
             let now = tau;
-            tau = u + (tau - u) * decay;
+            tau = u + (tau - u) * (-dt / t).exp();
             now
         })
         .collect()
@@ -136,7 +136,7 @@ fn simulate_segments(
     let config = rig.plant(structure.friction, base, SensorConfig::default());
     let tau = lagged_torque(record, rig.lag);
     let u = record.torque();
-    let ts = record.ts();
+    let dt = record.dt();
     let mut out = vec![f64::NAN; record.len()];
     for s in segments {
         let mut c = config.clone();
@@ -158,7 +158,7 @@ fn simulate_segments(
         let mut plant = Plant::new(c)?;
         for k in s.start..s.end {
             out[k] = plant.angle();
-            plant.step(u[k], ts);
+            plant.step(u[k], dt[k]);
         }
     }
     Ok(out)

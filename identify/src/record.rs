@@ -12,6 +12,8 @@ pub struct Record {
     ts: f64,
     angle: Vec<f64>,
     torque: Vec<f64>,
+    /// Time from sample k to sample k + 1 (s): Ts, unless [`Record::with_times`] says otherwise.
+    dt: Vec<f64>,
 }
 
 impl Record {
@@ -45,7 +47,35 @@ impl Record {
                 *u = held;
             }
         }
-        Ok(Self { ts, angle, torque })
+        let dt = vec![ts; angle.len()];
+        Ok(Self {
+            ts,
+            angle,
+            torque,
+            dt,
+        })
+    }
+
+    /// The record with the instants `t[k]` (s) its samples were taken, for a rig on a clock
+    /// whose periods are not all Ts (a late period slips the schedule: the samples after it are
+    /// later than k·Ts). A step whose instants are missing, out of order or more than 10 Ts
+    /// apart keeps Ts.
+    pub fn with_times(mut self, t: &[f64]) -> Self {
+        let max = 10.0 * self.ts;
+        for (k, dt) in self.dt.iter_mut().enumerate() {
+            if let (Some(a), Some(b)) = (t.get(k), t.get(k + 1)) {
+                let d = b - a;
+                if d.is_finite() && d > 0.0 && d <= max {
+                    *dt = d;
+                }
+            }
+        }
+        self
+    }
+
+    /// Time from each sample to the next (s).
+    pub fn dt(&self) -> &[f64] {
+        &self.dt
     }
 
     /// The control period Ts (s).
@@ -76,6 +106,7 @@ impl Record {
             ts: self.ts,
             angle: self.angle.clone(),
             torque,
+            dt: self.dt.clone(),
         }
     }
 
@@ -119,6 +150,21 @@ mod tests {
         assert!(Record::new(1e-3, y.clone(), vec![0.0; 299]).is_err());
         let e = Record::new(1e-3, vec![0.0; 10], vec![0.0; 10]).unwrap_err();
         assert!(e.to_string().contains("10 usable"), "{e}");
+    }
+
+    #[test]
+    fn instants_give_the_steps_where_they_are_sound() {
+        let t: Vec<f64> = (0..300)
+            .map(|k| f64::from(k) * 1e-3 + if k >= 100 { 2e-3 } else { 0.0 })
+            .collect();
+        let r = Record::new(1e-3, vec![0.0; 300], vec![0.0; 300])
+            .unwrap()
+            .with_times(&t);
+        assert!((r.dt()[99] - 3e-3).abs() < 1e-12);
+        assert!((r.dt()[100] - 1e-3).abs() < 1e-12);
+        assert_eq!(r.dt()[299], 1e-3);
+        let back = r.clone().with_times(&[5.0, 4.0]);
+        assert!((back.dt()[0] - 1e-3).abs() < 1e-12);
     }
 
     #[test]

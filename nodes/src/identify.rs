@@ -45,6 +45,8 @@ pub struct Request {
 pub struct Identified {
     /// The recording's scenario.
     pub base: Scenario,
+    /// Where the sample instants come from: `scheduled` (k·Ts) or `published` (the rig's clock).
+    pub clock: &'static str,
     /// Index of the record's first sample in the recording.
     pub first_k: usize,
     /// The samples identified.
@@ -78,6 +80,24 @@ fn window(n: usize, ts: f64, from_s: Option<f64>, to_s: Option<f64>) -> Result<(
         );
     }
     Ok((a, b))
+}
+
+/// The instants the samples were taken, when the recording says: a rig on the clock (bridge,
+/// realtime plant) publishes sample k at about t0 + k·Ts, and its published instants (median
+/// spacing within ±50 % of Ts) are used, so a slipped period counts as the time it took. A
+/// lockstep plant publishes as fast as the loop runs: its samples are k·Ts apart by definition.
+fn sample_instants(published: &[f64], ts: f64) -> Option<&[f64]> {
+    let mut gaps: Vec<f64> = published
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| d.is_finite())
+        .collect();
+    if gaps.len() < 2 {
+        return None;
+    }
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps[gaps.len() / 2];
+    (median >= 0.5 * ts && median <= 1.5 * ts).then_some(published)
 }
 
 /// The identified scenario's TOML: the recording's scenario with `[plant]` replaced.
@@ -122,12 +142,21 @@ pub fn identify(path: &Path, req: &Request, progress: &dyn Fn(usize, f64)) -> Re
     let base = recorded.scenario;
     let ts = base.ts;
     let (a, b) = window(recorded.angle.len(), ts, req.from_s, req.to_s)?;
-    let record = Record::new(
+    let mut record = Record::new(
         ts,
         recorded.angle[a..b].to_vec(),
         recorded.torque[a..b].to_vec(),
     )
     .with_context(|| format!("{}", path.display()))?;
+    let instants = sample_instants(&recorded.published[a..b], ts);
+    if let Some(t) = instants {
+        record = record.with_times(t);
+    }
+    let clock = if instants.is_some() {
+        "published"
+    } else {
+        "scheduled"
+    };
     let options = Options {
         structure: Structure {
             friction: req.friction,
@@ -148,6 +177,7 @@ pub fn identify(path: &Path, req: &Request, progress: &dyn Fn(usize, f64)) -> Re
     let anchored = req.inertia.map(|j| identification.rig.with_inertia(j));
     Ok(Identified {
         base,
+        clock,
         first_k: a,
         record,
         identification,
@@ -216,6 +246,7 @@ pub struct IdentifyJson<'a> {
     model: &'static str,
     lag: bool,
     delay_samples: usize,
+    clock: &'static str,
     window_s: [f64; 2],
     samples: usize,
     moving: usize,
@@ -244,6 +275,7 @@ impl<'a> IdentifyJson<'a> {
             model: r.structure.friction.name(),
             lag: r.structure.lag,
             delay_samples: r.delay,
+            clock: id.clock,
             window_s: [
                 id.first_k as f64 * ts,
                 (id.first_k + id.record.len()) as f64 * ts,
@@ -283,7 +315,7 @@ pub fn table(id: &Identified) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{} model{}, {} samples ({} moving), Ts = {} s, commands acting {} period(s) after their sample",
+        "{} model{}, {} samples ({} moving), Ts = {} s ({} instants), commands acting {} period(s) after their sample",
         r.structure.friction.name(),
         if r.structure.lag {
             " with motor lag"
@@ -293,6 +325,7 @@ pub fn table(id: &Identified) -> String {
         r.samples,
         r.moving,
         id.record.ts(),
+        id.clock,
         r.delay
     );
     let _ = writeln!(
@@ -332,4 +365,34 @@ pub fn table(id: &Identified) -> String {
         }
     );
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rig_on_the_clock_gives_its_instants_a_lockstep_plant_does_not() {
+        let ts = 1e-3;
+        let clocked: Vec<f64> = (0..100).map(|k| 5.0 + f64::from(k) * ts).collect();
+        assert!(sample_instants(&clocked, ts).is_some());
+        let lockstep: Vec<f64> = (0..100).map(|k| 5.0 + f64::from(k) * 2e-5).collect();
+        assert!(sample_instants(&lockstep, ts).is_none());
+        assert!(sample_instants(&[f64::NAN; 10], ts).is_none());
+    }
+
+    #[test]
+    fn a_window_is_refused_when_empty_or_negative() {
+        assert_eq!(window(1000, 1e-3, None, None).unwrap(), (0, 1000));
+        assert_eq!(
+            window(1000, 1e-3, Some(0.2), Some(0.5)).unwrap(),
+            (200, 500)
+        );
+        assert_eq!(window(1000, 1e-3, None, Some(9.0)).unwrap(), (0, 1000));
+        let e = window(1000, 1e-3, Some(0.5), Some(0.2))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("holds no sample"), "{e}");
+        assert!(window(1000, 1e-3, Some(-1.0), None).is_err());
+    }
 }

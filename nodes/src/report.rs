@@ -29,6 +29,8 @@ use sbw_sim::{RunResult, Scorer, Truth};
 #[derive(Debug, Default)]
 struct Samples {
     delta: Vec<Option<f64>>,
+    /// The monotonic clock (s) when sample k was published.
+    published: Vec<Option<f64>>,
     torque: Vec<Option<f64>>,
     telemetry: Vec<Option<ControllerTelemetry>>,
 }
@@ -63,6 +65,9 @@ pub struct RecordedLoop {
     pub angle: Vec<f64>,
     /// u_k (N·m, motor side).
     pub torque: Vec<f64>,
+    /// The monotonic clock (s) when sample k was published: on a rig on the clock (realtime)
+    /// the instant it was taken, on a lockstep plant only how fast the loop ran.
+    pub published: Vec<f64>,
 }
 
 /// Reads the loop of a recording.
@@ -86,6 +91,7 @@ pub fn recorded_loop(path: &Path) -> Result<RecordedLoop> {
         scenario_toml,
         angle: column(&s.delta),
         torque: column(&s.torque),
+        published: column(&s.published),
     })
 }
 
@@ -121,6 +127,11 @@ fn samples(bytes: &[u8]) -> Result<Samples> {
                     let k = extend_sequence(last_sensor, e.header.sequence);
                     last_sensor = Some(k);
                     put(&mut s.delta, k as usize, e.message.steering_angle);
+                    put(
+                        &mut s.published,
+                        k as usize,
+                        e.header.mono_time_ns as f64 * 1e-9,
+                    );
                 }
             })
         } else if topic.ends_with("/command") {
