@@ -45,7 +45,7 @@ fn put<T>(v: &mut Vec<Option<T>>, k: usize, x: T) {
 /// Reads a recording into a sim-shaped result (with trace).
 pub fn analyse(path: &Path) -> Result<RunResult> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let (scenario, kind) = metadata(&bytes, path)?;
+    let (scenario, kind, _) = metadata(&bytes, path)?;
     let s = samples(&bytes)?;
     if s.delta.is_empty() {
         bail!("{}: no sensor samples recorded", path.display());
@@ -73,9 +73,7 @@ pub struct RecordedLoop {
 /// Reads the loop of a recording.
 pub fn recorded_loop(path: &Path) -> Result<RecordedLoop> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let (scenario, _) = metadata(&bytes, path)?;
-    let meta = read_metadata(&bytes).with_context(|| format!("{}", path.display()))?;
-    let scenario_toml = meta.get("scenario_toml").cloned().unwrap_or_default();
+    let (scenario, _, scenario_toml) = metadata(&bytes, path)?;
     let s = samples(&bytes)?;
     if s.delta.is_empty() {
         bail!("{}: no sensor samples recorded", path.display());
@@ -95,8 +93,8 @@ pub fn recorded_loop(path: &Path) -> Result<RecordedLoop> {
     })
 }
 
-/// The scenario and controller of the recording's `sbw` metadata record.
-fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind)> {
+/// The scenario, controller and scenario TOML text of the recording's `sbw` metadata record.
+fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind, String)> {
     let meta = read_metadata(bytes).with_context(|| format!("{}", path.display()))?;
     let text = meta
         .get("scenario_toml")
@@ -109,7 +107,7 @@ fn metadata(bytes: &[u8], path: &Path) -> Result<(Scenario, ControllerKind)> {
             .with_context(|| format!("metadata controller = {c:?}: unknown"))?,
         None => scenario.controller.default,
     };
-    Ok((scenario, kind))
+    Ok((scenario, kind, text.clone()))
 }
 
 /// The recorded angles, torques and telemetry by sample index.
