@@ -106,6 +106,8 @@ pub struct Ait2fls {
     started: bool,
     /// exp(−γ3 Ts) and exp(−γ3 Ts / 2).
     sigma_decay: [f64; 2],
+    /// The last ζ and N(ζ): inside the dead zone ζ stays, and N costs an exp and a cos.
+    nussbaum_memo: (f64, f64),
 }
 
 impl Ait2fls {
@@ -148,6 +150,7 @@ impl Ait2fls {
                 (-config.gamma3 * ts).exp(),
                 (-0.5 * config.gamma3 * ts).exp(),
             ],
+            nussbaum_memo: (0.0, nussbaum(0.0)),
             config,
         };
         c.reset();
@@ -199,8 +202,20 @@ impl Ait2fls {
         }
     }
 
-    /// Θ += ΔΘ with the projection of Eqs. 37/40; returns whether it acted.
-    fn update_theta(&mut self) -> bool {
+    /// N(ζ), from the memo when ζ has not moved.
+    #[inline]
+    fn nussbaum(&mut self) -> f64 {
+        let (zeta, n) = self.nussbaum_memo;
+        if zeta.to_bits() == self.zeta.to_bits() {
+            return n;
+        }
+        let n = nussbaum(self.zeta);
+        self.nussbaum_memo = (self.zeta, n);
+        n
+    }
+
+    /// Θ += ΔΘ with the projection of Eqs. 37/40; returns whether it acted and ‖Θ‖ after.
+    fn update_theta(&mut self) -> (bool, f64) {
         let m = self.theta.len();
         let norm2: f64 = self.theta.iter().map(|t| t * t).sum();
         let mut radial = 0.0;
@@ -219,13 +234,13 @@ impl Ait2fls {
         }
         // A finite step can still leave the ball (curvature of the sphere, or crossing it from
         // inside): radial projection back onto ‖Θ‖ = M.
-        let after = self.theta.iter().map(|t| t * t).sum::<f64>().sqrt();
+        let after = theta_norm(&self.theta);
         if after > bound {
             let s = bound / after;
             self.theta.iter_mut().for_each(|t| *t *= s);
-            return true;
+            return (true, theta_norm(&self.theta));
         }
-        project
+        (project, after)
     }
 
     fn sigma_factor(&self, gate_prev: bool, gate_now: bool) -> f64 {
@@ -286,12 +301,13 @@ impl Controller for Ait2fls {
             self.theta_rate[i] = self.law.half_gamma1 * y * self.law.xi_sum[i];
         }
         let varpi_rate = if gate { self.law.gamma2 * y.abs() } else { 0.0 };
-        let mut projected = false;
-        if !first {
+        let (projected, theta_norm) = if first {
+            (false, theta_norm(&self.theta))
+        } else {
             self.varpi += self.increment(self.varpi_rate, varpi_rate);
             self.sigma *= self.sigma_factor(self.gate, gate);
-            projected = self.update_theta();
-        }
+            self.update_theta()
+        };
         let robust = self.law.robust(y, e_hat, self.varpi, self.sigma);
         let zeta_rate = if gate {
             y * robust.adaptive + y * robust.linear
@@ -302,7 +318,7 @@ impl Controller for Ait2fls {
             self.zeta = (self.zeta + self.increment(self.zeta_rate, zeta_rate))
                 .clamp(-self.law.zeta_max, self.law.zeta_max);
         }
-        let n = nussbaum(self.zeta);
+        let n = self.nussbaum();
         let tau_hat = self.law.tau_hat(&self.theta);
         let tau_c = self.law.tau_c(ddot_d, e_hat, tau_hat);
         let tau_r = (robust.adaptive + robust.linear) * n;
@@ -340,7 +356,7 @@ impl Controller for Ait2fls {
                 nussbaum: n,
                 varpi_hat: self.varpi,
                 sigma: self.sigma,
-                theta_norm: self.theta.iter().map(|t| t * t).sum::<f64>().sqrt(),
+                theta_norm,
                 projection_active: projected,
                 saturated,
                 diverged,
@@ -366,6 +382,12 @@ impl Controller for Ait2fls {
     fn theta(&self) -> &[f64] {
         &self.theta
     }
+}
+
+/// ‖Θ‖.
+#[inline]
+fn theta_norm(theta: &[f64]) -> f64 {
+    theta.iter().map(|t| t * t).sum::<f64>().sqrt()
 }
 
 #[cfg(test)]

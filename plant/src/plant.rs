@@ -220,6 +220,8 @@ pub struct Plant {
     /// Cache of the lag's per-substep decay e^{−h/T}.
     lag_h: f64,
     lag_decay: f64,
+    /// (ts, base substeps, segment window, substeps) of the last [`Self::substeps_cached`].
+    substep_cache: (f64, u32, (usize, usize), u32),
     rejected_commands: u64,
     ignored_steps: u64,
 }
@@ -256,6 +258,7 @@ impl Plant {
             sensor,
             lag_h: f64::NAN,
             lag_decay: 0.0,
+            substep_cache: (f64::NAN, 1, (0, 0), 1),
             rejected_commands: 0,
             ignored_steps: 0,
             config,
@@ -305,7 +308,7 @@ impl Plant {
             0.0
         };
         let u = self.config.actuator.saturate(cmd);
-        let n = self.substeps_for(ts);
+        let n = self.substeps_cached(ts);
         let h = ts / f64::from(n);
         if self.inv_lag > 0.0 && h != self.lag_h {
             self.lag_h = h;
@@ -349,18 +352,55 @@ impl Plant {
     /// Number of substeps used for a control period `ts`: `substeps` if configured, otherwise the
     /// fewest with h ≤ `max_substep`; raised by the stiffness guard where enabled.
     pub fn substeps_for(&self, ts: f64) -> u32 {
+        let base = self.base_substeps(ts);
+        match self.guarded_segments(ts, base) {
+            Some((first, last)) => self.guarded(ts, base, first, last),
+            None => base,
+        }
+    }
+
+    /// [`Self::substeps_for`], remembered for the last period and segment window: the same
+    /// period over the same segments needs the same substeps, and a run asks with one period.
+    fn substeps_cached(&mut self, ts: f64) -> u32 {
+        let (cached_ts, cached_base, window, n) = self.substep_cache;
+        let base = if cached_ts == ts {
+            cached_base
+        } else {
+            self.base_substeps(ts)
+        };
+        let Some(segments) = self.guarded_segments(ts, base) else {
+            return base;
+        };
+        if cached_ts == ts && window == segments {
+            return n;
+        }
+        let n = self.guarded(ts, base, segments.0, segments.1);
+        self.substep_cache = (ts, base, segments, n);
+        n
+    }
+
+    /// Substeps before the stiffness guard.
+    fn base_substeps(&self, ts: f64) -> u32 {
         let ic = &self.config.integrator;
-        let base = match ic.substeps {
+        match ic.substeps {
             Some(n) => n,
             // The small slack keeps ts = max_substep from rounding up to two substeps.
             None => ((ts / ic.max_substep) * (1.0 - 1e-12)).ceil().max(1.0) as u32,
-        };
-        if !ic.stiffness_guard {
-            return base;
+        }
+    }
+
+    /// The first and last friction segment the period touches, where the stiffness guard is on.
+    fn guarded_segments(&self, ts: f64, base: u32) -> Option<(usize, usize)> {
+        if !self.config.integrator.stiffness_guard {
+            return None;
         }
         let h = ts / f64::from(base);
         let first = self.segment_from(self.segment, self.time + 0.5 * h);
-        let last = self.segment_from(first, self.time + ts - 0.5 * h);
+        Some((first, self.segment_from(first, self.time + ts - 0.5 * h)))
+    }
+
+    /// `base` raised to ts·λ for the stiffest of segments `first..=last`.
+    fn guarded(&self, ts: f64, base: u32, first: usize, last: usize) -> u32 {
         let lambda = self.stiffness[first..=last]
             .iter()
             .fold(0.0_f64, |a, &b| a.max(b));

@@ -286,6 +286,9 @@ impl MembershipFunction {
 pub(crate) enum PreparedMf {
     /// exp(−k (x − mean)²), k = 1/(2σ²).
     Gaussian { mean: f64, k: f64 },
+    /// 1 / (1 + exp(−slope (x − center))), inlined (the same arithmetic as
+    /// [`MembershipFunction::eval`]).
+    Sigmoid { center: f64, slope: f64 },
     /// Anything else, evaluated as is.
     Other(MembershipFunction),
 }
@@ -297,6 +300,7 @@ impl PreparedMf {
                 mean,
                 k: 0.5 / (sigma * sigma),
             },
+            MembershipFunction::Sigmoid { center, slope } => PreparedMf::Sigmoid { center, slope },
             other => PreparedMf::Other(other),
         }
     }
@@ -308,6 +312,7 @@ impl PreparedMf {
                 let d = x - mean;
                 (-k * d * d).exp()
             }
+            PreparedMf::Sigmoid { center, slope } => 1.0 / (1.0 + (-slope * (x - center)).exp()),
             PreparedMf::Other(mf) => mf.eval(x),
         }
     }

@@ -43,7 +43,8 @@ use switch_point::{SwitchSums, split_sums};
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TypeReducer {
-    /// Karnik-Mendel iterations started from the mid firing (f̲ + f̄)/2.
+    /// Karnik-Mendel iterations, started from the previous reduction's switch points (from the
+    /// mid firing (f̲ + f̄)/2 at the first).
     #[default]
     KarnikMendel,
     /// Enhanced KM (Wu & Mendel 2009): start at l = round(M/2.4), r = round(M/1.7) and update
@@ -92,6 +93,8 @@ pub struct TypeReductionWorkspace {
     xi_l: Vec<f64>,
     xi_r: Vec<f64>,
     sums: SwitchSums,
+    /// Switch points (L, R) of the last reduction that fired: KM's next start.
+    last: Option<(usize, usize)>,
 }
 
 impl TypeReductionWorkspace {
@@ -105,6 +108,7 @@ impl TypeReductionWorkspace {
             xi_l: vec![0.0; rules],
             xi_r: vec![0.0; rules],
             sums: SwitchSums::new(rules),
+            last: None,
         }
     }
 
@@ -239,8 +243,8 @@ impl TypeReductionWorkspace {
                 self.sums.fill(sb, lo, hi);
                 let s = &self.sums;
                 (
-                    km_left(sb, lo, hi, s, min_l),
-                    km_right(sb, lo, hi, s, max_r),
+                    km_left(sb, lo, hi, s, min_l, self.last.map(|w| w.0)),
+                    km_right(sb, lo, hi, s, max_r, self.last.map(|w| w.1)),
                 )
             }
             TypeReducer::EnhancedKarnikMendel => {
@@ -256,14 +260,15 @@ impl TypeReductionWorkspace {
                 )
             }
         };
-        let out = self.finish(l, r);
-        if certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r) {
-            return Ok(out);
+        let mut out = self.finish(l, r);
+        if !(certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r)) {
+            let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
+            let l = polish(sb, hi, lo, l, |a, b| a < b);
+            let r = polish(sb, lo, hi, r, |a, b| a > b);
+            out = self.finish(l, r);
         }
-        let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
-        let l = polish(sb, hi, lo, l, |a, b| a < b);
-        let r = polish(sb, lo, hi, r, |a, b| a > b);
-        Ok(self.finish(l, r))
+        self.last = Some((out.l, out.r));
+        Ok(out)
     }
 
     /// Type-1 reduction (weighted average, f̲ = f̄ = `firing`): y_l = y_r = Σ b f / Σ f,
@@ -316,11 +321,13 @@ impl TypeReductionWorkspace {
             0
         };
         let (mut y_l, mut y_r) = (0.0, 0.0);
-        // Divisions, not reciprocals: 1/d overflows for subnormal firing strengths.
+        // One reciprocal per end point where it is safe; divisions where 1/d would overflow
+        // (subnormal firing strengths).
+        let (inv_l, inv_r) = (reciprocal(d_l), reciprocal(d_r));
         for k in 0..m {
             let orig = self.order[k];
-            let wl = if k < l { hi[k] } else { lo[k] } / d_l;
-            let wr = if k < r { lo[k] } else { hi[k] } / d_r;
+            let wl = scaled(if k < l { hi[k] } else { lo[k] }, d_l, inv_l);
+            let wr = scaled(if k < r { lo[k] } else { hi[k] }, d_r, inv_r);
             self.xi_l[orig] = wl;
             self.xi_r[orig] = wr;
             y_l += self.b[k] * wl;
@@ -334,6 +341,18 @@ impl TypeReductionWorkspace {
             fired: true,
         }
     }
+}
+
+/// 1/d where it is finite and exact to an ulp (d of normal magnitude), else NaN.
+#[inline]
+fn reciprocal(d: f64) -> f64 {
+    if d >= 1e-300 { 1.0 / d } else { f64::NAN }
+}
+
+/// w/d, as w·(1/d) when `inv` holds that reciprocal (w ≤ d keeps the product ≤ 1 + ulp).
+#[inline]
+fn scaled(w: f64, d: f64, inv: f64) -> f64 {
+    if inv.is_nan() { w / d } else { w * inv }
 }
 
 /// Whether `y` (an end point computed with fresh sums at switch point `k`) lies strictly between

@@ -104,13 +104,21 @@ pub(super) fn mid_point(b: &[f64], lo: &[f64], hi: &[f64]) -> f64 {
 /// positive weights only on rules with f̄ > 0, so some such rule has b_i ≤ y.
 #[inline]
 pub(super) fn left_switch(b: &[f64], y: f64, min_l: usize) -> usize {
-    b.partition_point(|&v| v <= y).max(min_l)
+    // A branch-free count equals the binary search's partition point on sorted `b`, and for
+    // the few rules of a controller it avoids the search's mispredicted branches.
+    b.iter()
+        .map(|&v| usize::from(v <= y))
+        .sum::<usize>()
+        .max(min_l)
 }
 
 /// Switch point for y_r: every rule with b_i < y takes f̲ (ties take f̄, same argument).
 #[inline]
 pub(super) fn right_switch(b: &[f64], y: f64, max_r: usize) -> usize {
-    b.partition_point(|&v| v < y).min(max_r)
+    b.iter()
+        .map(|&v| usize::from(v < y))
+        .sum::<usize>()
+        .min(max_r)
 }
 
 /// Iteration cap: KM converges in at most M iterations; the cap only guards rounding cycles.
