@@ -571,6 +571,20 @@ mod tests {
         fn reducers_equal_brute_force((b, lo, hi) in rule_base()) {
             check_all(&b, &lo, &hi)?;
         }
+
+        /// KM starts from the previous reduction's switch points: from any start the
+        /// reduction lands on the exact end points.
+        #[test]
+        fn karnik_mendel_is_exact_from_every_start((b, lo, hi) in rule_base()) {
+            let Some((yl, yr)) = brute_force(&b, &lo, &hi) else { return Ok(()) };
+            let mut ws = TypeReductionWorkspace::new(b.len());
+            for start in 0..=b.len() {
+                ws.last = Some((start, b.len() - start));
+                let got = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
+                prop_assert!((got.y_l - yl).abs() <= tol(&b), "from {start}: {} vs {yl}", got.y_l);
+                prop_assert!((got.y_r - yr).abs() <= tol(&b), "from {start}: {} vs {yr}", got.y_r);
+            }
+        }
     }
 
     #[test]
