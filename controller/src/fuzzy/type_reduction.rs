@@ -231,13 +231,17 @@ impl TypeReductionWorkspace {
             return Ok(TypeReduced::default());
         }
         self.sort(b, lower, upper);
-        let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
+        let hi = &self.hi[..];
         // The first and last rule that fire at all bound the switch points: y_l ≥ b of the
         // first and y_r ≤ b of the last, so they always take f̄ there. This keeps every
         // candidate denominator positive even when rounding puts y just outside [b_1, b_M].
         let first = hi.iter().position(|&h| h > 0.0).unwrap_or(0);
         let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(hi.len() - 1);
         let (min_l, max_r) = (first + 1, last);
+        if let Some(out) = self.warm(reducer, min_l, max_r) {
+            return Ok(out);
+        }
+        let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
         let (l, r) = match reducer {
             TypeReducer::KarnikMendel => {
                 self.sums.fill(sb, lo, hi);
@@ -269,6 +273,18 @@ impl TypeReductionWorkspace {
         }
         self.last = Some((out.l, out.r));
         Ok(out)
+    }
+
+    /// KM's shortcut: the previous switch points, if the certificate proves them exact for
+    /// this firing (every rule on its optimal side), are the answer without an iteration.
+    #[inline]
+    fn warm(&mut self, reducer: TypeReducer, min_l: usize, max_r: usize) -> Option<TypeReduced> {
+        let (l, r) = self.last?;
+        if reducer != TypeReducer::KarnikMendel || l < min_l || r > max_r {
+            return None;
+        }
+        let out = self.finish(l, r);
+        (certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r)).then_some(out)
     }
 
     /// Type-1 reduction (weighted average, f̲ = f̄ = `firing`): y_l = y_r = Σ b f / Σ f,
@@ -572,12 +588,25 @@ mod tests {
             check_all(&b, &lo, &hi)?;
         }
 
-        /// KM starts from the previous reduction's switch points: from any start the
-        /// reduction lands on the exact end points.
+        /// KM starts from the previous reduction's switch points (and takes them as they are
+        /// where they are certified): from any start the reduction lands on the exact end
+        /// points, and a repeated firing gives the same result bit for bit.
         #[test]
         fn karnik_mendel_is_exact_from_every_start((b, lo, hi) in rule_base()) {
             let Some((yl, yr)) = brute_force(&b, &lo, &hi) else { return Ok(()) };
             let mut ws = TypeReductionWorkspace::new(b.len());
+            // Again with the same firing: the certified shortcut gives the iterations' result.
+            let cold = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
+            let xi = (ws.xi_l().to_vec(), ws.xi_r().to_vec());
+            let warm = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
+            prop_assert!((cold.y_l - warm.y_l).abs() <= tol(&b) && (cold.y_r - warm.y_r).abs() <= tol(&b));
+            // Equal consequents may switch at another, equally optimal point.
+            let mut sorted = b.clone();
+            sorted.sort_by(f64::total_cmp);
+            if sorted.windows(2).all(|w| w[0] < w[1]) {
+                prop_assert_eq!(cold, warm);
+                prop_assert_eq!(xi, (ws.xi_l().to_vec(), ws.xi_r().to_vec()));
+            }
             for start in 0..=b.len() {
                 ws.last = Some((start, b.len() - start));
                 let got = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
