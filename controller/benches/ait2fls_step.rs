@@ -1,4 +1,4 @@
-//! One AIT2FLSC / AT1FLSC control step (Section 5 preset; goal ≤ 300 ns), with each type reducer.
+//! One AIT2FLSC / AT1FLSC control step (Section 5 preset), with each type reducer.
 //! `cargo bench -p sbw-controller --bench ait2fls_step`.
 
 use std::hint::black_box;
@@ -9,19 +9,15 @@ use sbw_controller::ait2fls::{Ait2fls, Ait2flsConfig};
 use sbw_controller::fuzzy::TypeReducer;
 use sbw_controller::{ControlInput, Controller, Reference};
 
-/// Steps along 0.3 sin(0.4 t) with a few mrad of error (the operating regime of Table 2), the
-/// time index wrapping so the inputs stay realistic.
-fn bench(c: &mut Criterion, name: &str, config: Ait2flsConfig) {
-    let ts = 1e-4;
-    let mut ctrl = Ait2fls::new(config, ts).unwrap();
-    let mut k: u32 = 0;
-    c.bench_function(name, |b| {
-        b.iter(|| {
-            k = (k + 1) % 1_000_000;
+/// Inputs along 0.3 sin(0.4 t) with a few mrad of error (the operating regime of Table 2):
+/// 10 s at 10 kHz, computed before the measurement so that the bench times the step alone.
+fn inputs(ts: f64) -> Vec<ControlInput> {
+    (0..100_000u32)
+        .map(|k| {
             let t = f64::from(k) * ts;
             let w = 0.4;
             let (s, co) = (w * t).sin_cos();
-            let input = ControlInput {
+            ControlInput {
                 t,
                 delta: 0.3 * s + 3e-3 * (t * 2.3).sin(),
                 reference: Reference {
@@ -31,8 +27,21 @@ fn bench(c: &mut Criterion, name: &str, config: Ait2flsConfig) {
                 },
                 rate: None,
                 friction_torque: None,
-            };
-            black_box(ctrl.step(black_box(&input)).tau_sm)
+            }
+        })
+        .collect()
+}
+
+/// One step per iteration, walking the inputs in order (and round again).
+fn bench(c: &mut Criterion, name: &str, config: Ait2flsConfig) {
+    let ts = 1e-4;
+    let mut ctrl = Ait2fls::new(config, ts).unwrap();
+    let inputs = inputs(ts);
+    let mut k = 0;
+    c.bench_function(name, |b| {
+        b.iter(|| {
+            k = (k + 1) % inputs.len();
+            black_box(ctrl.step(black_box(&inputs[k])).tau_sm)
         })
     });
 }

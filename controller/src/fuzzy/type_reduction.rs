@@ -225,18 +225,17 @@ impl TypeReductionWorkspace {
         upper: &[f64],
     ) -> Result<TypeReduced, FuzzyError> {
         self.check(b, lower, upper)?;
-        if upper.iter().sum::<f64>() <= 0.0 {
-            self.xi_l.fill(0.0);
-            self.xi_r.fill(0.0);
-            return Ok(TypeReduced::default());
-        }
         self.sort(b, lower, upper);
         let hi = &self.hi[..];
         // The first and last rule that fire at all bound the switch points: y_l ≥ b of the
         // first and y_r ≤ b of the last, so they always take f̄ there. This keeps every
         // candidate denominator positive even when rounding puts y just outside [b_1, b_M].
-        let first = hi.iter().position(|&h| h > 0.0).unwrap_or(0);
-        let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(hi.len() - 1);
+        let Some(first) = hi.iter().position(|&h| h > 0.0) else {
+            self.xi_l.fill(0.0);
+            self.xi_r.fill(0.0);
+            return Ok(TypeReduced::default());
+        };
+        let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(first);
         let (min_l, max_r) = (first + 1, last);
         if let Some(out) = self.warm(reducer, min_l, max_r) {
             return Ok(out);
