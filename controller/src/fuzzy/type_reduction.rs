@@ -44,7 +44,8 @@ use switch_point::{SwitchSums, split_sums};
 #[serde(rename_all = "snake_case")]
 pub enum TypeReducer {
     /// Karnik-Mendel iterations, started from the previous reduction's switch points (from the
-    /// mid firing (f̲ + f̄)/2 at the first).
+    /// mid firing (f̲ + f̄)/2 at the first). Where those are certified exact for the new firing
+    /// (every consequent strictly on its optimal side) they are taken without an iteration.
     #[default]
     KarnikMendel,
     /// Enhanced KM (Wu & Mendel 2009): start at l = round(M/2.4), r = round(M/1.7) and update

@@ -1,9 +1,9 @@
 //! Karnik-Mendel iterations ([`TypeReducer::KarnikMendel`](super::TypeReducer::KarnikMendel)):
 //! start from a switch point (the previous reduction's, or the one the mid firing (f̲ + f̄)/2
 //! implies), move it to where the current y falls among the sorted consequents, repeat until
-//! it stays. KM reaches the same fixed point from any start; a controller's firing changes
-//! little per period, so the previous switch point is usually already the answer and one
-//! iteration confirms it.
+//! it stays. KM reaches the same fixed point from any start (ties aside). A controller's firing
+//! changes little per period, so the previous switch point is usually already the answer: the
+//! workspace then takes it without iterating, where its certificate holds.
 //!
 //! Each iteration evaluates Eq. 14 at one switch point; with the prefix and suffix sums of
 //! `SwitchSums` (one O(M) pass per reduction) that costs two additions and a division instead
