@@ -465,22 +465,26 @@ pub fn brute_force(b: &[f64], lower: &[f64], upper: &[f64]) -> Option<(f64, f64)
     }
     let mut idx: Vec<usize> = (0..b.len()).collect();
     idx.sort_by(|&x, &y| b[x].total_cmp(&b[y]));
-    // The weighted averages do not change under a common positive scale of the weights;
-    // scaling by the largest upper strength keeps subnormal strengths (a Gaussian far from its
-    // mean: 1e-321) from losing their digits in w·b / w.
-    let scale = upper.iter().fold(0.0f64, |a, &w| a.max(w));
     let sb: Vec<f64> = idx.iter().map(|&i| b[i]).collect();
-    let lo: Vec<f64> = idx.iter().map(|&i| lower[i] / scale).collect();
-    let hi: Vec<f64> = idx.iter().map(|&i| upper[i] / scale).collect();
+    let lo: Vec<f64> = idx.iter().map(|&i| lower[i]).collect();
+    let hi: Vec<f64> = idx.iter().map(|&i| upper[i]).collect();
+    // The weighted average does not change under a common positive scale of its weights;
+    // scaling each weighting by its own largest weight keeps subnormal strengths (a Gaussian
+    // far from its mean: 1e-321) from losing their digits in w·b / w.
+    let average = |first: &[f64], rest: &[f64], k: usize| {
+        let w: Vec<f64> = first[..k].iter().chain(&rest[k..]).copied().collect();
+        let top = w.iter().fold(0.0f64, |a, &x| a.max(x));
+        let w: Vec<f64> = w.iter().map(|&x| x / top).collect();
+        let (n, d) = split_sums(&sb, &w, &w, k);
+        (top > 0.0 && d > 0.0).then(|| n / d)
+    };
     let (mut y_l, mut y_r) = (f64::INFINITY, f64::NEG_INFINITY);
     for k in 0..=b.len() {
-        let (n, d) = split_sums(&sb, &hi, &lo, k);
-        if d > 0.0 {
-            y_l = y_l.min(n / d);
+        if let Some(y) = average(&hi, &lo, k) {
+            y_l = y_l.min(y);
         }
-        let (n, d) = split_sums(&sb, &lo, &hi, k);
-        if d > 0.0 {
-            y_r = y_r.max(n / d);
+        if let Some(y) = average(&lo, &hi, k) {
+            y_r = y_r.max(y);
         }
     }
     Some((y_l, y_r))
@@ -590,20 +594,20 @@ mod tests {
 
         /// KM starts from the previous reduction's switch points (and takes them as they are
         /// where they are certified): from any start the reduction lands on the exact end
-        /// points, and a repeated firing gives the same result bit for bit.
+        /// points, and a repeated certified firing gives the same result bit for bit.
         #[test]
         fn karnik_mendel_is_exact_from_every_start((b, lo, hi) in rule_base()) {
             let Some((yl, yr)) = brute_force(&b, &lo, &hi) else { return Ok(()) };
             let mut ws = TypeReductionWorkspace::new(b.len());
-            // Again with the same firing: the certified shortcut gives the iterations' result.
+            // Again with the same firing. Where the first result is certified, the shortcut
+            // takes it: the same result bit for bit. Elsewhere (ties, plateaus of rules with
+            // f̲ = f̄) KM may switch at another, equally optimal point.
             let cold = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
+            let shortcut = certified(&ws.b, cold.l, cold.y_l) && certified(&ws.b, cold.r, cold.y_r);
             let xi = (ws.xi_l().to_vec(), ws.xi_r().to_vec());
             let warm = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
             prop_assert!((cold.y_l - warm.y_l).abs() <= tol(&b) && (cold.y_r - warm.y_r).abs() <= tol(&b));
-            // Equal consequents may switch at another, equally optimal point.
-            let mut sorted = b.clone();
-            sorted.sort_by(f64::total_cmp);
-            if sorted.windows(2).all(|w| w[0] < w[1]) {
+            if shortcut {
                 prop_assert_eq!(cold, warm);
                 prop_assert_eq!(xi, (ws.xi_l().to_vec(), ws.xi_r().to_vec()));
             }
