@@ -29,7 +29,7 @@ use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::{Receiver, RecvTimeoutError, sync_channel};
+use std::sync::mpsc::RecvTimeoutError;
 use std::sync::{Arc, OnceLock};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
@@ -58,7 +58,7 @@ pub use format::{
 };
 
 use self::channels::{Channel, Channels, Layout};
-use self::frames::Frame;
+use self::frames::{Batches, Frame, batch_queue};
 use self::live::Live;
 use self::readers::Readers;
 use crate::config::NodeConfig;
@@ -72,7 +72,7 @@ pub struct RecorderNode {
     channels: Channels,
     /// The live view's server; its channels are in `channels`.
     live: Option<Live>,
-    rx: Receiver<Frame>,
+    batches: Batches,
     reader: Option<JoinHandle<Result<()>>>,
     quit: Arc<AtomicBool>,
     stopping: Option<Instant>,
@@ -96,7 +96,7 @@ impl RecorderNode {
     /// on `bus` and starts the reader thread.
     ///
     /// Two threads: a **reader** that only moves frames from the bus into a bounded in-memory
-    /// queue of `recorder.buffer` frames (cheap: it keeps up with any loop rate, so subscriber
+    /// queue of `recorder.buffer` frames, handed over in batches (cheap: it keeps up with any loop rate, so subscriber
     /// buffers do not overflow while the writer compresses a chunk), and the **writer** (the
     /// node's thread: JSON, MCAP, CSV). When the queue is full the reader waits; on
     /// `iceoryx2.lossless` topics the publishers then wait too (backpressure).
@@ -161,7 +161,7 @@ impl RecorderNode {
                 .collect::<Result<_>>()?,
             e2e: [E2eCounters::default(); 5],
         };
-        let (tx, rx) = sync_channel::<Frame>(rc.buffer);
+        let (tx, batches) = batch_queue(rc.buffer);
         let quit = Arc::new(AtomicBool::new(false));
         let q = Arc::clone(&quit);
         let reader = std::thread::Builder::new()
@@ -175,7 +175,7 @@ impl RecorderNode {
             write_error,
             channels,
             live,
-            rx,
+            batches,
             reader: Some(reader),
             quit,
             stopping: None,
@@ -186,15 +186,19 @@ impl RecorderNode {
         })
     }
 
-    /// Writes one frame; a write error ends the node.
-    fn write(&mut self, f: &Frame) -> Result<(), NodeError> {
+    /// Writes a batch of frames and gives it back to the reader; a write error ends the node.
+    fn write(&mut self, batch: Vec<Frame>) -> Result<(), NodeError> {
         if self.writer.is_none() {
             return Ok(());
         }
         let failed = |e: &dyn std::fmt::Display| {
             NodeError::node(format!("writing {}: {e:#}", self.output.display()))
         };
-        let traffic = self.channels.write(f).map_err(|e| failed(&e))?;
+        let mut traffic = false;
+        for f in &batch {
+            traffic |= self.channels.write(f).map_err(|e| failed(&e))?;
+        }
+        self.batches.recycle(batch);
         if let Some(e) = self.write_error.get() {
             return Err(failed(e));
         }
@@ -210,14 +214,14 @@ impl RecorderNode {
         let wait = until
             .saturating_duration_since(Instant::now())
             .min(Duration::from_millis(5));
-        match self.rx.recv_timeout(wait) {
-            Ok(f) => self.write(&f)?,
+        match self.batches.rx.recv_timeout(wait) {
+            Ok(b) => self.write(b)?,
             Err(RecvTimeoutError::Timeout) => return Ok(true),
             Err(RecvTimeoutError::Disconnected) => return Ok(false),
         }
         // Whatever else is queued, without waiting.
-        while let Ok(f) = self.rx.try_recv() {
-            self.write(&f)?;
+        while let Ok(b) = self.batches.rx.try_recv() {
+            self.write(b)?;
         }
         Ok(true)
     }
@@ -236,9 +240,9 @@ impl RecorderNode {
         self.quit.store(true, Ordering::Relaxed);
         let mut error = None;
         // Until the reader is gone (else it could block on a full queue).
-        while let Ok(f) = self.rx.recv() {
+        while let Ok(b) = self.batches.rx.recv() {
             if error.is_none() {
-                error = self.write(&f).err();
+                error = self.write(b).err();
             }
         }
         let joined = match self.reader.take().map(JoinHandle::join) {

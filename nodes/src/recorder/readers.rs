@@ -1,7 +1,16 @@
 //! The reader thread: every OK frame from the bus into the bounded queue of the writer.
 
+/// The frames read, or `return Ok(None)` from the enclosing function once the writer is gone.
+macro_rules! or_done {
+    ($read:expr) => {
+        match $read {
+            Some(n) => n,
+            None => return Ok(None),
+        }
+    };
+}
+
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc::SyncSender;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
@@ -11,7 +20,7 @@ use sbw_schemas::{
     ReferenceSample, SensorSample,
 };
 
-use super::frames::{Frame, Framed};
+use super::frames::{Batcher, Frame, Framed};
 
 /// The subscribers, owned by the reader thread.
 #[derive(Debug)]
@@ -24,29 +33,41 @@ pub(crate) struct Readers {
     pub statuses: Vec<Subscriber<NodeStatus>>,
 }
 
-/// Moves every OK frame of `sub` available now into `tx`; returns how many frames were read.
-/// Blocks while the writer's queue is full: with lossless topics that backpressure reaches
-/// the publishers instead of dropping frames.
+/// Longest a collected frame waits for its batch to fill while frames keep coming.
+const HOLD: Duration = Duration::from_millis(2);
+
+/// How long an idle reader sleeps on the busiest topic before it looks at all of them again.
+const IDLE: Duration = Duration::from_millis(1);
+
+/// Moves every OK frame of `sub` available now into `out`; returns how many frames were read,
+/// or `None` once the writer is gone. Frames drained together share one reception time (read
+/// once per drain: a clock read per frame was a tenth of the recorder's time). Blocks while the
+/// writer's queue is full: with lossless topics that backpressure reaches the publishers
+/// instead of dropping frames.
 fn pump<T: Message>(
     sub: &mut Subscriber<T>,
-    tx: &SyncSender<Frame>,
+    out: &mut Batcher,
     wrap: impl Fn(Framed<T>) -> Frame,
-) -> Result<u64> {
+) -> Result<Option<u64>> {
     let mut n = 0;
+    let mut received_ns = 0;
     while let Some(c) = sub.try_recv_checked()? {
+        if n == 0 {
+            received_ns = monotonic_ns();
+        }
         n += 1;
         if let Some((header, message)) = c.ok() {
             let f = Framed {
                 header,
                 message,
-                received_ns: monotonic_ns(),
+                received_ns,
             };
-            if tx.send(wrap(f)).is_err() {
-                break; // the writer is gone (it failed): nothing left to do
+            if !out.push(wrap(f)) {
+                return Ok(None); // the writer is gone (it failed): nothing left to do
             }
         }
     }
-    Ok(n)
+    Ok(Some(n))
 }
 
 impl Readers {
@@ -60,51 +81,75 @@ impl Readers {
         ]
     }
 
-    fn pass(&mut self, tx: &SyncSender<Frame>) -> Result<u64> {
-        let mut n = pump(&mut self.sensor, tx, Frame::Sensor)?;
-        n += pump(&mut self.command, tx, Frame::Command)?;
-        n += pump(&mut self.telemetry, tx, Frame::Telemetry)?;
-        n += pump(&mut self.reference, tx, Frame::Reference)?;
-        n += pump(&mut self.control, tx, Frame::Control)?;
+    /// One drain of every topic; `None` once the writer is gone.
+    fn pass(&mut self, out: &mut Batcher) -> Result<Option<u64>> {
+        let mut n = 0;
+        n += or_done!(pump(&mut self.sensor, out, Frame::Sensor)?);
+        n += or_done!(pump(&mut self.command, out, Frame::Command)?);
+        n += or_done!(pump(&mut self.telemetry, out, Frame::Telemetry)?);
+        n += or_done!(pump(&mut self.reference, out, Frame::Reference)?);
+        n += or_done!(pump(&mut self.control, out, Frame::Control)?);
         for (i, st) in self.statuses.iter_mut().enumerate() {
-            n += pump(st, tx, |f| Frame::Status(i, f))?;
+            n += or_done!(pump(st, out, |f| Frame::Status(i, f))?);
         }
-        Ok(n)
+        Ok(Some(n))
+    }
+
+    /// All topics were empty: waits for the next frame on the busiest (sensor), for at most
+    /// what is left of the hold of the frames collected, and hands them over when none comes.
+    /// False once the writer is gone.
+    fn idle(&mut self, out: &mut Batcher, held: Duration) -> Result<bool> {
+        let wait = if out.is_empty() {
+            IDLE
+        } else {
+            HOLD.saturating_sub(held)
+        };
+        Ok(
+            match self.sensor.recv_checked_deadline(Instant::now() + wait)? {
+                Some(c) => match c.ok() {
+                    Some((header, message)) => out.push(Frame::Sensor(Framed {
+                        header,
+                        message,
+                        received_ns: monotonic_ns(),
+                    })),
+                    None => true,
+                },
+                None => out.flush(),
+            },
+        )
     }
 
     /// The reader loop: drain every topic, sleep on the busiest (sensor) when all are empty,
     /// until `quit`; then one last pass.
-    pub(crate) fn run(mut self, tx: SyncSender<Frame>, quit: &AtomicBool) -> Result<()> {
+    pub(crate) fn run(mut self, mut out: Batcher, quit: &AtomicBool) -> Result<()> {
         let mut reported = Instant::now();
         let mut last = [E2eCounters::default(); 5];
         while !quit.load(Ordering::Relaxed) {
-            let n = self.pass(&tx)?;
-            if n == 0 {
-                let deadline = Instant::now() + Duration::from_millis(1);
-                if let Some(c) = self.sensor.recv_checked_deadline(deadline)?
-                    && let Some((header, message)) = c.ok()
-                {
-                    let f = Framed {
-                        header,
-                        message,
-                        received_ns: monotonic_ns(),
-                    };
-                    if tx.send(Frame::Sensor(f)).is_err() {
-                        return Ok(());
-                    }
-                }
+            let Some(n) = self.pass(&mut out)? else {
+                return Ok(());
+            };
+            // Hand over a full hold's frames; wait for the next frame on the busiest topic when
+            // all are empty, handing over what is held when none comes.
+            let held = out.held_since(Instant::now());
+            if held >= HOLD && !out.flush() {
+                return Ok(());
+            }
+            if n == 0 && !self.idle(&mut out, held)? {
+                return Ok(());
             }
             if reported.elapsed() >= Duration::from_millis(50) {
                 reported = Instant::now();
                 let c = self.counters();
                 if c != last {
                     last = c;
-                    let _ = tx.send(Frame::Counters(c));
+                    out.push(Frame::Counters(c));
                 }
             }
         }
-        self.pass(&tx)?;
-        let _ = tx.send(Frame::Counters(self.counters()));
+        if self.pass(&mut out)?.is_some() {
+            out.push(Frame::Counters(self.counters()));
+            out.flush();
+        }
         Ok(())
     }
 }
