@@ -1,7 +1,10 @@
 //! iceoryx2 backend (0.10): zero-copy shared memory between processes of one machine.
 //!
-//! - One iceoryx2 node per transport, created with signal handling *disabled* (sbw's launcher
-//!   owns SIGINT/SIGTERM), service variant `ipc_threadsafe` so that ports are `Send`.
+//! - Service variant `ipc` (single-threaded: no lock on the data path; `ipc_threadsafe`'s
+//!   mutexes cost 1.2 µs of a 3 µs raw round trip here). Every port is an island: its own
+//!   iceoryx2 node (signal handling *disabled*: sbw's launcher owns SIGINT/SIGTERM), its
+//!   services and the port itself, owned together and moved between threads only together
+//!   ([`ports`]).
 //! - Per topic, a publish-subscribe service of payload `[u8]` (one frame per sample) and an
 //!   event service of the same name. Publishers loan a slice, copy the frame, send, then
 //!   `notify()`; subscribers whose wait strategy may block own a listener and sleep on it.
@@ -19,8 +22,8 @@
 pub(crate) mod node;
 mod ports;
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::backpressure_strategy::BackpressureStrategy;
@@ -45,17 +48,17 @@ pub use node::{Cleanup, Iox2Service, cleanup_dead_nodes, service_exists};
 use node::{NAME, create_node, service_name};
 use ports::{IoxPublisher, IoxSubscriber};
 
-/// The iceoryx2 transport.
+/// The iceoryx2 transport: the configuration every port's node, services and port are made
+/// with.
 #[derive(Debug)]
 pub struct Iceoryx2Transport {
-    node: Arc<Mutex<Node<Iox2Service>>>,
     config: Iceoryx2Config,
     queue_depth: usize,
     startup_cleanup: Cleanup,
 }
 
 impl Iceoryx2Transport {
-    /// Creates the node and, if configured, removes dead nodes' resources.
+    /// Checks that a node can be created and, if configured, removes dead nodes' resources.
     pub fn new(config: &BusConfig) -> Result<Iceoryx2Transport, BusError> {
         let node = create_node(&config.iceoryx2)?;
         let startup_cleanup = if config.iceoryx2.cleanup_dead_nodes {
@@ -76,7 +79,6 @@ impl Iceoryx2Transport {
             Cleanup::default()
         };
         Ok(Iceoryx2Transport {
-            node: Arc::new(Mutex::new(node)),
             config: config.iceoryx2.clone(),
             queue_depth: config.queue_depth,
             startup_cleanup,
@@ -89,16 +91,12 @@ impl Iceoryx2Transport {
     }
 
     /// Removes the resources of dead nodes now (e.g. after a supervised child was killed).
-    pub fn cleanup_dead_nodes(&self) -> Cleanup {
-        let s = self.lock_node().try_cleanup_dead_nodes();
-        Cleanup {
+    pub fn cleanup_dead_nodes(&self) -> Result<Cleanup, BusError> {
+        let s = create_node(&self.config)?.try_cleanup_dead_nodes();
+        Ok(Cleanup {
             cleaned: s.cleanups,
             failed: s.failed_cleanups,
-        }
-    }
-
-    fn lock_node(&self) -> std::sync::MutexGuard<'_, Node<Iox2Service>> {
-        self.node.lock().unwrap_or_else(|p| p.into_inner())
+        })
     }
 
     /// Whether `topic` is delivered without overflow (`iceoryx2.lossless`).
@@ -109,11 +107,11 @@ impl Iceoryx2Transport {
 
     fn pubsub(
         &self,
+        node: &Node<Iox2Service>,
         topic: &Topic,
     ) -> Result<publish_subscribe::PortFactory<Iox2Service, [u8], ()>, BusError> {
         let name = service_name(topic)?;
         let safe_overflow = !self.lossless(topic);
-        let node = self.lock_node();
         retry(topic, "open publish-subscribe service", || {
             node.service_builder(&name)
                 .publish_subscribe::<[u8]>()
@@ -128,9 +126,12 @@ impl Iceoryx2Transport {
         })
     }
 
-    fn event(&self, topic: &Topic) -> Result<event::PortFactory<Iox2Service>, BusError> {
+    fn event(
+        &self,
+        node: &Node<Iox2Service>,
+        topic: &Topic,
+    ) -> Result<event::PortFactory<Iox2Service>, BusError> {
         let name = service_name(topic)?;
-        let node = self.lock_node();
         retry(topic, "open event service", || {
             node.service_builder(&name)
                 .event()
@@ -212,8 +213,9 @@ impl Transport for Iceoryx2Transport {
         topic: &Topic,
         options: &PublisherOptions,
     ) -> Result<Box<dyn RawPublisher>, BusError> {
-        let service = self.pubsub(topic)?;
-        let events = self.event(topic)?;
+        let node = create_node(&self.config)?;
+        let service = self.pubsub(&node, topic)?;
+        let events = self.event(&node, topic)?;
         let gave_up = Arc::new(AtomicU64::new(0));
         let mut builder = service
             .publisher_builder()
@@ -251,7 +253,7 @@ impl Transport for Iceoryx2Transport {
             notifier,
             service,
             events,
-            _node: self.node.clone(),
+            _node: node,
             topic: topic.as_str().to_owned(),
             max_len: options.max_message_len,
             gave_up,
@@ -265,8 +267,9 @@ impl Transport for Iceoryx2Transport {
         topic: &Topic,
         options: &SubscriberOptions,
     ) -> Result<Box<dyn RawSubscriber>, BusError> {
-        let service = self.pubsub(topic)?;
-        let events = self.event(topic)?;
+        let node = create_node(&self.config)?;
+        let service = self.pubsub(&node, topic)?;
+        let events = self.event(&node, topic)?;
         let subscriber = service
             .subscriber_builder()
             .buffer_size(options.queue_depth.min(self.queue_depth).max(1))
@@ -286,7 +289,7 @@ impl Transport for Iceoryx2Transport {
             listener,
             _service: service,
             _events: events,
-            _node: self.node.clone(),
+            _node: node,
             topic: topic.as_str().to_owned(),
         }))
     }

@@ -9,8 +9,9 @@ use sbw_schemas::Topic;
 use crate::config::Iceoryx2Config;
 use crate::error::BusError;
 
-/// The iceoryx2 service variant used by sbw.
-pub type Iox2Service = ipc_threadsafe::Service;
+/// The iceoryx2 service variant used by sbw: single-threaded ports, each port an island of its
+/// own node (see the ports module).
+pub type Iox2Service = ipc::Service;
 
 /// The backend's name in errors.
 pub(super) const NAME: &str = "iceoryx2";

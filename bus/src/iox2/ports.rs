@@ -1,7 +1,13 @@
 //! The ports of one topic: a publisher with its notifier, a subscriber with its listener.
+//!
+//! **Each port is an island.** The `ipc` service variant shares its internals between a node,
+//! the services opened through it and their ports with `Rc` (no lock on the data path), so
+//! none of them is `Send`. A port here owns its own node, services and iceoryx2 port, hands
+//! no clone of them (nor a sample) out, and so the whole moves between threads as one value:
+//! every `Rc` of the island moves with it and none is ever touched from two threads.
 
+use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::listener::{Listener, ListenerWaitError};
@@ -22,7 +28,7 @@ pub(super) struct IoxPublisher {
     pub(super) notifier: Notifier<Iox2Service>,
     pub(super) service: publish_subscribe::PortFactory<Iox2Service, [u8], ()>,
     pub(super) events: event::PortFactory<Iox2Service>,
-    pub(super) _node: Arc<Mutex<Node<Iox2Service>>>,
+    pub(super) _node: Node<Iox2Service>,
     pub(super) topic: String,
     pub(super) max_len: usize,
     /// Lossless topics: frames given up for a subscriber after `lossless_retry_ms`.
@@ -31,6 +37,12 @@ pub(super) struct IoxPublisher {
     /// When that was last logged: at most once a second, with the running total.
     pub(super) gave_up_logged: Option<Instant>,
 }
+
+// SAFETY: see the module docs: the publisher owns every object of its iceoryx2 node (the node,
+// both services, the publisher and the notifier) and lends none of them out (a loaned sample
+// is sent or dropped inside `publish`), so moving it moves every `Rc` of the island at once.
+#[allow(unsafe_code)]
+unsafe impl Send for IoxPublisher {}
 
 impl std::fmt::Debug for IoxPublisher {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -86,9 +98,14 @@ pub(super) struct IoxSubscriber {
     pub(super) listener: Option<Listener<Iox2Service>>,
     pub(super) _service: publish_subscribe::PortFactory<Iox2Service, [u8], ()>,
     pub(super) _events: event::PortFactory<Iox2Service>,
-    pub(super) _node: Arc<Mutex<Node<Iox2Service>>>,
+    pub(super) _node: Node<Iox2Service>,
     pub(super) topic: String,
 }
+
+// SAFETY: as for `IoxPublisher`: the subscriber owns its node, services, subscriber and
+// listener, and every received sample is copied out and dropped inside `take`.
+#[allow(unsafe_code)]
+unsafe impl Send for IoxSubscriber {}
 
 impl std::fmt::Debug for IoxSubscriber {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
