@@ -79,6 +79,9 @@ pub trait RawSubscriber: Send + Debug {
     ) -> Result<Option<usize>, BusError>;
 }
 
+/// Polls of a spinning receiver between two looks at the clock.
+const POLLS_PER_CLOCK: u32 = 16;
+
 /// Receives the next frame with `wait`, until `deadline`. Used by the typed subscriber and
 /// available to raw users (recorders, bridges).
 pub fn recv_with(
@@ -89,14 +92,18 @@ pub fn recv_with(
 ) -> Result<Option<usize>, BusError> {
     match wait {
         WaitStrategy::Block => sub.recv_deadline(buf, deadline),
+        // The clock is read once per `POLLS_PER_CLOCK` polls: a read costs as much as a poll,
+        // and the deadline only needs microseconds.
         WaitStrategy::Spin => loop {
-            if let Some(n) = sub.try_recv(buf)? {
-                return Ok(Some(n));
+            for _ in 0..POLLS_PER_CLOCK {
+                if let Some(n) = sub.try_recv(buf)? {
+                    return Ok(Some(n));
+                }
+                std::hint::spin_loop();
             }
             if Instant::now() >= deadline {
-                return Ok(None);
+                return sub.try_recv(buf);
             }
-            std::hint::spin_loop();
         },
         WaitStrategy::SpinThenBlock { spins } => {
             for _ in 0..spins {

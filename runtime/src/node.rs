@@ -239,6 +239,7 @@ impl Runtime {
                 priority = ?self.realtime.priority,
                 locked = self.realtime.locked,
                 cpus = ?self.realtime.cpus,
+                nice = ?self.realtime.nice,
                 "real-time settings in force"
             );
         }

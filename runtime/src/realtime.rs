@@ -5,8 +5,14 @@
 //! priority = 80        # SCHED_FIFO priority (1..=99) of the loop thread; absent: normal
 //! lock_memory = true   # mlockall(current and future pages); stack and heap pre-faulted
 //! cpus = [1]           # CPU affinity of the process, set before any thread starts
+//! nice = 10            # nice value of the process (-20..=19): > 0 for a background node
 //! required = false     # true: refuse to run where not permitted; false: warn, run without
 //! ```
+//!
+//! `nice` is for the nodes off the loop: a recorder at `nice = 10` still gets the cores the loop
+//! leaves free (and, with lossless topics, slows the loop down rather than losing a frame), but
+//! no longer takes a core from a spinning plant or controller in the middle of a hand-over.
+//! A negative value needs CAP_SYS_NICE.
 //!
 //! The runtime applies the process-wide parts (affinity, locked memory) when it opens the node,
 //! before the bus starts its threads (they inherit the affinity), and the priority on the loop
@@ -39,6 +45,9 @@ pub struct RealtimeConfig {
     /// CPUs the process may run on; empty: any.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub cpus: Vec<usize>,
+    /// Nice value of the process (-20..=19, set before any thread starts); none: inherited.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nice: Option<i8>,
     /// Fail where a setting is not permitted, instead of warning and running without it.
     #[serde(default)]
     pub required: bool,
@@ -53,12 +62,14 @@ pub struct Applied {
     pub locked: bool,
     /// Affinity in force.
     pub cpus: Vec<usize>,
+    /// Nice value in force.
+    pub nice: Option<i8>,
 }
 
 impl RealtimeConfig {
     /// Whether anything is asked for.
     pub fn is_set(&self) -> bool {
-        self.priority.is_some() || self.lock_memory || !self.cpus.is_empty()
+        self.priority.is_some() || self.lock_memory || !self.cpus.is_empty() || self.nice.is_some()
     }
 
     /// Nothing asked for (the table is left out when written).
@@ -85,6 +96,11 @@ impl RealtimeConfig {
                 ));
             }
         }
+        if let Some(n) = self.nice
+            && !(-20..=19).contains(&n)
+        {
+            return Err(NodeError::config("realtime.nice", n, "must be in -20..=19"));
+        }
         let mut seen = std::collections::BTreeSet::new();
         for &c in &self.cpus {
             if c > MAX_CPU || !seen.insert(c) {
@@ -98,7 +114,8 @@ impl RealtimeConfig {
         Ok(())
     }
 
-    /// Affinity and locked memory, for the whole process: call before any thread is started.
+    /// Affinity, nice value and locked memory, for the whole process: call before any thread is
+    /// started (threads inherit both from the thread that starts them).
     /// What is in force afterwards (no priority yet: see [`Self::apply_thread`]).
     pub(crate) fn apply_process(&self) -> Result<Applied, NodeError> {
         let mut applied = Applied::default();
@@ -110,6 +127,12 @@ impl RealtimeConfig {
             match rustix::thread::sched_setaffinity(None, &set) {
                 Ok(()) => applied.cpus.clone_from(&self.cpus),
                 Err(e) => self.refused("realtime.cpus", &format!("{:?}", self.cpus), e)?,
+            }
+        }
+        if let Some(n) = self.nice {
+            match rustix::process::setpriority_process(None, i32::from(n)) {
+                Ok(()) => applied.nice = Some(n),
+                Err(e) => self.refused("realtime.nice", &n.to_string(), e)?,
             }
         }
         if self.lock_memory {
@@ -142,7 +165,7 @@ impl RealtimeConfig {
     fn refused(&self, field: &str, value: &str, e: rustix::io::Errno) -> Result<(), NodeError> {
         let why = match e {
             rustix::io::Errno::PERM => {
-                "not permitted: run as root, or grant CAP_SYS_NICE / LimitRTPRIO (priority) and LimitMEMLOCK (locked memory)"
+                "not permitted: run as root, or grant CAP_SYS_NICE / LimitRTPRIO (priority, negative nice) and LimitMEMLOCK (locked memory)"
             }
             rustix::io::Errno::NOMEM | rustix::io::Errno::AGAIN => {
                 "RLIMIT_MEMLOCK is too small (LimitMEMLOCK=infinity in the unit)"
@@ -217,6 +240,22 @@ mod tests {
             (c(Some(80), &[]), WaitStrategy::Spin, "realtime.priority"),
             (c(None, &[1, 1]), WaitStrategy::Block, "realtime.cpus"),
             (c(None, &[4096]), WaitStrategy::Block, "realtime.cpus"),
+            (
+                RealtimeConfig {
+                    nice: Some(20),
+                    ..RealtimeConfig::default()
+                },
+                WaitStrategy::Block,
+                "realtime.nice",
+            ),
+            (
+                RealtimeConfig {
+                    nice: Some(-21),
+                    ..RealtimeConfig::default()
+                },
+                WaitStrategy::Block,
+                "realtime.nice",
+            ),
         ] {
             let e = cfg.validate(wait).unwrap_err().to_string();
             assert!(e.starts_with(field), "{e}");
@@ -236,5 +275,28 @@ mod tests {
             (Some(80), true, vec![0])
         );
         assert!(toml::from_str::<RealtimeConfig>("prio = 1\n").is_err());
+        let n: RealtimeConfig = toml::from_str("nice = 10\n").unwrap();
+        assert_eq!(n.nice, Some(10));
+        assert!(n.is_set());
+    }
+
+    /// A positive nice value is always permitted; it holds for the thread that applied it and
+    /// for the threads that thread starts afterwards (a node's reader and bus threads).
+    #[test]
+    fn nice_is_applied_and_inherited() {
+        std::thread::spawn(|| {
+            let cfg = RealtimeConfig {
+                nice: Some(7),
+                required: true,
+                ..RealtimeConfig::default()
+            };
+            let applied = cfg.apply_process().unwrap();
+            assert_eq!(applied.nice, Some(7));
+            assert_eq!(rustix::process::getpriority_process(None).unwrap(), 7);
+            let child = std::thread::spawn(|| rustix::process::getpriority_process(None).unwrap());
+            assert_eq!(child.join().unwrap(), 7);
+        })
+        .join()
+        .unwrap();
     }
 }

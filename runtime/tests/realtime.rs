@@ -62,6 +62,7 @@ fn the_loop_runs_under_sched_fifo_with_locked_memory_on_its_cpu() {
             priority: Some(10),
             lock_memory: true,
             cpus: vec![0],
+            nice: None,
             required: true,
         },
     );
