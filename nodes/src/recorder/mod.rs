@@ -13,8 +13,9 @@
 //! `recorder.telemetry_every` (those whose sequence is a multiple of it; the others counted). With
 //! `batch = 1` every sample is its own message: the wire message's fields plus a `header`
 //! (`source`, `sequence`, `sim_time_ns`, `mono_time_ns` of the sbw frame, [`proto`]), as control
-//! and status always are. The MCAP `log_time` is the recorder's CLOCK_MONOTONIC at reception (a
-//! batch's: its last sample's). A metadata record `sbw` holds the rig, the controller, the
+//! and status always are. The MCAP `log_time` is the recorder's CLOCK_MONOTONIC at reception
+//! (read once per drain of a topic's queue, so frames taken together share it; a batch's: its
+//! last sample's). A metadata record `sbw` holds the rig, the controller, the
 //! transport, the scenario file's text (what `sbw report` needs), `batch` and `telemetry_every`.
 //!
 //! Only frames that pass the end-to-end checks are written; the others are counted (NodeStatus

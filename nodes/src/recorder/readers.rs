@@ -1,15 +1,5 @@
 //! The reader thread: every OK frame from the bus into the bounded queue of the writer.
 
-/// The frames read, or `return Ok(None)` from the enclosing function once the writer is gone.
-macro_rules! or_done {
-    ($read:expr) => {
-        match $read {
-            Some(n) => n,
-            None => return Ok(None),
-        }
-    };
-}
-
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
@@ -21,6 +11,16 @@ use sbw_schemas::{
 };
 
 use super::frames::{Batcher, Frame, Framed};
+
+/// The frames read, or `return Ok(None)` from the enclosing function once the writer is gone.
+macro_rules! or_done {
+    ($read:expr) => {
+        match $read {
+            Some(n) => n,
+            None => return Ok(None),
+        }
+    };
+}
 
 /// The subscribers, owned by the reader thread.
 #[derive(Debug)]
