@@ -45,7 +45,7 @@ use crate::transport::{
 
 pub use node::{Cleanup, Iox2Service, cleanup_dead_nodes, service_exists};
 
-use node::{NAME, create_node, service_name};
+use node::{NAME, cleanup_with, create_node, service_name};
 use ports::{IoxPublisher, IoxSubscriber};
 
 /// The iceoryx2 transport: the configuration every port's node, services and port are made
@@ -62,11 +62,7 @@ impl Iceoryx2Transport {
     pub fn new(config: &BusConfig) -> Result<Iceoryx2Transport, BusError> {
         let node = create_node(&config.iceoryx2)?;
         let startup_cleanup = if config.iceoryx2.cleanup_dead_nodes {
-            let s = node.try_cleanup_dead_nodes();
-            let c = Cleanup {
-                cleaned: s.cleanups,
-                failed: s.failed_cleanups,
-            };
+            let c = cleanup_with(&node);
             if c.cleaned > 0 || c.failed > 0 {
                 tracing::info!(
                     cleaned = c.cleaned,
@@ -88,15 +84,6 @@ impl Iceoryx2Transport {
     /// What the start-up cleanup removed.
     pub fn startup_cleanup(&self) -> Cleanup {
         self.startup_cleanup
-    }
-
-    /// Removes the resources of dead nodes now (e.g. after a supervised child was killed).
-    pub fn cleanup_dead_nodes(&self) -> Result<Cleanup, BusError> {
-        let s = create_node(&self.config)?.try_cleanup_dead_nodes();
-        Ok(Cleanup {
-            cleaned: s.cleanups,
-            failed: s.failed_cleanups,
-        })
     }
 
     /// Whether `topic` is delivered without overflow (`iceoryx2.lossless`).

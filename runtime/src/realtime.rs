@@ -14,9 +14,9 @@
 //! no longer takes a core from a spinning plant or controller in the middle of a hand-over.
 //! A negative value needs CAP_SYS_NICE.
 //!
-//! The runtime applies the process-wide parts (affinity, locked memory) when it opens the node,
-//! before the bus starts its threads (they inherit the affinity), and the priority on the loop
-//! thread just before Start. A spinning receiver under SCHED_FIFO can starve a core (and on two
+//! The runtime applies the process-wide parts (affinity, nice value, locked memory) when it
+//! opens the node, before the bus starts its threads (they inherit affinity and nice value),
+//! and the priority on the loop thread just before Start. A spinning receiver under SCHED_FIFO can starve a core (and on two
 //! cores the machine): with a priority the bus must block (`block` or `spin_then_block`). The
 //! kernel's RT throttling stays on. Not permitted (no CAP_SYS_NICE / RLIMIT_RTPRIO, or
 //! RLIMIT_MEMLOCK too small): a warning that says which limit, or an error with `required`.

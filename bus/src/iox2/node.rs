@@ -63,12 +63,16 @@ pub(super) fn create_node(config: &Iceoryx2Config) -> Result<Node<Iox2Service>, 
 /// Removes the resources of dead iceoryx2 nodes of this machine (for supervisors after a child
 /// was killed, or tests).
 pub fn cleanup_dead_nodes() -> Result<Cleanup, BusError> {
-    let node = create_node(&Iceoryx2Config::default())?;
+    Ok(cleanup_with(&create_node(&Iceoryx2Config::default())?))
+}
+
+/// Removes the resources of dead nodes through `node`.
+pub(super) fn cleanup_with(node: &Node<Iox2Service>) -> Cleanup {
     let s = node.try_cleanup_dead_nodes();
-    Ok(Cleanup {
+    Cleanup {
         cleaned: s.cleanups,
         failed: s.failed_cleanups,
-    })
+    }
 }
 
 /// Whether the publish-subscribe service of `topic` exists (any process holds it open, or a

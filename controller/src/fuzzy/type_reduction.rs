@@ -265,7 +265,7 @@ impl TypeReductionWorkspace {
             }
         };
         let mut out = self.finish(l, r);
-        if !(certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r)) {
+        if !self.certified_pair(&out) {
             let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
             let l = polish(sb, hi, lo, l, |a, b| a < b);
             let r = polish(sb, lo, hi, r, |a, b| a > b);
@@ -284,7 +284,13 @@ impl TypeReductionWorkspace {
             return None;
         }
         let out = self.finish(l, r);
-        (certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r)).then_some(out)
+        self.certified_pair(&out).then_some(out)
+    }
+
+    /// Whether both end points of `out` are certified exact for the sorted consequents.
+    #[inline]
+    fn certified_pair(&self, out: &TypeReduced) -> bool {
+        certified(&self.b, out.l, out.y_l) && certified(&self.b, out.r, out.y_r)
     }
 
     /// Type-1 reduction (weighted average, f̲ = f̄ = `firing`): y_l = y_r = Σ b f / Σ f,
@@ -603,7 +609,7 @@ mod tests {
             // takes it: the same result bit for bit. Elsewhere (ties, plateaus of rules with
             // f̲ = f̄) KM may switch at another, equally optimal point.
             let cold = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
-            let shortcut = certified(&ws.b, cold.l, cold.y_l) && certified(&ws.b, cold.r, cold.y_r);
+            let shortcut = ws.certified_pair(&cold);
             let xi = (ws.xi_l().to_vec(), ws.xi_r().to_vec());
             let warm = ws.reduce(TypeReducer::KarnikMendel, &b, &lo, &hi).expect("valid");
             prop_assert!((cold.y_l - warm.y_l).abs() <= tol(&b) && (cold.y_r - warm.y_r).abs() <= tol(&b));

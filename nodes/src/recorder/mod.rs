@@ -97,9 +97,9 @@ impl RecorderNode {
     /// on `bus` and starts the reader thread.
     ///
     /// Two threads: a **reader** that only moves frames from the bus into a bounded in-memory
-    /// queue of `recorder.buffer` frames, handed over in batches (cheap: it keeps up with any loop rate, so subscriber
-    /// buffers do not overflow while the writer compresses a chunk), and the **writer** (the
-    /// node's thread: JSON, MCAP, CSV). When the queue is full the reader waits; on
+    /// queue of `recorder.buffer` frames, handed over in batches (cheap: it keeps up with any
+    /// loop rate, so subscriber buffers do not overflow while the writer compresses a chunk),
+    /// and the **writer** (the node's thread: JSON, MCAP, CSV). When the queue is full the reader waits; on
     /// `iceoryx2.lossless` topics the publishers then wait too (backpressure).
     pub fn open(cfg: &NodeConfig, bus: &Bus) -> Result<Self> {
         let rc = &cfg.recorder;
