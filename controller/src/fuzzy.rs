@@ -10,8 +10,10 @@
 //!
 //! Construction validates and allocates; evaluation never allocates.
 
+mod batch_exp;
 mod error;
 pub mod membership;
+mod membership_lanes;
 pub mod rule_base;
 pub mod type_reduction;
 

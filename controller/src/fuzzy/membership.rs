@@ -280,44 +280,6 @@ impl MembershipFunction {
     }
 }
 
-/// A membership function with its constants precomputed for evaluation (no division in the
-/// Gaussian). Equal to [`MembershipFunction::eval`] to rounding.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) enum PreparedMf {
-    /// exp(−k (x − mean)²), k = 1/(2σ²).
-    Gaussian { mean: f64, k: f64 },
-    /// 1 / (1 + exp(−slope (x − center))), inlined (the same arithmetic as
-    /// [`MembershipFunction::eval`]).
-    Sigmoid { center: f64, slope: f64 },
-    /// Anything else, evaluated as is.
-    Other(MembershipFunction),
-}
-
-impl PreparedMf {
-    pub(crate) fn new(mf: &MembershipFunction) -> Self {
-        match *mf {
-            MembershipFunction::Gaussian { mean, sigma } => PreparedMf::Gaussian {
-                mean,
-                k: 0.5 / (sigma * sigma),
-            },
-            MembershipFunction::Sigmoid { center, slope } => PreparedMf::Sigmoid { center, slope },
-            other => PreparedMf::Other(other),
-        }
-    }
-
-    #[inline]
-    pub(crate) fn eval(&self, x: f64) -> f64 {
-        match self {
-            PreparedMf::Gaussian { mean, k } => {
-                let d = x - mean;
-                (-k * d * d).exp()
-            }
-            PreparedMf::Sigmoid { center, slope } => 1.0 / (1.0 + (-slope * (x - center)).exp()),
-            PreparedMf::Other(mf) => mf.eval(x),
-        }
-    }
-}
-
 /// What to do with an IT2 set whose lower membership function exceeds its upper one.
 ///
 /// The paper's Section 5 sigmoids do exactly that for |x| > 1.03 (slopes 72 vs 70), far outside

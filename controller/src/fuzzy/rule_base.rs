@@ -4,7 +4,8 @@
 use serde::{Deserialize, Serialize};
 
 use super::error::FuzzyError;
-use super::membership::{It2Set, LowerPolicy, PreparedMf};
+use super::membership::{It2Set, LowerPolicy};
+use super::membership_lanes::MembershipLanes;
 use super::type_reduction::{TypeReduced, TypeReducer, TypeReductionWorkspace};
 
 /// t-norm ⋆ of Eq. 13.
@@ -166,13 +167,11 @@ impl RuleBaseConfig {
 pub struct It2RuleBase {
     tnorm: TNorm,
     sets: Vec<It2Set>,
-    /// (input index, UMF, LMF) of every set, constants precomputed.
-    prepared: Vec<(usize, PreparedMf, PreparedMf)>,
+    /// Every set's UMF at slot s and LMF at slot S + s (S sets in all), evaluated together.
+    lanes: MembershipLanes,
     /// antecedent set (global index in `sets`) of rule j, input i at j·n + i.
     antecedents: Vec<usize>,
     n: usize,
-    mu_lo: Vec<f64>,
-    mu_hi: Vec<f64>,
     f_lo: Vec<f64>,
     f_hi: Vec<f64>,
 }
@@ -185,17 +184,15 @@ impl It2RuleBase {
         let n = config.inputs.len();
         let mut offsets = Vec::with_capacity(n);
         let mut sets = Vec::new();
-        let mut prepared = Vec::new();
+        let mut inputs = Vec::new();
         for (i, input) in config.inputs.iter().enumerate() {
             offsets.push(sets.len());
             sets.extend(input.sets.iter().copied());
-            prepared.extend(
-                input
-                    .sets
-                    .iter()
-                    .map(|s| (i, PreparedMf::new(&s.upper), PreparedMf::new(&s.lower))),
-            );
+            inputs.extend(input.sets.iter().map(|_| i));
         }
+        let uppers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.upper));
+        let lowers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.lower));
+        let functions: Vec<_> = uppers.chain(lowers).map(Some).collect();
         let antecedents = rows
             .iter()
             .flat_map(|row| row.iter().enumerate().map(|(i, &s)| offsets[i] + s))
@@ -203,10 +200,8 @@ impl It2RuleBase {
         let m = rows.len();
         Ok(It2RuleBase {
             tnorm: config.tnorm,
-            mu_lo: vec![0.0; sets.len()],
-            mu_hi: vec![0.0; sets.len()],
             sets,
-            prepared,
+            lanes: MembershipLanes::new(&functions),
             antecedents,
             n,
             f_lo: vec![0.0; m],
@@ -250,13 +245,19 @@ impl It2RuleBase {
     /// is evaluated once, however many rules use it.
     pub fn fire(&mut self, x: &[f64]) -> Result<(&[f64], &[f64]), FuzzyError> {
         self.check_input(x)?;
-        for (s, (input, upper, lower)) in self.prepared.iter().enumerate() {
-            let hi = upper.eval(x[*input]);
-            // LMF clipped to the UMF, as in It2Set::eval.
-            self.mu_lo[s] = lower.eval(x[*input]).min(hi);
-            self.mu_hi[s] = hi;
+        let sets = self.sets.len();
+        let (upper, lower) = self.lanes.eval(x, 2 * sets).split_at(sets);
+        let rules = self.antecedents.chunks_exact(self.n);
+        for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
+            let (mut lo, mut hi) = (1.0, 1.0);
+            for &s in ante {
+                hi = self.tnorm.apply(hi, upper[s]);
+                // LMF clipped to the UMF, as in It2Set::eval.
+                lo = self.tnorm.apply(lo, lower[s].min(upper[s]));
+            }
+            *f_lo = lo;
+            *f_hi = hi;
         }
-        self.combine(true);
         Ok((&self.f_lo, &self.f_hi))
     }
 
@@ -264,27 +265,13 @@ impl It2RuleBase {
     /// Section 5 uses "the upper bound of the corresponding membership function").
     pub fn fire_upper(&mut self, x: &[f64]) -> Result<&[f64], FuzzyError> {
         self.check_input(x)?;
-        for (s, (input, upper, _)) in self.prepared.iter().enumerate() {
-            self.mu_hi[s] = upper.eval(x[*input]);
+        let upper = self.lanes.eval(x, self.sets.len());
+        let rules = self.antecedents.chunks_exact(self.n);
+        for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
+            *f_hi = ante.iter().fold(1.0, |f, &s| self.tnorm.apply(f, upper[s]));
+            *f_lo = *f_hi;
         }
-        self.combine(false);
         Ok(&self.f_hi)
-    }
-
-    fn combine(&mut self, lower_too: bool) {
-        let n = self.n;
-        for j in 0..self.f_hi.len() {
-            let ante = &self.antecedents[j * n..(j + 1) * n];
-            let (mut lo, mut hi) = (1.0, 1.0);
-            for &s in ante {
-                hi = self.tnorm.apply(hi, self.mu_hi[s]);
-                if lower_too {
-                    lo = self.tnorm.apply(lo, self.mu_lo[s]);
-                }
-            }
-            self.f_hi[j] = hi;
-            self.f_lo[j] = if lower_too { lo } else { hi };
-        }
     }
 }
 
