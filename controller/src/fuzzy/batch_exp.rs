@@ -125,6 +125,19 @@ mod tests {
     }
 
     #[test]
+    fn simd_lanes_give_the_bits_of_the_scalar_formula() {
+        // On a CPU with AVX2 the batch runs the AVX2 version; `exp` here is the baseline code.
+        let mut x = -745.5f64;
+        while x < 710.0 {
+            let mut v = [x, -x, 0.5 * x, x + 0.25];
+            let want = v.map(exp);
+            exp_in_place(&mut v);
+            assert_eq!(v.map(f64::to_bits), want.map(f64::to_bits), "at {x}");
+            x += 0.0731;
+        }
+    }
+
+    #[test]
     fn edges() {
         assert_eq!(batch(0.0), 1.0);
         assert!(ulps(batch(1.0), core::f64::consts::E) <= 1);
