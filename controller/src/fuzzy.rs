@@ -10,8 +10,8 @@
 //!
 //! Construction validates and allocates; evaluation never allocates.
 
-mod batch_exp;
 mod error;
+mod lane_exp;
 pub mod membership;
 mod membership_lanes;
 pub mod rule_base;

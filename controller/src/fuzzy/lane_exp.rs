@@ -1,20 +1,13 @@
-//! exp(x) of many arguments at once: the exponentials of a rule base's membership functions.
-//!
-//! The sets of one step are independent, so their exponentials are taken together, in the
-//! widest SIMD lanes the CPU has (AVX2 chosen at run time, else SSE2), instead of one libm call
-//! each. The method is the classic one:
+//! exp(x) in branch-free steps, so that a loop over many arguments compiles to SIMD lanes (the
+//! exponentials of a rule base's membership functions, taken side by side instead of one libm
+//! call each). The method is the classic one:
 //! - x = n ln2 + r with n = round(x / ln2) and |r| ≤ ln2/2 (ln2 split in two, Cody-Waite);
 //! - exp(r) by its Taylor polynomial to r¹³ (truncation below 5e-18), Estrin's scheme;
 //! - exp(x) = exp(r) 2^(n − n/2) 2^(n/2), two scalings so that subnormal results stay exact.
 //!
 //! Accuracy: within 1 ulp of a correctly rounded exp wherever the result is normal (checked
-//! against libm below). Every operation is a plain IEEE add or multiply, never fused, so the
-//! AVX2 and SSE2 paths give the same bits: a run is reproducible on any x86-64 CPU.
-
-use multiversion::multiversion;
-
-/// Lanes of one SIMD group; buffers passed to [`exp_in_place`] are padded to a multiple.
-pub(crate) const LANES: usize = 4;
+//! against libm below). Every operation is a plain IEEE add or multiply, never fused, so code
+//! compiled for AVX2 and for SSE2 gives the same bits: a run is reproducible on any x86-64 CPU.
 
 /// Above this exp(x) overflows to +∞.
 const MAX_ARG: f64 = 709.782_712_893_384;
@@ -44,20 +37,9 @@ const INV_FACTORIAL: [f64; 12] = [
     1.0 / 6_227_020_800.0,
 ];
 
-/// Replaces every element of `values` by its exponential. `values.len()` is a multiple of
-/// [`LANES`] (the callers pad their buffers); a remainder would be left as it is.
-#[multiversion(targets("x86_64+avx2"))]
-pub(crate) fn exp_in_place(values: &mut [f64]) {
-    let (groups, _) = values.as_chunks_mut::<LANES>();
-    for group in groups {
-        let x = *group;
-        *group = [exp(x[0]), exp(x[1]), exp(x[2]), exp(x[3])];
-    }
-}
-
 /// exp(x) in branch-free steps, so that a loop over it compiles to SIMD.
 #[inline(always)]
-fn exp(x: f64) -> f64 {
+pub(crate) fn exp(x: f64) -> f64 {
     let xc = x.clamp(MIN_ARG, MAX_ARG);
     let n = (xc * core::f64::consts::LOG2_E + SHIFTER) - SHIFTER;
     let r = (xc - n * LN2_HI) - n * LN2_LO;
@@ -100,12 +82,6 @@ mod tests {
         (a.to_bits() as i64 - b.to_bits() as i64).unsigned_abs()
     }
 
-    fn batch(x: f64) -> f64 {
-        let mut v = [x; LANES];
-        exp_in_place(&mut v);
-        v[0]
-    }
-
     #[test]
     fn within_one_ulp_of_libm_on_a_dense_sweep() {
         let mut x = -745.0f64;
@@ -113,7 +89,7 @@ mod tests {
         while x < 709.7 {
             let want = x.exp();
             if want >= f64::MIN_POSITIVE {
-                let got = batch(x);
+                let got = exp(x);
                 let u = ulps(got, want);
                 if u > worst.0 {
                     worst = (u, x);
@@ -125,49 +101,23 @@ mod tests {
     }
 
     #[test]
-    fn simd_lanes_give_the_bits_of_the_scalar_formula() {
-        // On a CPU with AVX2 the batch runs the AVX2 version; `exp` here is the baseline code.
-        let mut x = -745.5f64;
-        while x < 710.0 {
-            let mut v = [x, -x, 0.5 * x, x + 0.25];
-            let want = v.map(exp);
-            exp_in_place(&mut v);
-            assert_eq!(v.map(f64::to_bits), want.map(f64::to_bits), "at {x}");
-            x += 0.0731;
-        }
-    }
-
-    #[test]
     fn edges() {
-        assert_eq!(batch(0.0), 1.0);
-        assert!(ulps(batch(1.0), core::f64::consts::E) <= 1);
-        assert_eq!(batch(-800.0), 0.0);
-        assert_eq!(batch(f64::NEG_INFINITY), 0.0);
-        assert_eq!(batch(710.0), f64::INFINITY);
-        assert_eq!(batch(f64::INFINITY), f64::INFINITY);
-        assert!(batch(f64::NAN).is_nan());
+        assert_eq!(exp(0.0), 1.0);
+        assert!(ulps(exp(1.0), core::f64::consts::E) <= 1);
+        assert_eq!(exp(-800.0), 0.0);
+        assert_eq!(exp(f64::NEG_INFINITY), 0.0);
+        assert_eq!(exp(710.0), f64::INFINITY);
+        assert_eq!(exp(f64::INFINITY), f64::INFINITY);
+        assert!(exp(f64::NAN).is_nan());
         // Near the ends of the range: the largest finite result and a subnormal one.
-        assert!(ulps(batch(709.7), 709.7f64.exp()) <= 1);
-        assert!((batch(-740.0) - (-740.0f64).exp()).abs() <= 5e-324);
-    }
-
-    #[test]
-    fn every_lane_is_computed_and_a_remainder_is_left() {
-        let mut v = [0.0, 1.0, -1.0, 2.0, 0.5, -0.5, 3.0, -3.0, 7.0];
-        exp_in_place(&mut v);
-        for (i, x) in [0.0f64, 1.0, -1.0, 2.0, 0.5, -0.5, 3.0, -3.0]
-            .iter()
-            .enumerate()
-        {
-            assert!(ulps(v[i], x.exp()) <= 1, "lane {i}");
-        }
-        assert_eq!(v[8], 7.0);
+        assert!(ulps(exp(709.7), 709.7f64.exp()) <= 1);
+        assert!((exp(-740.0) - (-740.0f64).exp()).abs() <= 5e-324);
     }
 
     proptest! {
         #[test]
         fn matches_libm(x in -700.0..700.0f64) {
-            prop_assert!(ulps(batch(x), x.exp()) <= 1);
+            prop_assert!(ulps(exp(x), x.exp()) <= 1);
         }
     }
 }
