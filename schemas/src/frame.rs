@@ -171,11 +171,27 @@ pub enum DecodeError {
 }
 
 /// Computes the frame CRC: CRC-32/AUTOSAR over header bytes 0..28, then the body.
+///
+/// Both parts are copied next to each other first: slice-by-16 takes whole 16-byte blocks and
+/// the rest byte by byte, so one update over the 28 + n bytes has one short tail where two
+/// updates had two (about half the time for a 72-byte frame).
 pub fn frame_crc(header: &[u8], body: &[u8]) -> u32 {
-    let mut d = E2E_CRC.digest();
-    d.update(&header[..CRC_OFFSET]);
-    d.update(body);
-    d.finalize()
+    let mut joined = [0u8; CRC_OFFSET + MAX_BODY_LEN];
+    let header = &header[..CRC_OFFSET];
+    match joined.get_mut(CRC_OFFSET..CRC_OFFSET + body.len()) {
+        Some(tail) => {
+            tail.copy_from_slice(body);
+            joined[..CRC_OFFSET].copy_from_slice(header);
+            E2E_CRC.checksum(&joined[..CRC_OFFSET + body.len()])
+        }
+        // A body longer than any message's: a corrupt frame, checked the slower way.
+        None => {
+            let mut d = E2E_CRC.digest();
+            d.update(header);
+            d.update(body);
+            d.finalize()
+        }
+    }
 }
 
 /// Encodes `msg` with `meta` into `buf` and returns the frame length. Never allocates.
@@ -266,4 +282,25 @@ pub fn decode_body<M: Message>(body: &[u8]) -> Result<M, DecodeError> {
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<(Header, M), DecodeError> {
     let (header, body) = check_frame(bytes, M::SIGNAL)?;
     Ok((header, decode_body(body)?))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_crc_is_the_crc_of_header_then_body_for_every_length() {
+        let bytes: [u8; HEADER_LEN + MAX_BODY_LEN + 9] = core::array::from_fn(|i| (i * 37) as u8);
+        let (header, rest) = bytes.split_at(HEADER_LEN);
+        for n in 0..=rest.len() {
+            let mut d = E2E_CRC.digest();
+            d.update(&header[..CRC_OFFSET]);
+            d.update(&rest[..n]);
+            assert_eq!(
+                frame_crc(header, &rest[..n]),
+                d.finalize(),
+                "body of {n} bytes"
+            );
+        }
+    }
 }
