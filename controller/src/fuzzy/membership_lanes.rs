@@ -27,8 +27,7 @@ struct Group {
 }
 
 /// Slots of membership functions over the inputs of a rule base, and their values at the last
-/// evaluation. Empty slots and those past the given ones (the padding to whole groups)
-/// evaluate to 1.
+/// evaluation. Slots past the given ones (the padding to whole groups) evaluate to 1.
 #[derive(Clone, Debug)]
 pub(crate) struct MembershipLanes {
     groups: Vec<Group>,
@@ -40,10 +39,10 @@ pub(crate) struct MembershipLanes {
 }
 
 impl MembershipLanes {
-    /// Slots for `functions` (input index, function, or `None` for an empty slot), in order,
-    /// padded to whole groups. An empty slot reads the first function's input.
-    pub(crate) fn new(functions: &[Option<(usize, MembershipFunction)>]) -> Self {
-        let pad_input = functions.iter().flatten().next().map_or(0, |f| f.0);
+    /// Slots for `functions` (input index, function), in order, padded to whole groups. The
+    /// padding reads the first function's input.
+    pub(crate) fn new(functions: &[(usize, MembershipFunction)]) -> Self {
+        let pad_input = functions.first().map_or(0, |f| f.0);
         let len = functions.len().next_multiple_of(LANES);
         let mut groups = vec![
             Group {
@@ -53,10 +52,7 @@ impl MembershipLanes {
             len / LANES
         ];
         let (mut sigmoids, mut others) = (Vec::new(), Vec::new());
-        for (slot, function) in functions.iter().enumerate() {
-            let Some((input, mf)) = *function else {
-                continue;
-            };
+        for (slot, &(input, mf)) in functions.iter().enumerate() {
             let (g, lane) = (&mut groups[slot / LANES], slot % LANES);
             g.input[lane] = input;
             match mf {
@@ -117,19 +113,18 @@ fn exponentials(x: &[f64], groups: &[Group], out: &mut [[f64; LANES]]) {
 mod tests {
     use super::*;
 
-    fn slots() -> Vec<Option<(usize, MembershipFunction)>> {
+    fn slots() -> Vec<(usize, MembershipFunction)> {
         let triangle = MembershipFunction::Triangular {
             left: -0.1,
             peak: 0.0,
             right: 0.1,
         };
         vec![
-            Some((0, MembershipFunction::sigmoid_paper(72.0, -0.02))),
-            Some((1, MembershipFunction::gaussian_coefficient(0.02, 1100.0))),
-            Some((0, triangle)),
-            None,
-            Some((1, MembershipFunction::sigmoid_paper(-70.0, 0.05))),
-            Some((0, MembershipFunction::gaussian_coefficient(0.0, 500.0))),
+            (0, MembershipFunction::sigmoid_paper(72.0, -0.02)),
+            (1, MembershipFunction::gaussian_coefficient(0.02, 1100.0)),
+            (0, triangle),
+            (1, MembershipFunction::sigmoid_paper(-70.0, 0.05)),
+            (0, MembershipFunction::gaussian_coefficient(0.0, 500.0)),
         ]
     }
 
@@ -149,8 +144,8 @@ mod tests {
         for x in POINTS {
             let values = lanes.eval(&x, slots.len()).to_vec();
             assert_eq!(values.len(), 8);
-            for (slot, function) in slots.iter().enumerate() {
-                let want = function.map_or(1.0, |(input, mf)| mf.eval(x[input]));
+            for (slot, (input, mf)) in slots.iter().enumerate() {
+                let want = mf.eval(x[*input]);
                 // The argument's own rounding, relative to it, grows with |ln μ|.
                 let tolerance = 1e-12 * want;
                 assert!(
@@ -158,7 +153,7 @@ mod tests {
                     "slot {slot} at {x:?}"
                 );
             }
-            assert_eq!(values[6..], [1.0; 2], "padding");
+            assert_eq!(values[5..], [1.0; 3], "padding");
         }
     }
 
@@ -169,20 +164,20 @@ mod tests {
         let mut lanes = MembershipLanes::new(&slots);
         for x in POINTS {
             let got = lanes.eval(&x, slots.len()).to_vec();
-            for (slot, function) in slots.iter().enumerate() {
-                let want = match function {
-                    Some((input, MembershipFunction::Gaussian { mean, sigma })) => {
-                        let d = x[*input] - mean;
+            for (slot, (input, mf)) in slots.iter().enumerate() {
+                let x = x[*input];
+                let want = match *mf {
+                    MembershipFunction::Gaussian { mean, sigma } => {
+                        let d = x - mean;
                         exp((-(0.5 / (sigma * sigma)) * d + 0.0) * d)
                     }
-                    Some((input, MembershipFunction::Sigmoid { center, slope })) => {
-                        let d = x[*input] - center;
+                    MembershipFunction::Sigmoid { center, slope } => {
+                        let d = x - center;
                         1.0 / (1.0 + exp((0.0 * d - slope) * d))
                     }
-                    Some((input, mf)) => mf.eval(x[*input]),
-                    None => 1.0,
+                    other => other.eval(x),
                 };
-                assert_eq!(got[slot].to_bits(), want.to_bits(), "slot {slot} at {x:?}");
+                assert_eq!(got[slot].to_bits(), want.to_bits(), "slot {slot} at {x}");
             }
         }
     }
@@ -190,8 +185,7 @@ mod tests {
     #[test]
     fn a_prefix_leaves_the_rest_alone() {
         let g = MembershipFunction::gaussian_coefficient(0.0, 1.0);
-        let one = Some((0, g));
-        let mut lanes = MembershipLanes::new(&[one, None, one, None, one, one]);
+        let mut lanes = MembershipLanes::new(&[(0, g); 6]);
         lanes.eval(&[1.0], 6);
         let values = lanes.eval(&[0.0], 4).to_vec();
         assert!(values[..4].iter().all(|&v| v == 1.0));

@@ -192,7 +192,7 @@ impl It2RuleBase {
         }
         let uppers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.upper));
         let lowers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.lower));
-        let functions: Vec<_> = uppers.chain(lowers).map(Some).collect();
+        let functions: Vec<_> = uppers.chain(lowers).collect();
         let antecedents = rows
             .iter()
             .flat_map(|row| row.iter().enumerate().map(|(i, &s)| offsets[i] + s))
