@@ -2,7 +2,7 @@
 //! exponentials of a rule base's membership functions, taken side by side instead of one libm
 //! call each). The method is the classic one:
 //! - x = n ln2 + r with n = round(x / ln2) and |r| ≤ ln2/2 (ln2 split in two, Cody-Waite);
-//! - exp(r) by its Taylor polynomial to r¹³ (truncation below 5e-18), Estrin's scheme;
+//! - exp(r) = 1 + r + r²P₉(r), P₉ fitted at Chebyshev nodes (error below 2e-17), Estrin's scheme;
 //! - exp(x) = exp(r) 2^(n − n/2) 2^(n/2), two scalings so that subnormal results stay exact.
 //!
 //! Accuracy: within 1 ulp of a correctly rounded exp wherever the result is normal (checked
@@ -21,20 +21,21 @@ const EXP_BIAS: f64 = 4_503_599_627_371_519.0;
 const LN2_HI: f64 = 0.693_145_751_953_125;
 /// ln 2 − LN2_HI.
 const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
-/// 1/k! for k = 2..=13.
-const INV_FACTORIAL: [f64; 12] = [
-    1.0 / 2.0,
-    1.0 / 6.0,
-    1.0 / 24.0,
-    1.0 / 120.0,
-    1.0 / 720.0,
-    1.0 / 5040.0,
-    1.0 / 40_320.0,
-    1.0 / 362_880.0,
-    1.0 / 3_628_800.0,
-    1.0 / 39_916_800.0,
-    1.0 / 479_001_600.0,
-    1.0 / 6_227_020_800.0,
+/// P₉ ≈ (eʳ − 1 − r)/r² on |r| ≤ ln2/2: interpolated at the 10 Chebyshev nodes of that
+/// interval (in 60-digit arithmetic, then rounded). The error of 1 + r + r²P₉(r), coefficient
+/// rounding included, is below 2e-17 relative (a tenth of an ulp); Taylor needs degree 13 for
+/// the same.
+const TAIL: [f64; 10] = [
+    0.500_000_000_000_000_1,
+    0.166_666_666_666_666_69,
+    0.041_666_666_666_624_13,
+    0.008_333_333_333_330_062,
+    0.001_388_888_891_721_371_7,
+    0.000_198_412_698_630_536_18,
+    2.480_152_129_595_437_6e-5,
+    2.755_726_845_999_706_4e-6,
+    2.762_008_844_540_974_6e-7,
+    2.510_038_549_551_032e-8,
 ];
 
 /// exp(x) in branch-free steps, so that a loop over it compiles to SIMD.
@@ -49,10 +50,10 @@ pub(crate) fn exp(x: f64) -> f64 {
     if x < MIN_ARG { 0.0 } else { y }
 }
 
-/// (exp(r) − 1 − r) / r² to the r¹³ term, Estrin's scheme.
+/// P₉(r) ≈ (exp(r) − 1 − r) / r², Estrin's scheme.
 #[inline(always)]
 fn tail(r: f64) -> f64 {
-    let c = &INV_FACTORIAL;
+    let c = &TAIL;
     let r2 = r * r;
     let r4 = r2 * r2;
     let p01 = c[0] + c[1] * r;
@@ -60,11 +61,9 @@ fn tail(r: f64) -> f64 {
     let p45 = c[4] + c[5] * r;
     let p67 = c[6] + c[7] * r;
     let p89 = c[8] + c[9] * r;
-    let p1011 = c[10] + c[11] * r;
     let low = p01 + p23 * r2;
     let mid = p45 + p67 * r2;
-    let high = p89 + p1011 * r2;
-    low + (mid + high * r4) * r4
+    low + (mid + p89 * r4) * r4
 }
 
 /// 2ⁿ for an integer-valued n in [−1022, 1023], by building its bits.
