@@ -22,9 +22,9 @@ const LN2_HI: f64 = 0.693_145_751_953_125;
 /// ln 2 − LN2_HI.
 const LN2_LO: f64 = 1.428_606_820_309_417_3e-6;
 /// P₉ ≈ (eʳ − 1 − r)/r² on |r| ≤ ln2/2: interpolated at the 10 Chebyshev nodes of that
-/// interval (in 60-digit arithmetic, then rounded). The error of 1 + r + r²P₉(r), coefficient
-/// rounding included, is below 2e-17 relative (a tenth of an ulp); Taylor needs degree 13 for
-/// the same.
+/// interval (in 60-digit arithmetic, then rounded; `controller/tools/lane_exp_tail.py` computes
+/// them). The error of 1 + r + r²P₉(r), coefficient rounding included, is below 2e-17 relative
+/// (a tenth of an ulp); Taylor needs degree 13 for the same.
 const TAIL: [f64; 10] = [
     0.500_000_000_000_000_1,
     0.166_666_666_666_666_69,
