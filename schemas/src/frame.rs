@@ -174,7 +174,7 @@ pub enum DecodeError {
 ///
 /// Both parts are copied next to each other first: slice-by-16 takes whole 16-byte blocks and
 /// the rest byte by byte, so one update over the 28 + n bytes has one short tail where two
-/// updates had two (about half the time for a 72-byte frame).
+/// updates had two (a quarter less time for a SensorSample frame).
 pub fn frame_crc(header: &[u8], body: &[u8]) -> u32 {
     let mut joined = [0u8; CRC_OFFSET + MAX_BODY_LEN];
     let header = &header[..CRC_OFFSET];
