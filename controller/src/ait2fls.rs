@@ -196,10 +196,7 @@ impl Ait2fls {
 
     #[inline]
     fn increment(&self, prev: f64, now: f64) -> f64 {
-        match self.config.discretisation.adaptation {
-            AdaptationRule::Trapezoidal => 0.5 * self.ts * (prev + now),
-            AdaptationRule::ForwardEuler => self.ts * prev,
-        }
+        increment(self.ts, self.config.discretisation.adaptation, prev, now)
     }
 
     /// N(ζ), from the memo when ζ has not moved.
@@ -214,33 +211,43 @@ impl Ait2fls {
         n
     }
 
-    /// Θ += ΔΘ with the projection of Eqs. 37/40; returns whether it acted and ‖Θ‖ after.
-    fn update_theta(&mut self) -> (bool, f64) {
+    /// Θ̇ = ½γ1 ỹ(ξ_l + ξ_r) (Eq. 36) and, after the first step, Θ += ΔΘ with the projection
+    /// of Eqs. 37/40. Returns whether the projection acted, ‖Θ‖ and ½Θᵀ(ξ_l + ξ_r) after.
+    /// Two passes over the rules (rates, then the update), however many sums they feed.
+    fn adapt_theta(&mut self, y: f64, first: bool) -> (bool, f64, f64) {
         let m = self.theta.len();
-        let norm2: f64 = self.theta.iter().map(|t| t * t).sum();
-        let mut radial = 0.0;
+        let (ts, rule) = (self.ts, self.config.discretisation.adaptation);
+        let (theta, xi) = (&mut self.theta[..m], &self.law.xi_sum[..m]);
+        let (rate, prev) = (&mut self.theta_rate[..m], &self.theta_rate_prev[..m]);
+        let (mut norm2, mut radial) = (0.0, 0.0);
         for i in 0..m {
-            radial += self.increment(self.theta_rate_prev[i], self.theta_rate[i]) * self.theta[i];
+            rate[i] = self.law.half_gamma1 * y * xi[i];
+            norm2 += theta[i] * theta[i];
+            radial += increment(ts, rule, prev[i], rate[i]) * theta[i];
         }
         let bound = self.law.bound;
         // Eq. 37: on (or past) the boundary and pointing outward, remove the radial part (Eq. 40).
-        let project = norm2 >= bound * bound && radial > 0.0;
+        let project = !first && norm2 >= bound * bound && radial > 0.0;
+        // The division only where the projection acts (it is far away in most runs).
+        let outward = if project { radial / norm2 } else { 0.0 };
+        let (mut after2, mut tau_hat) = (0.0, 0.0);
         for i in 0..m {
-            let mut d = self.increment(self.theta_rate_prev[i], self.theta_rate[i]);
-            if project {
-                d -= radial / norm2 * self.theta[i];
+            if !first {
+                let d = increment(ts, rule, prev[i], rate[i]);
+                theta[i] += if project { d - outward * theta[i] } else { d };
             }
-            self.theta[i] += d;
+            after2 += theta[i] * theta[i];
+            tau_hat += theta[i] * xi[i];
         }
         // A finite step can still leave the ball (curvature of the sphere, or crossing it from
-        // inside): radial projection back onto ‖Θ‖ = M.
-        let after = theta_norm(&self.theta);
-        if after > bound {
-            let s = bound / after;
-            self.theta.iter_mut().for_each(|t| *t *= s);
-            return (true, theta_norm(&self.theta));
+        // inside): radial projection back onto ‖Θ‖ = M. Compared squared, so that the square
+        // root for the telemetry stays off the branch.
+        if !first && after2 > bound * bound {
+            let s = bound / after2.sqrt();
+            theta.iter_mut().for_each(|t| *t *= s);
+            return (true, theta_norm(theta), self.law.tau_hat(theta));
         }
-        (project, after)
+        (project, after2.sqrt(), 0.5 * tau_hat)
     }
 
     fn sigma_factor(&self, gate_prev: bool, gate_now: bool) -> f64 {
@@ -297,17 +304,12 @@ impl Controller for Ait2fls {
 
         // ξ(ê_k) with the consequent order of Θ_{k−1}.
         self.law.fuzzy(e_hat, &self.theta);
-        for i in 0..self.theta.len() {
-            self.theta_rate[i] = self.law.half_gamma1 * y * self.law.xi_sum[i];
-        }
         let varpi_rate = if gate { self.law.gamma2 * y.abs() } else { 0.0 };
-        let (projected, theta_norm) = if first {
-            (false, theta_norm(&self.theta))
-        } else {
+        if !first {
             self.varpi += self.increment(self.varpi_rate, varpi_rate);
             self.sigma *= self.sigma_factor(self.gate, gate);
-            self.update_theta()
-        };
+        }
+        let (projected, theta_norm, tau_hat) = self.adapt_theta(y, first);
         let robust = self.law.robust(y, e_hat, self.varpi, self.sigma);
         let zeta_rate = if gate {
             y * robust.adaptive + y * robust.linear
@@ -319,7 +321,6 @@ impl Controller for Ait2fls {
                 .clamp(-self.law.zeta_max, self.law.zeta_max);
         }
         let n = self.nussbaum();
-        let tau_hat = self.law.tau_hat(&self.theta);
         let tau_c = self.law.tau_c(ddot_d, e_hat, tau_hat);
         let tau_r = (robust.adaptive + robust.linear) * n;
         let mut tau = tau_c + tau_r;
@@ -381,6 +382,15 @@ impl Controller for Ait2fls {
 
     fn theta(&self) -> &[f64] {
         &self.theta
+    }
+}
+
+/// The change of an adapted quantity over one period from its rates at both ends.
+#[inline]
+fn increment(ts: f64, rule: AdaptationRule, prev: f64, now: f64) -> f64 {
+    match rule {
+        AdaptationRule::Trapezoidal => 0.5 * ts * (prev + now),
+        AdaptationRule::ForwardEuler => ts * prev,
     }
 }
 

@@ -3,11 +3,13 @@
 //! A Gaussian exp(−k(x − m)²) and a sigmoid 1/(1 + exp(−s(x − c))) are both exp(q d² + l d)
 //! with d = x − centre (q = −k, l = 0, or q = 0, l = −s), the sigmoid finished by 1/(1 + ·).
 //! So every such function of a step is one slot in groups of [`LANES`]: one pass forms each
-//! group's arguments and takes their exponentials in SIMD lanes (the widest the CPU has, AVX2
-//! chosen at run time, else SSE2; see [`lane_exp`](super::lane_exp)), a second finishes the
-//! sigmoids. Other shapes (triangles, trapezoids, Gaussians over an uncertain mean) are
-//! evaluated on their own afterwards. The arithmetic of each slot is that of
-//! [`MembershipFunction::eval`] with k = 1/(2σ²) precomputed, so values agree to rounding.
+//! group's arguments, takes their exponentials in SIMD lanes (the widest the CPU has, AVX2
+//! chosen at run time, else SSE2; see [`lane_exp`](super::lane_exp)) and finishes the
+//! sigmoids in the same registers. The sigmoids take the first slots, so that they fill whole
+//! groups and the Gaussians' groups need no division. Other shapes (triangles, trapezoids,
+//! Gaussians over an uncertain mean) are evaluated on their own afterwards. The arithmetic of
+//! each slot is that of [`MembershipFunction::eval`] with k = 1/(2σ²) precomputed, so values
+//! agree to rounding.
 
 use multiversion::multiversion;
 
@@ -17,33 +19,49 @@ use super::membership::MembershipFunction;
 /// Slots per group: one AVX2 register of f64.
 pub(crate) const LANES: usize = 4;
 
-/// The exponents q d² + l d, d = x[input] − centre, of one group of slots.
+/// The exponents q d² + l d, d = x[input] − centre, of one group of slots; its first
+/// `sigmoids` lanes are finished by 1/(1 + ·).
 #[derive(Clone, Copy, Debug, Default)]
 struct Group {
     input: [usize; LANES],
     centre: [f64; LANES],
     quadratic: [f64; LANES],
     linear: [f64; LANES],
+    sigmoids: usize,
+    /// The input of every lane, where they all read the same.
+    shared_input: Option<usize>,
 }
 
-/// Slots of membership functions over the inputs of a rule base, and their values at the last
-/// evaluation. Slots past the given ones (the padding to whole groups) evaluate to 1.
+/// Membership functions over the inputs of a rule base, and their values at the last
+/// evaluation: the sigmoids' and Gaussians' in lanes (padded to whole groups with slots that
+/// evaluate to 1), the others' after them.
 #[derive(Clone, Debug)]
 pub(crate) struct MembershipLanes {
     groups: Vec<Group>,
-    /// Slots holding a sigmoid, finished by 1/(1 + ·).
-    sigmoids: Vec<usize>,
-    /// Slots evaluated by [`MembershipFunction::eval`] instead, with their input.
-    others: Vec<(usize, usize, MembershipFunction)>,
+    /// Functions evaluated by [`MembershipFunction::eval`] instead, with their input, in the
+    /// order of their values.
+    others: Vec<(usize, MembershipFunction)>,
+    /// Where the value of each given function is.
+    index: Vec<usize>,
     values: Vec<f64>,
 }
 
 impl MembershipLanes {
-    /// Slots for `functions` (input index, function), in order, padded to whole groups. The
-    /// padding reads the first function's input.
+    /// Lanes for `functions` (input index, function): the sigmoids, then the Gaussians, each
+    /// by input and in the given order, then the others. The padding reads the first
+    /// function's input.
     pub(crate) fn new(functions: &[(usize, MembershipFunction)]) -> Self {
+        let kind = |i: &usize| match functions[*i].1 {
+            MembershipFunction::Sigmoid { .. } => 0,
+            MembershipFunction::Gaussian { .. } => 1,
+            _ => 2,
+        };
+        let mut order: Vec<usize> = (0..functions.len()).collect();
+        // By input within a kind, so that most groups read one input.
+        order.sort_by_key(|i| (kind(i), functions[*i].0));
+        let laned = order.iter().filter(|i| kind(i) < 2).count();
+        let len = laned.next_multiple_of(LANES);
         let pad_input = functions.first().map_or(0, |f| f.0);
-        let len = functions.len().next_multiple_of(LANES);
         let mut groups = vec![
             Group {
                 input: [pad_input; LANES],
@@ -51,61 +69,88 @@ impl MembershipLanes {
             };
             len / LANES
         ];
-        let (mut sigmoids, mut others) = (Vec::new(), Vec::new());
-        for (slot, &(input, mf)) in functions.iter().enumerate() {
+        let (mut index, mut others) = (vec![0; functions.len()], Vec::new());
+        for (slot, &i) in order.iter().enumerate() {
+            let (input, mf) = functions[i];
+            if slot >= laned {
+                index[i] = len + others.len();
+                others.push((input, mf));
+                continue;
+            }
+            index[i] = slot;
             let (g, lane) = (&mut groups[slot / LANES], slot % LANES);
             g.input[lane] = input;
-            match mf {
-                MembershipFunction::Gaussian { mean, sigma } => {
-                    g.centre[lane] = mean;
-                    g.quadratic[lane] = -(0.5 / (sigma * sigma));
-                }
-                MembershipFunction::Sigmoid { center, slope } => {
-                    g.centre[lane] = center;
-                    g.linear[lane] = -slope;
-                    sigmoids.push(slot);
-                }
-                other => others.push((slot, input, other)),
+            if let MembershipFunction::Gaussian { mean, sigma } = mf {
+                g.centre[lane] = mean;
+                g.quadratic[lane] = -(0.5 / (sigma * sigma));
+            } else if let MembershipFunction::Sigmoid { center, slope } = mf {
+                g.centre[lane] = center;
+                g.linear[lane] = -slope;
+                g.sigmoids = lane + 1;
             }
+        }
+        for g in &mut groups {
+            g.shared_input = g
+                .input
+                .iter()
+                .all(|&i| i == g.input[0])
+                .then_some(g.input[0]);
         }
         MembershipLanes {
             groups,
-            sigmoids,
+            values: vec![1.0; len + others.len()],
             others,
-            values: vec![0.0; len],
+            index,
         }
     }
 
-    /// Evaluates the first `count` slots (rounded up to whole groups) at the inputs `x` and
-    /// returns all values; slots past those keep their last values. `x` holds one value per
-    /// input the slots read (the rule base checks its length).
-    pub(crate) fn eval(&mut self, x: &[f64], count: usize) -> &[f64] {
-        let groups = count.div_ceil(LANES).min(self.groups.len());
-        let len = groups * LANES;
-        let (values, _) = self.values[..len].as_chunks_mut::<LANES>();
-        exponentials(x, &self.groups[..groups], values);
-        let values = &mut self.values[..len];
-        for &slot in self.sigmoids.iter().filter(|&&slot| slot < len) {
-            values[slot] = 1.0 / (1.0 + values[slot]);
-        }
-        for &(slot, input, mf) in self.others.iter().filter(|(slot, ..)| *slot < len) {
-            values[slot] = mf.eval(x[input]);
+    /// Where the value of function `i` (in the order given to [`Self::new`]) is in
+    /// [`Self::eval`]'s values.
+    pub(crate) fn index(&self, i: usize) -> usize {
+        self.index[i]
+    }
+
+    /// Evaluates every function at the inputs `x` and returns the values (see
+    /// [`Self::index`]). `x` holds one value per input the functions read (the rule base checks
+    /// its length).
+    pub(crate) fn eval(&mut self, x: &[f64]) -> &[f64] {
+        let laned = self.groups.len() * LANES;
+        let (values, rest) = self.values.split_at_mut(laned);
+        exponentials(x, &self.groups, values.as_chunks_mut::<LANES>().0);
+        for (&(input, mf), value) in self.others.iter().zip(rest) {
+            *value = mf.eval(x[input]);
         }
         &self.values
     }
 }
 
-/// exp(q d² + l d) of every slot, one group per SIMD register. The arguments stay in registers
-/// between the two steps (a store of lanes read back as a vector would stall the forwarding).
+/// The values of every group's slots, one group per SIMD register: exp(q d² + l d), the first
+/// `sigmoids` lanes finished by 1/(1 + ·). The arguments stay in registers between the steps
+/// (a store of lanes read back as a vector would stall the forwarding).
 #[multiversion(targets("x86_64+avx2"))]
 fn exponentials(x: &[f64], groups: &[Group], out: &mut [[f64; LANES]]) {
     for (g, out) in groups.iter().zip(out) {
+        let xs = match g.shared_input {
+            Some(i) => [x[i]; LANES],
+            None => g.input.map(|i| x[i]),
+        };
         let arg = |lane: usize| {
-            let d = x[g.input[lane]] - g.centre[lane];
+            let d = xs[lane] - g.centre[lane];
             (g.quadratic[lane] * d + g.linear[lane]) * d
         };
         let a = [arg(0), arg(1), arg(2), arg(3)];
-        *out = [exp(a[0]), exp(a[1]), exp(a[2]), exp(a[3])];
+        let e = [exp(a[0]), exp(a[1]), exp(a[2]), exp(a[3])];
+        *out = match g.sigmoids {
+            0 => e,
+            LANES => e.map(|e| 1.0 / (1.0 + e)),
+            n => std::array::from_fn(|lane| {
+                if lane < n {
+                    1.0 / (1.0 + e[lane])
+                } else {
+                    e[lane]
+                }
+            }),
+        };
     }
 }
 
@@ -113,18 +158,25 @@ fn exponentials(x: &[f64], groups: &[Group], out: &mut [[f64; LANES]]) {
 mod tests {
     use super::*;
 
+    /// Every shape, mixed inputs; five sigmoids, so that one group is all sigmoids and one
+    /// holds a sigmoid beside Gaussians.
     fn slots() -> Vec<(usize, MembershipFunction)> {
         let triangle = MembershipFunction::Triangular {
             left: -0.1,
             peak: 0.0,
             right: 0.1,
         };
+        let sig = MembershipFunction::sigmoid_paper;
+        let gauss = MembershipFunction::gaussian_coefficient;
         vec![
-            (0, MembershipFunction::sigmoid_paper(72.0, -0.02)),
-            (1, MembershipFunction::gaussian_coefficient(0.02, 1100.0)),
+            (0, sig(72.0, -0.02)),
+            (1, gauss(0.02, 1100.0)),
             (0, triangle),
-            (1, MembershipFunction::sigmoid_paper(-70.0, 0.05)),
-            (0, MembershipFunction::gaussian_coefficient(0.0, 500.0)),
+            (1, sig(-70.0, 0.05)),
+            (0, gauss(0.0, 500.0)),
+            (1, sig(3.0, 0.4)),
+            (0, sig(-3.0, -0.2)),
+            (1, sig(70.0, -0.05)),
         ]
     }
 
@@ -141,19 +193,20 @@ mod tests {
     fn every_shape_matches_its_own_eval_and_padding_is_one() {
         let slots = slots();
         let mut lanes = MembershipLanes::new(&slots);
+        let indices: Vec<usize> = (0..slots.len()).map(|i| lanes.index(i)).collect();
+        // Sigmoids first, then Gaussians, by input; the triangle after the padding.
+        assert_eq!(indices, [0, 6, 8, 2, 5, 3, 1, 4]);
         for x in POINTS {
-            let values = lanes.eval(&x, slots.len()).to_vec();
-            assert_eq!(values.len(), 8);
-            for (slot, (input, mf)) in slots.iter().enumerate() {
+            let values = lanes.eval(&x).to_vec();
+            assert_eq!(values.len(), 9);
+            for (i, (input, mf)) in slots.iter().enumerate() {
                 let want = mf.eval(x[*input]);
                 // The argument's own rounding, relative to it, grows with |ln μ|.
                 let tolerance = 1e-12 * want;
-                assert!(
-                    (values[slot] - want).abs() <= tolerance,
-                    "slot {slot} at {x:?}"
-                );
+                let got = values[lanes.index(i)];
+                assert!((got - want).abs() <= tolerance, "function {i} at {x:?}");
             }
-            assert_eq!(values[5..], [1.0; 3], "padding");
+            assert_eq!(values[7], 1.0, "padding");
         }
     }
 
@@ -163,8 +216,8 @@ mod tests {
         let slots = slots();
         let mut lanes = MembershipLanes::new(&slots);
         for x in POINTS {
-            let got = lanes.eval(&x, slots.len()).to_vec();
-            for (slot, (input, mf)) in slots.iter().enumerate() {
+            let got = lanes.eval(&x).to_vec();
+            for (i, (input, mf)) in slots.iter().enumerate() {
                 let x = x[*input];
                 let want = match *mf {
                     MembershipFunction::Gaussian { mean, sigma } => {
@@ -177,19 +230,29 @@ mod tests {
                     }
                     other => other.eval(x),
                 };
-                assert_eq!(got[slot].to_bits(), want.to_bits(), "slot {slot} at {x}");
+                let got = got[lanes.index(i)];
+                assert_eq!(got.to_bits(), want.to_bits(), "function {i} at {x}");
             }
         }
     }
 
     #[test]
-    fn a_prefix_leaves_the_rest_alone() {
+    fn functions_of_one_kind_only() {
         let g = MembershipFunction::gaussian_coefficient(0.0, 1.0);
-        let mut lanes = MembershipLanes::new(&[(0, g); 6]);
-        lanes.eval(&[1.0], 6);
-        let values = lanes.eval(&[0.0], 4).to_vec();
-        assert!(values[..4].iter().all(|&v| v == 1.0));
-        assert_eq!(values[4..6], [g.eval(1.0); 2]);
-        assert_eq!(values[6..], [1.0; 2], "padding");
+        let t = MembershipFunction::Triangular {
+            left: -1.0,
+            peak: 0.0,
+            right: 1.0,
+        };
+        // Six Gaussians: two groups, two slots of padding; six triangles: no group.
+        for (mf, len) in [(g, 8), (t, 6)] {
+            let mut lanes = MembershipLanes::new(&[(0, mf); 6]);
+            let values = lanes.eval(&[0.5]).to_vec();
+            assert_eq!(values.len(), len);
+            for i in 0..6 {
+                assert_eq!(values[lanes.index(i)], mf.eval(0.5));
+            }
+        }
+        assert!(MembershipLanes::new(&[]).eval(&[]).is_empty());
     }
 }

@@ -167,13 +167,24 @@ impl RuleBaseConfig {
 pub struct It2RuleBase {
     tnorm: TNorm,
     sets: Vec<It2Set>,
-    /// Every set's UMF at slot s and LMF at slot S + s (S sets in all), evaluated together.
+    /// Every set's UMF and LMF, evaluated together (the IT2 firing).
     lanes: MembershipLanes,
-    /// antecedent set (global index in `sets`) of rule j, input i at j·n + i.
-    antecedents: Vec<usize>,
+    /// The UMFs alone (the type-1 firing of [`Self::fire_upper`]).
+    upper_lanes: MembershipLanes,
+    /// Rule j, input i at j·n + i: where its antecedent's UMF and LMF are in `lanes`' values,
+    /// and its UMF in `upper_lanes`'.
+    antecedents: Vec<Antecedent>,
     n: usize,
     f_lo: Vec<f64>,
     f_hi: Vec<f64>,
+}
+
+/// Where one antecedent's membership values are.
+#[derive(Clone, Copy, Debug)]
+struct Antecedent {
+    upper: usize,
+    lower: usize,
+    upper_only: usize,
 }
 
 impl It2RuleBase {
@@ -190,18 +201,33 @@ impl It2RuleBase {
             sets.extend(input.sets.iter().copied());
             inputs.extend(input.sets.iter().map(|_| i));
         }
-        let uppers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.upper));
+        // UMF of set s at s, LMF at S + s.
+        let uppers: Vec<_> = sets
+            .iter()
+            .zip(&inputs)
+            .map(|(set, &i)| (i, set.upper))
+            .collect();
         let lowers = sets.iter().zip(&inputs).map(|(set, &i)| (i, set.lower));
-        let functions: Vec<_> = uppers.chain(lowers).collect();
+        let functions: Vec<_> = uppers.iter().copied().chain(lowers).collect();
+        let (lanes, upper_lanes) = (
+            MembershipLanes::new(&functions),
+            MembershipLanes::new(&uppers),
+        );
         let antecedents = rows
             .iter()
             .flat_map(|row| row.iter().enumerate().map(|(i, &s)| offsets[i] + s))
+            .map(|s| Antecedent {
+                upper: lanes.index(s),
+                lower: lanes.index(sets.len() + s),
+                upper_only: upper_lanes.index(s),
+            })
             .collect();
         let m = rows.len();
         Ok(It2RuleBase {
             tnorm: config.tnorm,
             sets,
-            lanes: MembershipLanes::new(&functions),
+            lanes,
+            upper_lanes,
             antecedents,
             n,
             f_lo: vec![0.0; m],
@@ -245,15 +271,15 @@ impl It2RuleBase {
     /// is evaluated once, however many rules use it.
     pub fn fire(&mut self, x: &[f64]) -> Result<(&[f64], &[f64]), FuzzyError> {
         self.check_input(x)?;
-        let sets = self.sets.len();
-        let (upper, lower) = self.lanes.eval(x, 2 * sets).split_at(sets);
+        let mu = self.lanes.eval(x);
         let rules = self.antecedents.chunks_exact(self.n);
         for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
             let (mut lo, mut hi) = (1.0, 1.0);
-            for &s in ante {
-                hi = self.tnorm.apply(hi, upper[s]);
+            for a in ante {
+                let upper = mu[a.upper];
+                hi = self.tnorm.apply(hi, upper);
                 // LMF clipped to the UMF, as in It2Set::eval.
-                lo = self.tnorm.apply(lo, lower[s].min(upper[s]));
+                lo = self.tnorm.apply(lo, mu[a.lower].min(upper));
             }
             *f_lo = lo;
             *f_hi = hi;
@@ -265,10 +291,12 @@ impl It2RuleBase {
     /// Section 5 uses "the upper bound of the corresponding membership function").
     pub fn fire_upper(&mut self, x: &[f64]) -> Result<&[f64], FuzzyError> {
         self.check_input(x)?;
-        let upper = self.lanes.eval(x, self.sets.len());
+        let mu = self.upper_lanes.eval(x);
         let rules = self.antecedents.chunks_exact(self.n);
         for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
-            *f_hi = ante.iter().fold(1.0, |f, &s| self.tnorm.apply(f, upper[s]));
+            *f_hi = ante
+                .iter()
+                .fold(1.0, |f, a| self.tnorm.apply(f, mu[a.upper_only]));
             *f_lo = *f_hi;
         }
         Ok(&self.f_hi)

@@ -238,8 +238,16 @@ impl TypeReductionWorkspace {
         };
         let last = hi.iter().rposition(|&h| h > 0.0).unwrap_or(first);
         let (min_l, max_r) = (first + 1, last);
-        if let Some(out) = self.warm(reducer, min_l, max_r) {
-            return Ok(out);
+        // KM's shortcut: the previous switch points, if the certificate proves them exact for
+        // this firing (every rule on its optimal side), are the answer without an iteration.
+        if let (TypeReducer::KarnikMendel, Some((l, r))) = (reducer, self.last)
+            && l >= min_l
+            && r <= max_r
+        {
+            let out = self.finish(l, r);
+            if self.certified_pair(&out) {
+                return Ok(out);
+            }
         }
         let (sb, lo, hi) = (&self.b[..], &self.lo[..], &self.hi[..]);
         let (l, r) = match reducer {
@@ -273,18 +281,6 @@ impl TypeReductionWorkspace {
         }
         self.last = Some((out.l, out.r));
         Ok(out)
-    }
-
-    /// KM's shortcut: the previous switch points, if the certificate proves them exact for
-    /// this firing (every rule on its optimal side), are the answer without an iteration.
-    #[inline]
-    fn warm(&mut self, reducer: TypeReducer, min_l: usize, max_r: usize) -> Option<TypeReduced> {
-        let (l, r) = self.last?;
-        if reducer != TypeReducer::KarnikMendel || l < min_l || r > max_r {
-            return None;
-        }
-        let out = self.finish(l, r);
-        self.certified_pair(&out).then_some(out)
     }
 
     /// Whether both end points of `out` are certified exact for the sorted consequents.
@@ -326,35 +322,31 @@ impl TypeReductionWorkspace {
     /// Σ b ξ_l = y_l to rounding whatever path the iteration took).
     fn finish(&mut self, l: usize, r: usize) -> TypeReduced {
         let m = self.rules();
-        let (lo, hi) = (&self.lo, &self.hi);
-        let mut d_l = hi[..l].iter().sum::<f64>() + lo[l..].iter().sum::<f64>();
-        let mut d_r = lo[..r].iter().sum::<f64>() + hi[r..].iter().sum::<f64>();
-        // Cannot happen at an exact switch point (see km_left); guard against rounding anyway.
-        let l = if d_l > 0.0 {
-            l
-        } else {
-            d_l = hi.iter().sum();
-            m
-        };
-        let r = if d_r > 0.0 {
-            r
-        } else {
-            d_r = hi.iter().sum();
-            0
-        };
-        let (mut y_l, mut y_r) = (0.0, 0.0);
-        // One reciprocal per end point where it is safe; divisions where 1/d would overflow
-        // (subnormal firing strengths).
-        let (inv_l, inv_r) = (reciprocal(d_l), reciprocal(d_r));
+        let (lo, hi) = (&self.lo[..m], &self.hi[..m]);
+        let (mut d_l, mut d_r) = (0.0, 0.0);
         for k in 0..m {
-            let orig = self.order[k];
-            let wl = scaled(if k < l { hi[k] } else { lo[k] }, d_l, inv_l);
-            let wr = scaled(if k < r { lo[k] } else { hi[k] }, d_r, inv_r);
-            self.xi_l[orig] = wl;
-            self.xi_r[orig] = wr;
-            y_l += self.b[k] * wl;
-            y_r += self.b[k] * wr;
+            d_l += if k < l { hi[k] } else { lo[k] };
+            d_r += if k < r { lo[k] } else { hi[k] };
         }
+        // Cannot happen at an exact switch point (see km_left); guard against rounding anyway.
+        let (l, d_l) = if d_l > 0.0 {
+            (l, d_l)
+        } else {
+            (m, hi.iter().sum())
+        };
+        let (r, d_r) = if d_r > 0.0 {
+            (r, d_r)
+        } else {
+            (0, hi.iter().sum())
+        };
+        // One reciprocal per end point where it is exact to an ulp (d of normal magnitude);
+        // divisions where 1/d would overflow (subnormal firing strengths).
+        let (y_l, y_r) = if d_l >= 1e-300 && d_r >= 1e-300 {
+            let (inv_l, inv_r) = (1.0 / d_l, 1.0 / d_r);
+            self.regressors(l, r, |w| w * inv_l, |w| w * inv_r)
+        } else {
+            self.regressors(l, r, |w| w / d_l, |w| w / d_r)
+        };
         TypeReduced {
             y_l,
             y_r,
@@ -363,18 +355,30 @@ impl TypeReductionWorkspace {
             fired: true,
         }
     }
-}
 
-/// 1/d where it is finite and exact to an ulp (d of normal magnitude), else NaN.
-#[inline]
-fn reciprocal(d: f64) -> f64 {
-    if d >= 1e-300 { 1.0 / d } else { f64::NAN }
-}
-
-/// w/d, as w·(1/d) when `inv` holds that reciprocal (w ≤ d keeps the product ≤ 1 + ulp).
-#[inline]
-fn scaled(w: f64, d: f64, inv: f64) -> f64 {
-    if inv.is_nan() { w / d } else { w * inv }
+    /// ξ_l, ξ_r (original order) from the weights of switch points `l`, `r` and the
+    /// normalisations `scale_l`, `scale_r`; returns Σ b ξ_l and Σ b ξ_r.
+    #[inline(always)]
+    fn regressors(
+        &mut self,
+        l: usize,
+        r: usize,
+        scale_l: impl Fn(f64) -> f64,
+        scale_r: impl Fn(f64) -> f64,
+    ) -> (f64, f64) {
+        let m = self.rules();
+        let (b, lo, hi, order) = (&self.b[..m], &self.lo[..m], &self.hi[..m], &self.order[..m]);
+        let (mut y_l, mut y_r) = (0.0, 0.0);
+        for k in 0..m {
+            let wl = scale_l(if k < l { hi[k] } else { lo[k] });
+            let wr = scale_r(if k < r { lo[k] } else { hi[k] });
+            self.xi_l[order[k]] = wl;
+            self.xi_r[order[k]] = wr;
+            y_l += b[k] * wl;
+            y_r += b[k] * wr;
+        }
+        (y_l, y_r)
+    }
 }
 
 /// Whether `y` (an end point computed with fresh sums at switch point `k`) lies strictly between
