@@ -272,7 +272,7 @@ impl It2RuleBase {
     pub fn fire(&mut self, x: &[f64]) -> Result<(&[f64], &[f64]), FuzzyError> {
         self.check_input(x)?;
         let mu = self.lanes.eval(x);
-        let rules = self.antecedents.chunks_exact(self.n);
+        let rules = rows(&self.antecedents, self.n);
         for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
             let (mut lo, mut hi) = (1.0, 1.0);
             for a in ante {
@@ -292,7 +292,7 @@ impl It2RuleBase {
     pub fn fire_upper(&mut self, x: &[f64]) -> Result<&[f64], FuzzyError> {
         self.check_input(x)?;
         let mu = self.upper_lanes.eval(x);
-        let rules = self.antecedents.chunks_exact(self.n);
+        let rules = rows(&self.antecedents, self.n);
         for (ante, (f_lo, f_hi)) in rules.zip(self.f_lo.iter_mut().zip(&mut self.f_hi)) {
             *f_hi = ante
                 .iter()
@@ -301,6 +301,17 @@ impl It2RuleBase {
         }
         Ok(&self.f_hi)
     }
+}
+
+/// The antecedents of each rule, `n` at a time. Not `chunks_exact`, whose count is an integer
+/// division (tens of cycles, in every step).
+fn rows(antecedents: &[Antecedent], n: usize) -> impl Iterator<Item = &[Antecedent]> {
+    let mut rest = antecedents;
+    std::iter::from_fn(move || {
+        let (row, tail) = rest.split_at_checked(n)?;
+        rest = tail;
+        Some(row)
+    })
 }
 
 /// IT2 or type-1 evaluation of the same antecedents.
