@@ -58,7 +58,8 @@ impl LuGre {
     /// Stribeck level G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²} (Eq. 6).
     #[inline]
     pub fn level(&self, v: f64) -> f64 {
-        let r = v / self.vs;
+        // 1/v_s does not depend on v: off the step's critical path, where v / v_s would be.
+        let r = v * self.vs.recip();
         self.fc + (self.fs - self.fc) * (-r * r).exp()
     }
 

@@ -54,7 +54,8 @@ impl Stribeck {
     /// Stribeck level F_c + (F_s − F_c) e^{−(v/v_s)²}.
     #[inline]
     pub fn level(&self, v: f64) -> f64 {
-        let r = v / self.vs;
+        // 1/v_s does not depend on v: off the step's critical path, where v / v_s would be.
+        let r = v * self.vs.recip();
         self.fc + (self.fs - self.fc) * (-r * r).exp()
     }
 
