@@ -5,11 +5,20 @@
 //! So every such function of a step is one slot in groups of [`LANES`]: one pass forms each
 //! group's arguments, takes their exponentials in SIMD lanes (the widest the CPU has, AVX2
 //! chosen at run time, else SSE2; see [`lane_exp`](super::lane_exp)) and finishes the
-//! sigmoids in the same registers. The sigmoids take the first slots, so that they fill whole
-//! groups and the Gaussians' groups need no division. Other shapes (triangles, trapezoids,
-//! Gaussians over an uncertain mean) are evaluated on their own afterwards. The arithmetic of
-//! each slot is that of [`MembershipFunction::eval`] with k = 1/(2σ²) precomputed, so values
-//! agree to rounding.
+//! sigmoids in the same registers. Other shapes (triangles, trapezoids, Gaussians over an
+//! uncertain mean) are evaluated on their own afterwards.
+//!
+//! Mirrored sigmoids share one exponential. A sigmoid with slope −s on the same input as one
+//! with slope s (the paper's outermost sets, sets 1 and 5) has exponent l(c' − c) − a where the
+//! first has a = l(x − c): its exp is K/E with E = eᵃ and K = e^{l(c' − c)}, so its value is
+//! 1/(1 + K/E) = E/(E + K), a division and no exponential. Where E is above 1e290 (or +∞) it is
+//! taken as 1e290, which gives the value 1 that the exact formula rounds to.
+//!
+//! Slots, in order: the first sigmoid of each mirrored pair, the other sigmoids, the
+//! Gaussians, each by input (so that most groups read one input), padded to whole groups with
+//! slots that evaluate to 1. The arithmetic of a slot is that of [`MembershipFunction::eval`]
+//! with k = 1/(2σ²) precomputed, so values agree to rounding (a mirrored value to a few ulp;
+//! below 1e-290, where E is subnormal, to fewer digits).
 
 use multiversion::multiversion;
 
@@ -19,8 +28,15 @@ use super::membership::MembershipFunction;
 /// Slots per group: one AVX2 register of f64.
 pub(crate) const LANES: usize = 4;
 
+/// Largest |l(c' − c)| for which two mirrored sigmoids share their exponential, so that
+/// K = e^{l(c' − c)} stays far from overflow and E/(E + K) from subnormal E.
+const MIRROR_EXPONENT: f64 = 30.0;
+
+/// E at or above this gives a mirrored value of 1 (and E + K stays finite).
+const MIRROR_CAP: f64 = 1e290;
+
 /// The exponents q d² + l d, d = x[input] − centre, of one group of slots; its first
-/// `sigmoids` lanes are finished by 1/(1 + ·).
+/// `sigmoids` lanes are finished by 1/(1 + ·), its first `mirrored` have a mirror.
 #[derive(Clone, Copy, Debug, Default)]
 struct Group {
     input: [usize; LANES],
@@ -28,13 +44,16 @@ struct Group {
     quadratic: [f64; LANES],
     linear: [f64; LANES],
     sigmoids: usize,
+    mirrored: usize,
+    /// K of each mirrored lane (1 in the others).
+    ratio: [f64; LANES],
     /// The input of every lane, where they all read the same.
     shared_input: Option<usize>,
 }
 
 /// Membership functions over the inputs of a rule base, and their values at the last
-/// evaluation: the sigmoids' and Gaussians' in lanes (padded to whole groups with slots that
-/// evaluate to 1), the others' after them.
+/// evaluation: the laned ones first (one value per slot), the mirrors (one block of
+/// [`LANES`] per group with a mirrored lane; the groups with mirrors come first), the others.
 #[derive(Clone, Debug)]
 pub(crate) struct MembershipLanes {
     groups: Vec<Group>,
@@ -43,13 +62,14 @@ pub(crate) struct MembershipLanes {
     others: Vec<(usize, MembershipFunction)>,
     /// Where the value of each given function is.
     index: Vec<usize>,
+    /// Slots, then mirror blocks.
+    laned: usize,
     values: Vec<f64>,
 }
 
 impl MembershipLanes {
-    /// Lanes for `functions` (input index, function): the sigmoids, then the Gaussians, each
-    /// by input and in the given order, then the others. The padding reads the first
-    /// function's input.
+    /// Lanes for `functions` (input index, function). The padding reads the first function's
+    /// input.
     pub(crate) fn new(functions: &[(usize, MembershipFunction)]) -> Self {
         let kind = |i: &usize| match functions[*i].1 {
             MembershipFunction::Sigmoid { .. } => 0,
@@ -57,28 +77,28 @@ impl MembershipLanes {
             _ => 2,
         };
         let mut order: Vec<usize> = (0..functions.len()).collect();
-        // By input within a kind, so that most groups read one input.
         order.sort_by_key(|i| (kind(i), functions[*i].0));
-        let laned = order.iter().filter(|i| kind(i) < 2).count();
-        let len = laned.next_multiple_of(LANES);
+        let (sigmoids, rest) = order.split_at(order.iter().filter(|i| kind(i) == 0).count());
+        let (gaussians, others) = rest.split_at(rest.iter().filter(|i| kind(i) == 1).count());
+        let (pairs, single) = mirror_pairs(functions, sigmoids);
+        let firsts = pairs.iter().map(|&(i, _, _)| i);
+        let slots: Vec<usize> = firsts.chain(single).chain(gaussians.iter().copied()).collect();
+        let len = slots.len().next_multiple_of(LANES);
+        let mirrors = pairs.len().div_ceil(LANES) * LANES;
         let pad_input = functions.first().map_or(0, |f| f.0);
         let mut groups = vec![
             Group {
                 input: [pad_input; LANES],
+                ratio: [1.0; LANES],
                 ..Group::default()
             };
             len / LANES
         ];
-        let (mut index, mut others) = (vec![0; functions.len()], Vec::new());
-        for (slot, &i) in order.iter().enumerate() {
-            let (input, mf) = functions[i];
-            if slot >= laned {
-                index[i] = len + others.len();
-                others.push((input, mf));
-                continue;
-            }
+        let mut index = vec![0; functions.len()];
+        for (slot, &i) in slots.iter().enumerate() {
             index[i] = slot;
             let (g, lane) = (&mut groups[slot / LANES], slot % LANES);
+            let (input, mf) = functions[i];
             g.input[lane] = input;
             if let MembershipFunction::Gaussian { mean, sigma } = mf {
                 g.centre[lane] = mean;
@@ -89,18 +109,25 @@ impl MembershipLanes {
                 g.sigmoids = lane + 1;
             }
         }
+        for (slot, &(_, mirror, ratio)) in pairs.iter().enumerate() {
+            index[mirror] = len + slot;
+            let g = &mut groups[slot / LANES];
+            g.ratio[slot % LANES] = ratio;
+            g.mirrored = slot % LANES + 1;
+        }
         for g in &mut groups {
-            g.shared_input = g
-                .input
-                .iter()
-                .all(|&i| i == g.input[0])
-                .then_some(g.input[0]);
+            g.shared_input = g.input.iter().all(|&i| i == g.input[0]).then_some(g.input[0]);
+        }
+        let laned = len + mirrors;
+        for (k, &i) in others.iter().enumerate() {
+            index[i] = laned + k;
         }
         MembershipLanes {
             groups,
-            values: vec![1.0; len + others.len()],
-            others,
+            others: others.iter().map(|&i| functions[i]).collect(),
             index,
+            laned,
+            values: vec![1.0; laned + others.len()],
         }
     }
 
@@ -114,9 +141,10 @@ impl MembershipLanes {
     /// [`Self::index`]). `x` holds one value per input the functions read (the rule base checks
     /// its length).
     pub(crate) fn eval(&mut self, x: &[f64]) -> &[f64] {
-        let laned = self.groups.len() * LANES;
-        let (values, rest) = self.values.split_at_mut(laned);
-        exponentials(x, &self.groups, values.as_chunks_mut::<LANES>().0);
+        let (laned, rest) = self.values.split_at_mut(self.laned);
+        let (direct, mirrors) = laned.split_at_mut(self.groups.len() * LANES);
+        let (direct, mirrors) = (direct.as_chunks_mut().0, mirrors.as_chunks_mut().0);
+        exponentials(x, &self.groups, direct, mirrors);
         for (&(input, mf), value) in self.others.iter().zip(rest) {
             *value = mf.eval(x[input]);
         }
@@ -124,12 +152,52 @@ impl MembershipLanes {
     }
 }
 
+/// The sigmoids (given by input) that share an exponential: (first, mirror, K) with the
+/// mirror's slope the negative of the first's, on the same input, |ln K| ≤ 30; and the rest.
+fn mirror_pairs(
+    functions: &[(usize, MembershipFunction)],
+    sigmoids: &[usize],
+) -> (Vec<(usize, usize, f64)>, Vec<usize>) {
+    let exponent = |i: usize, j: usize| match (functions[i], functions[j]) {
+        (
+            (a, MembershipFunction::Sigmoid { center, slope }),
+            (b, MembershipFunction::Sigmoid { center: c2, slope: s2 }),
+        ) if a == b && s2 == -slope => Some(-slope * (c2 - center)),
+        _ => None,
+    };
+    let (mut pairs, mut single) = (Vec::new(), Vec::new());
+    let mut taken = vec![false; functions.len()];
+    for (k, &i) in sigmoids.iter().enumerate() {
+        if taken[i] {
+            continue;
+        }
+        let mirror = sigmoids[k + 1..].iter().find_map(|&j| {
+            let e = exponent(i, j).filter(|e| !taken[j] && e.abs() <= MIRROR_EXPONENT)?;
+            Some((j, e))
+        });
+        match mirror {
+            Some((j, e)) => {
+                taken[j] = true;
+                pairs.push((i, j, exp(e)));
+            }
+            None => single.push(i),
+        }
+    }
+    (pairs, single)
+}
+
 /// The values of every group's slots, one group per SIMD register: exp(q d² + l d), the first
-/// `sigmoids` lanes finished by 1/(1 + ·). The arguments stay in registers between the steps
-/// (a store of lanes read back as a vector would stall the forwarding).
+/// `sigmoids` lanes finished by 1/(1 + ·); and of the mirrors of the groups that have them,
+/// E/(E + K). The arguments stay in registers between the steps (a store of lanes read back as
+/// a vector would stall the forwarding).
 #[multiversion(targets("x86_64+avx2"))]
-fn exponentials(x: &[f64], groups: &[Group], out: &mut [[f64; LANES]]) {
-    for (g, out) in groups.iter().zip(out) {
+fn exponentials(
+    x: &[f64],
+    groups: &[Group],
+    out: &mut [[f64; LANES]],
+    mirrors: &mut [[f64; LANES]],
+) {
+    for (k, (g, out)) in groups.iter().zip(out).enumerate() {
         let xs = match g.shared_input {
             Some(i) => [x[i]; LANES],
             None => g.input.map(|i| x[i]),
@@ -140,6 +208,14 @@ fn exponentials(x: &[f64], groups: &[Group], out: &mut [[f64; LANES]]) {
         };
         let a = [arg(0), arg(1), arg(2), arg(3)];
         let e = [exp(a[0]), exp(a[1]), exp(a[2]), exp(a[3])];
+        if g.mirrored > 0
+            && let Some(mirror) = mirrors.get_mut(k)
+        {
+            *mirror = std::array::from_fn(|lane| {
+                let e = e[lane].min(MIRROR_CAP);
+                e / (e + g.ratio[lane])
+            });
+        }
         *out = match g.sigmoids {
             0 => e,
             LANES => e.map(|e| 1.0 / (1.0 + e)),
