@@ -82,7 +82,10 @@ impl MembershipLanes {
         let (gaussians, others) = rest.split_at(rest.iter().filter(|i| kind(i) == 1).count());
         let (pairs, single) = mirror_pairs(functions, sigmoids);
         let firsts = pairs.iter().map(|&(i, _, _)| i);
-        let slots: Vec<usize> = firsts.chain(single).chain(gaussians.iter().copied()).collect();
+        let slots: Vec<usize> = firsts
+            .chain(single)
+            .chain(gaussians.iter().copied())
+            .collect();
         let len = slots.len().next_multiple_of(LANES);
         let mirrors = pairs.len().div_ceil(LANES) * LANES;
         let pad_input = functions.first().map_or(0, |f| f.0);
@@ -116,7 +119,11 @@ impl MembershipLanes {
             g.mirrored = slot % LANES + 1;
         }
         for g in &mut groups {
-            g.shared_input = g.input.iter().all(|&i| i == g.input[0]).then_some(g.input[0]);
+            g.shared_input = g
+                .input
+                .iter()
+                .all(|&i| i == g.input[0])
+                .then_some(g.input[0]);
         }
         let laned = len + mirrors;
         for (k, &i) in others.iter().enumerate() {
@@ -161,7 +168,13 @@ fn mirror_pairs(
     let exponent = |i: usize, j: usize| match (functions[i], functions[j]) {
         (
             (a, MembershipFunction::Sigmoid { center, slope }),
-            (b, MembershipFunction::Sigmoid { center: c2, slope: s2 }),
+            (
+                b,
+                MembershipFunction::Sigmoid {
+                    center: c2,
+                    slope: s2,
+                },
+            ),
         ) if a == b && s2 == -slope => Some(-slope * (c2 - center)),
         _ => None,
     };
@@ -270,11 +283,12 @@ mod tests {
         let slots = slots();
         let mut lanes = MembershipLanes::new(&slots);
         let indices: Vec<usize> = (0..slots.len()).map(|i| lanes.index(i)).collect();
-        // Sigmoids first, then Gaussians, by input; the triangle after the padding.
-        assert_eq!(indices, [0, 6, 8, 2, 5, 3, 1, 4]);
+        // Function 3's mirror is 7 (slopes 70 and −70 on input 1). Slots: 3, then the other
+        // sigmoids and the Gaussians by input, padding; 7 in the mirror block; the triangle.
+        assert_eq!(indices, [1, 5, 12, 0, 4, 3, 2, 8]);
         for x in POINTS {
             let values = lanes.eval(&x).to_vec();
-            assert_eq!(values.len(), 9);
+            assert_eq!(values.len(), 13);
             for (i, (input, mf)) in slots.iter().enumerate() {
                 let want = mf.eval(x[*input]);
                 // The argument's own rounding, relative to it, grows with |ln μ|.
@@ -282,7 +296,24 @@ mod tests {
                 let got = values[lanes.index(i)];
                 assert!((got - want).abs() <= tolerance, "function {i} at {x:?}");
             }
-            assert_eq!(values[7], 1.0, "padding");
+            assert_eq!(values[6..8], [1.0; 2], "padding");
+        }
+    }
+
+    /// The lane formula of function `i`, with baseline scalar code.
+    fn scalar(slots: &[(usize, MembershipFunction)], i: usize, x: &[f64]) -> f64 {
+        let (input, mf) = slots[i];
+        let x = x[input];
+        match mf {
+            MembershipFunction::Gaussian { mean, sigma } => {
+                let d = x - mean;
+                exp((-(0.5 / (sigma * sigma)) * d + 0.0) * d)
+            }
+            MembershipFunction::Sigmoid { center, slope } => {
+                let d = x - center;
+                1.0 / (1.0 + exp((0.0 * d - slope) * d))
+            }
+            other => other.eval(x),
         }
     }
 
@@ -291,25 +322,50 @@ mod tests {
         // On a CPU with AVX2 `exponentials` runs its AVX2 version; `exp` here is baseline code.
         let slots = slots();
         let mut lanes = MembershipLanes::new(&slots);
+        let (first, mirror) = (3, 7);
         for x in POINTS {
             let got = lanes.eval(&x).to_vec();
-            for (i, (input, mf)) in slots.iter().enumerate() {
-                let x = x[*input];
-                let want = match *mf {
-                    MembershipFunction::Gaussian { mean, sigma } => {
-                        let d = x - mean;
-                        exp((-(0.5 / (sigma * sigma)) * d + 0.0) * d)
-                    }
-                    MembershipFunction::Sigmoid { center, slope } => {
-                        let d = x - center;
-                        1.0 / (1.0 + exp((0.0 * d - slope) * d))
-                    }
-                    other => other.eval(x),
-                };
-                let got = got[lanes.index(i)];
-                assert_eq!(got.to_bits(), want.to_bits(), "function {i} at {x}");
+            for i in (0..slots.len()).filter(|&i| i != mirror) {
+                let (got, want) = (got[lanes.index(i)], scalar(&slots, i, &x));
+                assert_eq!(got.to_bits(), want.to_bits(), "function {i} at {x:?}");
             }
+            let (
+                MembershipFunction::Sigmoid { center, slope },
+                MembershipFunction::Sigmoid { center: c2, .. },
+            ) = (slots[first].1, slots[mirror].1)
+            else {
+                unreachable!("functions 3 and 7 are sigmoids")
+            };
+            let d = x[1] - center;
+            let e = exp((0.0 * d - slope) * d).min(MIRROR_CAP);
+            let want = e / (e + exp(-slope * (c2 - center)));
+            assert_eq!(
+                got[lanes.index(mirror)].to_bits(),
+                want.to_bits(),
+                "at {x:?}"
+            );
         }
+    }
+
+    #[test]
+    fn mirrors_need_one_input_the_negated_slope_and_a_moderate_ratio() {
+        let sig = MembershipFunction::sigmoid_paper;
+        let functions = [
+            (0, sig(70.0, -0.05)),
+            (1, sig(-70.0, 0.05)),
+            (0, sig(-70.0, 0.05)),
+            (0, sig(-70.0, 0.06)),
+            (0, sig(5.0, -4.0)),
+            (0, sig(-5.0, 4.0)),
+        ];
+        let sigmoids: Vec<usize> = (0..functions.len()).collect();
+        let (pairs, single) = mirror_pairs(&functions, &sigmoids);
+        // 0 pairs with 2 (not 1: another input; not 3: taken after 2). 4 and 5 would have
+        // K = e^40.
+        assert_eq!(pairs.len(), 1);
+        assert_eq!((pairs[0].0, pairs[0].1), (0, 2));
+        assert!((pairs[0].2 - 7f64.exp()).abs() <= 1e-14 * 7f64.exp());
+        assert_eq!(single, [1, 3, 4, 5]);
     }
 
     #[test]
