@@ -49,7 +49,10 @@ mod tests {
     fn a_cause_the_message_already_gives_is_not_repeated() {
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
         let repeated = anyhow::Error::from(io).context("x.toml: cannot read: no such file");
-        assert_eq!(chain_message(&repeated), "x.toml: cannot read: no such file");
+        assert_eq!(
+            chain_message(&repeated),
+            "x.toml: cannot read: no such file"
+        );
         let io = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
         let plain = anyhow::Error::from(io).context("x.toml: cannot read");
         assert_eq!(chain_message(&plain), "x.toml: cannot read: no such file");
