@@ -68,8 +68,7 @@ pub(crate) struct MembershipLanes {
 }
 
 impl MembershipLanes {
-    /// Lanes for `functions` (input index, function). The padding reads the first function's
-    /// input.
+    /// Lanes for `functions` (input index, function).
     pub(crate) fn new(functions: &[(usize, MembershipFunction)]) -> Self {
         let kind = |i: &usize| match functions[*i].1 {
             MembershipFunction::Sigmoid { .. } => 0,
@@ -88,7 +87,8 @@ impl MembershipLanes {
             .collect();
         let len = slots.len().next_multiple_of(LANES);
         let mirrors = pairs.len().div_ceil(LANES) * LANES;
-        let pad_input = functions.first().map_or(0, |f| f.0);
+        // The padding reads the last slot's input, so that its group may still share one.
+        let pad_input = slots.last().map_or(0, |&i| functions[i].0);
         let mut groups = vec![
             Group {
                 input: [pad_input; LANES],
