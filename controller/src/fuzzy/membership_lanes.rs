@@ -62,7 +62,7 @@ pub(crate) struct MembershipLanes {
     others: Vec<(usize, MembershipFunction)>,
     /// Where the value of each given function is.
     index: Vec<usize>,
-    /// Slots, then mirror blocks.
+    /// How many values the slots and mirror blocks take (the others' come after).
     laned: usize,
     values: Vec<f64>,
 }
@@ -247,8 +247,8 @@ fn exponentials(
 mod tests {
     use super::*;
 
-    /// Every shape, mixed inputs; five sigmoids, so that one group is all sigmoids and one
-    /// holds a sigmoid beside Gaussians.
+    /// Every shape, mixed inputs; six sigmoids, one mirrored pair among them, so that one
+    /// group is all sigmoids (one with a mirror) and one holds a sigmoid beside Gaussians.
     fn slots() -> Vec<(usize, MembershipFunction)> {
         let triangle = MembershipFunction::Triangular {
             left: -0.1,
@@ -266,6 +266,7 @@ mod tests {
             (1, sig(3.0, 0.4)),
             (0, sig(-3.0, -0.2)),
             (1, sig(70.0, -0.05)),
+            (0, sig(10.0, 0.1)),
         ]
     }
 
@@ -285,7 +286,8 @@ mod tests {
         let indices: Vec<usize> = (0..slots.len()).map(|i| lanes.index(i)).collect();
         // Function 3's mirror is 7 (slopes 70 and −70 on input 1). Slots: 3, then the other
         // sigmoids and the Gaussians by input, padding; 7 in the mirror block; the triangle.
-        assert_eq!(indices, [1, 5, 12, 0, 4, 3, 2, 8]);
+        // Group 1 is a sigmoid (5) beside two Gaussians and the padding.
+        assert_eq!(indices, [1, 6, 12, 0, 5, 4, 2, 8, 3]);
         for x in POINTS {
             let values = lanes.eval(&x).to_vec();
             assert_eq!(values.len(), 13);
@@ -296,7 +298,7 @@ mod tests {
                 let got = values[lanes.index(i)];
                 assert!((got - want).abs() <= tolerance, "function {i} at {x:?}");
             }
-            assert_eq!(values[6..8], [1.0; 2], "padding");
+            assert_eq!(values[7], 1.0, "padding");
         }
     }
 
