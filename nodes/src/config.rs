@@ -154,8 +154,12 @@ pub struct ControllerNodeConfig {
     /// for long; a wheel at rest with a noiseless, quantised sensor can, so keep N well above
     /// the samples a standstill lasts in your scenario. 0 (default): off.
     pub frozen_after: u32,
-    /// Publish ControllerTelemetry for every step.
+    /// Publish ControllerTelemetry (false: none at all).
     pub telemetry: bool,
+    /// Publish telemetry for one step in this many: the steps k that are multiples of it (the
+    /// law's internal state is the largest frame of the loop; a 10 kHz loop that sent it every
+    /// step spent a fifth of its bus traffic on it). 1: every step.
+    pub telemetry_every: u32,
     /// Output check: a torque beyond this magnitude (N·m) is a law that blew up, not a command
     /// (the rig saturates at its own limit; set this well above it): SafeStop and Fault, as for
     /// a non-finite torque. None (default): only non-finite torques fail the check.
@@ -169,6 +173,7 @@ impl Default for ControllerNodeConfig {
             safe_after_missed: 3,
             frozen_after: 0,
             telemetry: true,
+            telemetry_every: 10,
             max_torque: None,
         }
     }
@@ -181,6 +186,11 @@ impl ControllerNodeConfig {
             "controller.safe_after_missed",
             self.safe_after_missed,
             1_000_000,
+        )?;
+        in_range(
+            "controller.telemetry_every",
+            self.telemetry_every,
+            1..=100_000,
         )?;
         if let Some(m) = self.max_torque {
             positive("controller.max_torque", m)?;
@@ -209,9 +219,9 @@ pub struct RecorderNodeConfig {
     /// sample; `sbw report` and the Python reader read them, Foxglove shows each batch as one
     /// message); 1 writes every sample as its own message, which Foxglove plots directly.
     pub batch: u32,
-    /// Record one telemetry message in this many (those whose sequence is a multiple of it; the
-    /// controller's internal state is the largest part of a recording); 1 records every one. Thinned messages are
-    /// counted (`thinned`), never lost.
+    /// Record one telemetry message in this many (those whose sequence is a multiple of it),
+    /// on top of the controller's own `telemetry_every`; 1 (default) records every one that
+    /// comes. Thinned messages are counted (`thinned`), never lost.
     pub telemetry_every: u32,
     /// Frames the reader thread may queue ahead of the writer (MCAP, CSV). Beyond it the
     /// reader waits (and with `bus.iceoryx2.lossless` topics so do the publishers).
@@ -269,7 +279,7 @@ impl Default for RecorderNodeConfig {
             linger_ms: 300,
             compress: true,
             batch: 1000,
-            telemetry_every: 10,
+            telemetry_every: 1,
             buffer: 65_536,
             report: None,
             live: None,

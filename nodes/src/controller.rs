@@ -1,5 +1,6 @@
-//! The controller node: answers every SensorSample with an ActuatorCommand (and a
-//! ControllerTelemetry), through `ControlCore::control` with the values `sbw sim` passes.
+//! The controller node: answers every SensorSample with an ActuatorCommand (and, for the steps k
+//! that are multiples of `controller.telemetry_every`, a ControllerTelemetry), through
+//! `ControlCore::control` with the values `sbw sim` passes.
 //!
 //! Sample k is identified by the header sequence counter of the SensorSample (extended to 64
 //! bits); its time is t_k = k·Ts (`ControlCore::time_of`, the one formula both sides use) and
@@ -73,6 +74,8 @@ pub struct ControllerNode {
     restarts: u64,
     steps: u64,
     max_torque: Option<f64>,
+    /// Telemetry for the steps k that are multiples of this.
+    telemetry_every: u64,
     /// The law's output was not a torque: SafeStop from now on.
     faulted: bool,
 }
@@ -129,6 +132,7 @@ impl ControllerNode {
             restarts: 0,
             steps: 0,
             max_torque: cfg.controller.max_torque,
+            telemetry_every: u64::from(cfg.controller.telemetry_every.max(1)),
             faulted: false,
         })
     }
@@ -247,6 +251,9 @@ impl ControllerNode {
         let Some(telemetry) = &mut self.telemetry else {
             return Ok(());
         };
+        if !k.is_multiple_of(self.telemetry_every) {
+            return Ok(());
+        }
         let d = &out.diagnostics;
         let tel = ControllerTelemetry {
             answers: s.header.sequence,

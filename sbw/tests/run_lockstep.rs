@@ -111,18 +111,27 @@ fn sbw_run(
     let commands = continuous("command");
     assert!(commands >= 20_000, "{commands}");
     assert_eq!(continuous("reference"), 20_001);
-    // Telemetry, thinned to the sequences that are multiples of 10 (`recorder.telemetry_every`):
-    // the thinned ones are counted, none is lost.
+    // Telemetry, sent for the steps that are multiples of 10 (`controller.telemetry_every`):
+    // its own sequence counts what was sent, every one recorded, none thinned by the recorder
+    // (as for the commands, the final step N may go unanswered).
     let tel = &recording["topics"]["telemetry"];
-    let telemetry = sequences("telemetry");
-    let (written, thinned) = (tel["written"].as_u64(), tel["thinned"].as_u64());
-    assert_eq!(written, Some(telemetry.len() as u64), "{recording}");
-    let kept: Vec<u64> = (0..telemetry.len() as u64).map(|i| 10 * i).collect();
-    assert_eq!(
-        telemetry, kept,
-        "{transport}: telemetry thinned to one in 10"
+    let telemetry = continuous("telemetry");
+    assert!(
+        (2_000..=2_001).contains(&telemetry),
+        "{transport}: steps 0, 10, ..., 20 000: {telemetry}"
     );
-    assert!(written.unwrap() + thinned.unwrap() >= 20_000, "{recording}");
+    assert_eq!(
+        tel["written"].as_u64(),
+        Some(telemetry as u64),
+        "{recording}"
+    );
+    assert_eq!(tel["thinned"].as_u64(), Some(0), "{recording}");
+    let steps: Vec<f64> = (0..telemetry as u32).map(|i| f64::from(10 * i)).collect();
+    assert_eq!(
+        column("telemetry", 4),
+        steps,
+        "{transport}: telemetry answers every 10th sample"
+    );
     // The recorded δ_d is the one the controller tracked: e = δ_f − δ_d at every recorded
     // telemetry step (column 4: the sample it answers).
     let (angle, delta_d) = (column("sensor", 4), column("reference", 4));

@@ -196,7 +196,7 @@ impl Channels {
                 return Ok(false);
             }
             Frame::Counters(c) => {
-                self.e2e = *c;
+                self.e2e = **c;
                 return Ok(false);
             }
         }

@@ -75,46 +75,121 @@ impl ser::Error for ColumnError {
     }
 }
 
-/// One value of a row: its kind (none when absent) and 8 bytes.
-#[derive(Clone, Copy, Debug)]
-struct Cell {
-    kind: Option<ColumnKind>,
-    bits: u64,
-}
-
 /// A column being filled.
 #[derive(Debug, Default)]
 struct Building {
     name: String,
     kind: Option<ColumnKind>,
+    /// Whether some row lacks the value; `present` is kept from the first such row on.
+    sparse: bool,
     present: Vec<u8>,
     values: Vec<u64>,
     labels: Vec<String>,
+}
+
+impl Building {
+    /// Row `row`'s value (`None`: absent); false (and nothing added) if its kind is not the
+    /// column's.
+    fn add(&mut self, kind: Option<ColumnKind>, bits: u64, row: usize) -> bool {
+        let Some(k) = kind else {
+            if !self.sparse {
+                self.sparse = true;
+                self.present.clear();
+                self.present.resize(row, 1);
+            }
+            self.present.push(0);
+            return true;
+        };
+        match self.kind {
+            Some(a) if a != k => return false,
+            Some(_) => {}
+            None => self.kind = Some(k),
+        }
+        self.values.push(bits);
+        if self.sparse {
+            self.present.push(1);
+        }
+        true
+    }
+
+    /// Takes back the last row's value.
+    fn undo(&mut self) {
+        let had_value = !self.sparse || self.present.pop() == Some(1);
+        if had_value {
+            self.values.pop();
+        }
+        if self.values.is_empty() {
+            self.kind = None;
+        }
+    }
+
+    /// Names the variant `index` of an enum column.
+    fn label(&mut self, index: u32, variant: &'static str) {
+        let i = index as usize;
+        if self.labels.get(i).is_some_and(|l| !l.is_empty()) {
+            return;
+        }
+        if self.labels.len() <= i {
+            self.labels.resize(i + 1, String::new());
+        }
+        self.labels[i] = variant.to_owned();
+    }
+
+    /// The column so far; the builder's column starts empty again (its buffers kept).
+    fn take(&mut self) -> Column {
+        let kind = self.kind.take().unwrap_or(ColumnKind::F64);
+        let all = !self.sparse || self.present.iter().all(|&p| p == 1);
+        let column = Column {
+            name: std::mem::take(&mut self.name),
+            kind,
+            present: if all {
+                bytes::Bytes::new()
+            } else {
+                bytes::Bytes::copy_from_slice(&self.present)
+            },
+            data: encode_values(&mut self.values, kind),
+            labels: std::mem::take(&mut self.labels),
+        };
+        self.values.clear();
+        self.present.clear();
+        self.sparse = false;
+        column
+    }
 }
 
 /// Collects rows of one topic into a [`ColumnBatch`]; no allocation per row once its columns
 /// exist.
 #[derive(Debug, Default)]
 pub struct BatchBuilder {
-    columns: Vec<Building>,
     rows: u32,
+    fill: Fill,
+}
+
+/// The columns of a batch and where the row being serialized is in them. The first row of a
+/// batch makes the columns (named by their paths) and the batch's shape; every later row
+/// writes its values straight into the columns and must match that shape.
+#[derive(Debug, Default)]
+struct Fill {
+    columns: Vec<Building>,
     /// The sequence lengths of the batch's rows, in field order: a row of another shape (a
     /// longer Θ) starts a new batch.
     shape: Vec<usize>,
-    scratch: Row,
-}
-
-/// One row as serialized, before it joins the batch.
-#[derive(Debug, Default)]
-struct Row {
-    cells: Vec<Cell>,
-    shape: Vec<usize>,
-    /// Column names and enum labels, collected for the first row of a batch only.
-    names: Option<Vec<String>>,
-    labels: Vec<(usize, u32, &'static str)>,
+    /// The row's index in the batch.
+    row: usize,
+    /// The row's next leaf (its column).
+    leaf: usize,
+    /// Columns that hold a value of the row (the first ones; none is written after a mismatch).
+    written: usize,
+    /// The row's next sequence (its entry in `shape`).
+    seq: usize,
+    /// The open sequences: their entries in `shape` and their elements so far.
+    open: Vec<(usize, usize)>,
+    /// The field path of the leaf, kept in the first row only (the columns' names).
     path: Vec<Segment>,
-    /// The open sequences: their entries in `shape`.
-    open: Vec<usize>,
+    /// The row does not have the batch's shape.
+    mismatch: bool,
+    /// A column whose kind the row's value does not have.
+    changed: Option<usize>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -144,71 +219,28 @@ impl BatchBuilder {
         header: &H,
         message: &M,
     ) -> Result<Pushed, ColumnError> {
-        let first = self.rows == 0;
-        let row = &mut self.scratch;
-        row.cells.clear();
-        row.shape.clear();
-        row.labels.clear();
-        row.names = first.then(Vec::new);
-        row.open.clear();
-        row.path.clear();
-        row.path.push(Segment::Field("header"));
-        header.serialize(&mut *row)?;
-        row.path.clear();
-        message.serialize(&mut *row)?;
-        if first {
-            let names = self.scratch.names.take().unwrap_or_default();
-            self.start(names);
-        } else if self.scratch.shape != self.shape || self.scratch.cells.len() != self.columns.len()
-        {
+        let f = &mut self.fill;
+        f.begin(self.rows as usize);
+        if let Err(e) = f.row(header, message) {
+            f.rollback();
+            return Err(e);
+        }
+        if f.mismatch {
+            f.rollback();
             return Ok(Pushed::Reshaped);
         }
-        self.append()?;
-        Ok(Pushed::Added)
-    }
-
-    fn start(&mut self, names: Vec<String>) {
-        self.columns.resize_with(names.len(), Building::default);
-        for (c, name) in self.columns.iter_mut().zip(names) {
-            *c = Building {
-                name,
-                ..Building::default()
-            };
+        if let Some(i) = f.changed {
+            f.rollback();
+            return Err(ColumnError::Unsupported(format!(
+                "column {} changes its type",
+                f.columns[i].name
+            )));
         }
-        self.shape.clone_from(&self.scratch.shape);
-    }
-
-    fn append(&mut self) -> Result<(), ColumnError> {
-        let row = &self.scratch;
-        for &(col, index, label) in &row.labels {
-            let labels = &mut self.columns[col].labels;
-            let i = index as usize;
-            if labels.len() <= i {
-                labels.resize(i + 1, String::new());
-            }
-            if labels[i].is_empty() {
-                labels[i] = label.to_owned();
-            }
-        }
-        for (c, cell) in self.columns.iter_mut().zip(&row.cells) {
-            match (c.kind, cell.kind) {
-                (_, None) => {}
-                (None, k) => c.kind = k,
-                (Some(a), Some(b)) if a == b => {}
-                (Some(_), Some(_)) => {
-                    return Err(ColumnError::Unsupported(format!(
-                        "column {} changes its type",
-                        c.name
-                    )));
-                }
-            }
-            if cell.kind.is_some() {
-                c.values.push(cell.bits);
-            }
-            c.present.push(u8::from(cell.kind.is_some()));
+        if f.first() {
+            f.columns.truncate(f.leaf);
         }
         self.rows += 1;
-        Ok(())
+        Ok(Pushed::Added)
     }
 
     /// The batch so far (none if empty); the builder starts a new one.
@@ -217,51 +249,205 @@ impl BatchBuilder {
             return None;
         }
         let rows = std::mem::take(&mut self.rows);
-        let columns = self
-            .columns
-            .iter_mut()
-            .map(|c| {
-                let kind = c.kind.unwrap_or(ColumnKind::F64);
-                let all = c.values.len() == c.present.len();
-                let column = Column {
-                    name: std::mem::take(&mut c.name),
-                    kind,
-                    present: if all {
-                        bytes::Bytes::new()
-                    } else {
-                        bytes::Bytes::copy_from_slice(&c.present)
-                    },
-                    data: encode_values(&c.values, kind),
-                    labels: std::mem::take(&mut c.labels),
-                };
-                c.values.clear();
-                c.present.clear();
-                c.kind = None;
-                column
-            })
-            .collect();
+        let columns = self.fill.columns.iter_mut().map(Building::take).collect();
         Some(ColumnBatch { rows, columns })
     }
 }
 
-/// `values` as deltas (integers) and byte-stream split.
-fn encode_values(values: &[u64], kind: ColumnKind) -> bytes::Bytes {
+impl Fill {
+    fn first(&self) -> bool {
+        self.row == 0
+    }
+
+    fn begin(&mut self, row: usize) {
+        self.row = row;
+        self.leaf = 0;
+        self.written = 0;
+        self.seq = 0;
+        self.open.clear();
+        self.path.clear();
+        self.mismatch = false;
+        self.changed = None;
+        if row == 0 {
+            self.shape.clear();
+        }
+    }
+
+    fn row<H: Serialize, M: Serialize>(
+        &mut self,
+        header: &H,
+        message: &M,
+    ) -> Result<(), ColumnError> {
+        self.field("header", header)?;
+        message.serialize(&mut *self)?;
+        let complete = self.leaf == self.columns.len() && self.seq == self.shape.len();
+        self.mismatch |= !self.first() && !complete;
+        Ok(())
+    }
+
+    /// Takes the row's values back out of the columns (a row of another shape, a failure).
+    fn rollback(&mut self) {
+        if self.first() {
+            self.columns.truncate(0);
+            self.shape.clear();
+            return;
+        }
+        for c in &mut self.columns[..self.written] {
+            c.undo();
+        }
+    }
+
+    fn field<T: Serialize + ?Sized>(
+        &mut self,
+        key: &'static str,
+        v: &T,
+    ) -> Result<(), ColumnError> {
+        if self.first() {
+            self.path.push(Segment::Field(key));
+        }
+        v.serialize(&mut *self)?;
+        if self.first() {
+            self.path.pop();
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn leaf(&mut self, kind: Option<ColumnKind>, bits: u64) -> Result<(), ColumnError> {
+        let i = self.leaf;
+        self.leaf += 1;
+        if self.first() {
+            self.open_column(i);
+        }
+        if self.mismatch || self.changed.is_some() {
+            return Ok(());
+        }
+        let row = self.row;
+        match self.columns.get_mut(i).map(|c| c.add(kind, bits, row)) {
+            Some(true) => self.written += 1,
+            Some(false) => self.changed = Some(i),
+            None => self.mismatch = true,
+        }
+        Ok(())
+    }
+
+    /// Column `i` of a new batch, named by the leaf's path (its buffers kept from the last).
+    #[cold]
+    #[inline(never)]
+    fn open_column(&mut self, i: usize) {
+        let mut name = String::new();
+        for (k, s) in self.path.iter().enumerate() {
+            if k > 0 {
+                name.push('.');
+            }
+            match s {
+                Segment::Field(f) => name.push_str(f),
+                Segment::Index(n) => name.push_str(&n.to_string()),
+            }
+        }
+        if i == self.columns.len() {
+            self.columns.push(Building::default());
+        }
+        let c = &mut self.columns[i];
+        c.name = name;
+        c.kind = None;
+        c.sparse = false;
+        c.present.clear();
+        c.values.clear();
+        c.labels.clear();
+    }
+
+    fn start_seq(&mut self) {
+        let s = self.seq;
+        self.seq += 1;
+        if self.first() {
+            self.shape.push(0);
+        } else if s >= self.shape.len() {
+            self.mismatch = true;
+        }
+        self.open.push((s, 0));
+    }
+
+    fn end_seq(&mut self) {
+        let Some((s, n)) = self.open.pop() else {
+            return;
+        };
+        if self.first() {
+            self.shape[s] = n;
+        } else if self.shape.get(s) != Some(&n) {
+            self.mismatch = true;
+        }
+    }
+
+    fn element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), ColumnError> {
+        let Some(open) = self.open.last_mut() else {
+            return unsupported("sequence element outside a sequence");
+        };
+        let (s, n) = *open;
+        open.1 += 1;
+        // A longer sequence than the batch's: its extra elements must not fill the next columns.
+        if !self.first() && self.shape.get(s).is_none_or(|&len| n >= len) {
+            self.mismatch = true;
+        }
+        if self.first() {
+            self.path.push(Segment::Index(n));
+        }
+        v.serialize(&mut *self)?;
+        if self.first() {
+            self.path.pop();
+        }
+        Ok(())
+    }
+}
+
+/// `values` as deltas (integers, in place) and byte-stream split: byte `j` of value `i` at
+/// `j * n + i`, one byte plane after the other.
+fn encode_values(values: &mut [u64], kind: ColumnKind) -> bytes::Bytes {
+    if kind != ColumnKind::F64 {
+        let mut prev = 0u64;
+        for v in values.iter_mut() {
+            let d = v.wrapping_sub(prev);
+            prev = *v;
+            *v = d;
+        }
+    }
     let n = values.len();
     let mut out = vec![0u8; 8 * n];
-    let mut prev = 0u64;
-    for (i, &v) in values.iter().enumerate() {
-        let w = if kind == ColumnKind::F64 {
-            v
-        } else {
-            let d = v.wrapping_sub(prev);
-            prev = v;
-            d
-        };
+    let mut blocks = values.chunks_exact(8);
+    let mut i = 0;
+    for block in &mut blocks {
+        let mut rows = [0u64; 8];
+        rows.copy_from_slice(block);
+        transpose_bytes(&mut rows);
+        for (j, w) in rows.iter().enumerate() {
+            out[j * n + i..j * n + i + 8].copy_from_slice(&w.to_le_bytes());
+        }
+        i += 8;
+    }
+    for (k, &w) in blocks.remainder().iter().enumerate() {
         for (j, b) in w.to_le_bytes().into_iter().enumerate() {
-            out[j * n + i] = b;
+            out[j * n + i + k] = b;
         }
     }
     out.into()
+}
+
+/// Transposes an 8 × 8 byte matrix held as 8 little-endian rows: byte `i` of row `j` becomes
+/// byte `j` of row `i` (2 × 2 blocks of bytes, then of pairs, then of quads swapped in place:
+/// 8 stores per 8 values instead of 64).
+fn transpose_bytes(r: &mut [u64; 8]) {
+    const STAGES: [(usize, u32, u64); 3] = [
+        (1, 8, 0x00FF_00FF_00FF_00FF),
+        (2, 16, 0x0000_FFFF_0000_FFFF),
+        (4, 32, 0x0000_0000_FFFF_FFFF),
+    ];
+    for (d, shift, mask) in STAGES {
+        for i in (0..8).filter(|i| i & d == 0) {
+            let t = ((r[i] >> shift) ^ r[i + d]) & mask;
+            r[i + d] ^= t;
+            r[i] ^= t << shift;
+        }
+    }
 }
 
 /// The values of a column's `data` (`n` of them), undoing the split and the deltas.
@@ -289,44 +475,13 @@ pub(crate) fn decode_values(data: &[u8], kind: ColumnKind) -> Option<Vec<u64>> {
     Some(values)
 }
 
-impl Row {
-    fn leaf(&mut self, kind: Option<ColumnKind>, bits: u64) {
-        if let Some(names) = &mut self.names {
-            let mut name = String::new();
-            for (i, s) in self.path.iter().enumerate() {
-                if i > 0 {
-                    name.push('.');
-                }
-                match s {
-                    Segment::Field(f) => name.push_str(f),
-                    Segment::Index(k) => name.push_str(&k.to_string()),
-                }
-            }
-            names.push(name);
-        }
-        self.cells.push(Cell { kind, bits });
-    }
-
-    fn element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), ColumnError> {
-        let Some(&seq) = self.open.last() else {
-            return unsupported("sequence element outside a sequence");
-        };
-        let n = self.shape[seq];
-        self.shape[seq] += 1;
-        self.path.push(Segment::Index(n));
-        v.serialize(&mut *self)?;
-        self.path.pop();
-        Ok(())
-    }
-}
-
 fn unsupported<T>(what: &str) -> Result<T, ColumnError> {
     Err(ColumnError::Unsupported(format!(
         "a {what} cannot be a column"
     )))
 }
 
-impl ser::Serializer for &mut Row {
+impl ser::Serializer for &mut Fill {
     type Ok = ();
     type Error = ColumnError;
     type SerializeSeq = Self;
@@ -338,8 +493,7 @@ impl ser::Serializer for &mut Row {
     type SerializeStructVariant = Impossible<(), ColumnError>;
 
     fn serialize_bool(self, v: bool) -> Result<(), ColumnError> {
-        self.leaf(Some(ColumnKind::Bool), u64::from(v));
-        Ok(())
+        self.leaf(Some(ColumnKind::Bool), u64::from(v))
     }
     fn serialize_i8(self, v: i8) -> Result<(), ColumnError> {
         self.serialize_i64(v.into())
@@ -351,8 +505,7 @@ impl ser::Serializer for &mut Row {
         self.serialize_i64(v.into())
     }
     fn serialize_i64(self, v: i64) -> Result<(), ColumnError> {
-        self.leaf(Some(ColumnKind::Int), v as u64);
-        Ok(())
+        self.leaf(Some(ColumnKind::Int), v as u64)
     }
     fn serialize_u8(self, v: u8) -> Result<(), ColumnError> {
         self.serialize_u64(v.into())
@@ -364,15 +517,13 @@ impl ser::Serializer for &mut Row {
         self.serialize_u64(v.into())
     }
     fn serialize_u64(self, v: u64) -> Result<(), ColumnError> {
-        self.leaf(Some(ColumnKind::Uint), v);
-        Ok(())
+        self.leaf(Some(ColumnKind::Uint), v)
     }
     fn serialize_f32(self, v: f32) -> Result<(), ColumnError> {
         self.serialize_f64(v.into())
     }
     fn serialize_f64(self, v: f64) -> Result<(), ColumnError> {
-        self.leaf(Some(ColumnKind::F64), v.to_bits());
-        Ok(())
+        self.leaf(Some(ColumnKind::F64), v.to_bits())
     }
     fn serialize_char(self, _: char) -> Result<(), ColumnError> {
         unsupported("char")
@@ -384,8 +535,7 @@ impl ser::Serializer for &mut Row {
         unsupported("byte string")
     }
     fn serialize_none(self) -> Result<(), ColumnError> {
-        self.leaf(None, 0);
-        Ok(())
+        self.leaf(None, 0)
     }
     fn serialize_some<T: Serialize + ?Sized>(self, v: &T) -> Result<(), ColumnError> {
         v.serialize(self)
@@ -402,8 +552,11 @@ impl ser::Serializer for &mut Row {
         index: u32,
         variant: &'static str,
     ) -> Result<(), ColumnError> {
-        self.labels.push((self.cells.len(), index, variant));
-        self.leaf(Some(ColumnKind::Enum), index.into());
+        let i = self.leaf;
+        self.leaf(Some(ColumnKind::Enum), index.into())?;
+        if let Some(c) = self.columns.get_mut(i) {
+            c.label(index, variant);
+        }
         Ok(())
     }
     fn serialize_newtype_struct<T: Serialize + ?Sized>(
@@ -423,8 +576,7 @@ impl ser::Serializer for &mut Row {
         unsupported("data-carrying enum")
     }
     fn serialize_seq(self, _: Option<usize>) -> Result<Self, ColumnError> {
-        self.open.push(self.shape.len());
-        self.shape.push(0);
+        self.start_seq();
         Ok(self)
     }
     fn serialize_tuple(self, _: usize) -> Result<Self, ColumnError> {
@@ -459,43 +611,43 @@ impl ser::Serializer for &mut Row {
     }
 }
 
-impl ser::SerializeSeq for &mut Row {
+impl ser::SerializeSeq for &mut Fill {
     type Ok = ();
     type Error = ColumnError;
     fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), ColumnError> {
         self.element(v)
     }
     fn end(self) -> Result<(), ColumnError> {
-        self.open.pop();
+        self.end_seq();
         Ok(())
     }
 }
 
-impl ser::SerializeTuple for &mut Row {
+impl ser::SerializeTuple for &mut Fill {
     type Ok = ();
     type Error = ColumnError;
     fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), ColumnError> {
         self.element(v)
     }
     fn end(self) -> Result<(), ColumnError> {
-        self.open.pop();
+        self.end_seq();
         Ok(())
     }
 }
 
-impl ser::SerializeTupleStruct for &mut Row {
+impl ser::SerializeTupleStruct for &mut Fill {
     type Ok = ();
     type Error = ColumnError;
     fn serialize_field<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), ColumnError> {
         self.element(v)
     }
     fn end(self) -> Result<(), ColumnError> {
-        self.open.pop();
+        self.end_seq();
         Ok(())
     }
 }
 
-impl ser::SerializeStruct for &mut Row {
+impl ser::SerializeStruct for &mut Fill {
     type Ok = ();
     type Error = ColumnError;
     fn serialize_field<T: Serialize + ?Sized>(
@@ -503,10 +655,7 @@ impl ser::SerializeStruct for &mut Row {
         key: &'static str,
         v: &T,
     ) -> Result<(), ColumnError> {
-        self.path.push(Segment::Field(key));
-        v.serialize(&mut **self)?;
-        self.path.pop();
-        Ok(())
+        self.field(key, v)
     }
     fn end(self) -> Result<(), ColumnError> {
         Ok(())
@@ -657,17 +806,105 @@ mod tests {
         assert_eq!(back[2].message.tau_c, 2.0);
     }
 
+    proptest! {
+        /// Byte `j` of value `i` at `j * n + i`, for every length (whole blocks of 8 and the
+        /// rest).
+        #[test]
+        fn values_are_split_into_byte_planes(values in prop::collection::vec(any::<u64>(), 0..40)) {
+            let n = values.len();
+            let data = encode_values(&mut values.clone(), ColumnKind::F64);
+            prop_assert_eq!(data.len(), 8 * n);
+            for (i, v) in values.iter().enumerate() {
+                for (j, b) in v.to_le_bytes().into_iter().enumerate() {
+                    prop_assert_eq!(data[j * n + i], b);
+                }
+            }
+            prop_assert_eq!(decode_values(&data, ColumnKind::F64).unwrap(), values);
+        }
+    }
+
     #[test]
     fn integer_columns_hold_deltas_and_wrap() {
         let v = [u64::MAX, 0, 7, 7, 7, 3];
-        let data = encode_values(&v, ColumnKind::Uint);
+        let data = encode_values(&mut v.clone(), ColumnKind::Uint);
         assert_eq!(decode_values(&data, ColumnKind::Uint).unwrap(), v);
         let f = [0.1f64.to_bits(), f64::NAN.to_bits()];
-        let data = encode_values(&f, ColumnKind::F64);
+        let data = encode_values(&mut f.clone(), ColumnKind::F64);
         // Byte-stream split: byte j of value i at j * n + i.
         assert_eq!(data[1], f64::NAN.to_bits().to_le_bytes()[0]);
         assert_eq!(decode_values(&data, ColumnKind::F64).unwrap(), f);
         assert!(decode_values(&[0u8; 7], ColumnKind::F64).is_none());
+    }
+
+    /// A row of another shape or with a value of another kind leaves the batch as it was.
+    #[test]
+    fn a_refused_row_leaves_the_batch_as_it_was() {
+        #[derive(Serialize)]
+        #[serde(untagged)]
+        enum Value {
+            F(f64),
+            U(u64),
+        }
+        #[derive(Serialize)]
+        struct Row {
+            a: Option<f64>,
+            v: Value,
+            s: Vec<f64>,
+            b: f64,
+        }
+        let row = |a, v, s: &[f64], b| Row {
+            a,
+            v,
+            s: s.to_vec(),
+            b,
+        };
+        let mut b = BatchBuilder::default();
+        let ok = |b: &mut BatchBuilder, r: &Row| b.push(&header(0), r).unwrap();
+        assert_eq!(
+            ok(&mut b, &row(Some(1.0), Value::F(2.0), &[3.0, 4.0], 5.0)),
+            Pushed::Added
+        );
+        assert_eq!(
+            ok(&mut b, &row(None, Value::F(6.0), &[7.0, 8.0], 9.0)),
+            Pushed::Added
+        );
+        let shorter = row(None, Value::F(0.0), &[1.0], 2.0);
+        assert_eq!(ok(&mut b, &shorter), Pushed::Reshaped);
+        let longer = row(Some(0.0), Value::F(0.0), &[1.0, 2.0, 3.0], 4.0);
+        assert_eq!(ok(&mut b, &longer), Pushed::Reshaped);
+        let err = b
+            .push(&header(0), &row(None, Value::U(1), &[1.0, 2.0], 3.0))
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("column v changes its type"),
+            "{err}"
+        );
+        assert_eq!(b.rows(), 2);
+        assert_eq!(
+            ok(
+                &mut b,
+                &row(Some(10.0), Value::F(11.0), &[12.0, 13.0], 14.0)
+            ),
+            Pushed::Added
+        );
+        let batch = b.take().unwrap();
+        let column = |name: &str| {
+            let c = batch.columns.iter().find(|c| c.name == name).unwrap();
+            let values = decode_values(&c.data, c.kind).unwrap();
+            (
+                values.into_iter().map(f64::from_bits).collect::<Vec<_>>(),
+                c.present.to_vec(),
+            )
+        };
+        assert_eq!(batch.rows, 3);
+        assert_eq!(batch.columns.len(), 9, "4 header fields, a, v, s.0, s.1, b");
+        assert_eq!(column("a"), (vec![1.0, 10.0], vec![1, 0, 1]));
+        assert_eq!(column("v"), (vec![2.0, 6.0, 11.0], vec![]));
+        assert_eq!(column("s.1"), (vec![4.0, 8.0, 13.0], vec![]));
+        assert_eq!(column("b"), (vec![5.0, 9.0, 14.0], vec![]));
+        // The next batch starts with the shape of its first row.
+        assert_eq!(ok(&mut b, &longer), Pushed::Added);
+        assert_eq!(b.take().unwrap().columns.len(), 10);
     }
 
     #[test]

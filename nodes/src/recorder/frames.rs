@@ -18,20 +18,20 @@ pub(crate) struct Framed<T> {
     pub received_ns: u64,
 }
 
-/// What the reader thread hands to the writer.
-// Unboxed on purpose: boxing the large variants would allocate once per frame.
-#[allow(clippy::large_enum_variant)]
+/// What the reader thread hands to the writer. The variants of every step are inline; the
+/// large ones that come at most once in ten steps (telemetry, statuses, counters) are boxed,
+/// so that the frames of every step are a third of the size to move.
 #[derive(Debug)]
 pub(crate) enum Frame {
     Sensor(Framed<SensorSample>),
     Command(Framed<ActuatorCommand>),
     Reference(Framed<ReferenceSample>),
-    Telemetry(Framed<ControllerTelemetry>),
+    Telemetry(Box<Framed<ControllerTelemetry>>),
     Control(Framed<Control>),
     /// Status of node `.0` (index into `recorder.nodes`).
-    Status(usize, Framed<NodeStatus>),
+    Status(usize, Box<Framed<NodeStatus>>),
     /// E2E counts of the data and control topics so far, in [`TOPICS`] order.
-    Counters([E2eCounters; 5]),
+    Counters(Box<[E2eCounters; 5]>),
 }
 
 /// The data and control topics, in the order of their counters.
@@ -135,7 +135,7 @@ mod tests {
     fn counters(n: u64) -> Frame {
         let mut c = [E2eCounters::default(); 5];
         c[0].ok = n;
-        Frame::Counters(c)
+        Frame::Counters(Box::new(c))
     }
 
     fn numbers(batch: &[Frame]) -> Vec<u64> {

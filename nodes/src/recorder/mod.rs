@@ -9,8 +9,9 @@
 //! The loop's topics (sensor, reference, command, telemetry) are [`columns::ColumnBatch`]es of
 //! `recorder.batch` samples: one message per sample would cost a record and an index entry each
 //! and interleave noisy mantissas that zstd cannot shrink (480 MB for the README's 180 s run at
-//! 10 kHz; 79 MB in columns). Telemetry, the largest part, is thinned to one in
-//! `recorder.telemetry_every` (those whose sequence is a multiple of it; the others counted). With
+//! 10 kHz; 79 MB in columns). Telemetry, the largest part, comes for one step in the
+//! controller's `telemetry_every`; `recorder.telemetry_every` may thin it again (those whose
+//! sequence is a multiple of it; the others counted). With
 //! `batch = 1` every sample is its own message: the wire message's fields plus a `header`
 //! (`source`, `sequence`, `sim_time_ns`, `mono_time_ns` of the sbw frame, [`proto`]), as control
 //! and status always are. The MCAP `log_time` is the recorder's CLOCK_MONOTONIC at reception

@@ -86,11 +86,13 @@ impl Readers {
         let mut n = 0;
         n += or_done!(pump(&mut self.sensor, out, Frame::Sensor)?);
         n += or_done!(pump(&mut self.command, out, Frame::Command)?);
-        n += or_done!(pump(&mut self.telemetry, out, Frame::Telemetry)?);
+        n += or_done!(pump(&mut self.telemetry, out, |f| Frame::Telemetry(
+            Box::new(f)
+        ))?);
         n += or_done!(pump(&mut self.reference, out, Frame::Reference)?);
         n += or_done!(pump(&mut self.control, out, Frame::Control)?);
         for (i, st) in self.statuses.iter_mut().enumerate() {
-            n += or_done!(pump(st, out, |f| Frame::Status(i, f))?);
+            n += or_done!(pump(st, out, |f| Frame::Status(i, Box::new(f)))?);
         }
         Ok(Some(n))
     }
@@ -142,12 +144,12 @@ impl Readers {
                 let c = self.counters();
                 if c != last {
                     last = c;
-                    out.push(Frame::Counters(c));
+                    out.push(Frame::Counters(Box::new(c)));
                 }
             }
         }
         if self.pass(&mut out)?.is_some() {
-            out.push(Frame::Counters(self.counters()));
+            out.push(Frame::Counters(Box::new(self.counters())));
             out.flush();
         }
         Ok(())

@@ -8,8 +8,8 @@ controller's own e in its telemetry.
 Each channel carries its protobuf schema, so the generic protobuf decoder of the `mcap` package
 reads every message. The loop's topics are column batches (`sbw_wire.recording.rows` turns one
 into its samples: the fields of the wire message plus a `header` with source, sequence,
-sim_time_ns, mono_time_ns); control and status are one message per sample. Telemetry is
-thinned to one in `recorder.telemetry_every` (10 unless configured).
+sim_time_ns, mono_time_ns); control and status are one message per sample. Telemetry comes
+for one step in `controller.telemetry_every` (10 unless configured).
 """
 
 from __future__ import annotations
