@@ -667,17 +667,23 @@ mod tests {
             U(u64),
         }
         #[derive(Serialize)]
+        enum Mode {
+            On,
+        }
+        #[derive(Serialize)]
         struct Row {
             a: Option<f64>,
             v: Value,
             s: Vec<f64>,
             b: f64,
+            m: Mode,
         }
         let row = |a, v, s: &[f64], b| Row {
             a,
             v,
             s: s.to_vec(),
             b,
+            m: Mode::On,
         };
         let mut b = BatchBuilder::default();
         let ok = |b: &mut BatchBuilder, r: &Row| b.push(&header(0), r).unwrap();
@@ -718,14 +724,29 @@ mod tests {
             )
         };
         assert_eq!(batch.rows, 3);
-        assert_eq!(batch.columns.len(), 9, "4 header fields, a, v, s.0, s.1, b");
+        assert_eq!(
+            batch.columns.len(),
+            10,
+            "4 header fields, a, v, s.0, s.1, b, m"
+        );
         assert_eq!(column("a"), (vec![1.0, 10.0], vec![1, 0, 1]));
         assert_eq!(column("v"), (vec![2.0, 6.0, 11.0], vec![]));
         assert_eq!(column("s.1"), (vec![4.0, 8.0, 13.0], vec![]));
         assert_eq!(column("b"), (vec![5.0, 9.0, 14.0], vec![]));
+        // The shorter row's enum fell on b's place before it was refused: no label there.
+        let labels = |name: &str| {
+            &batch
+                .columns
+                .iter()
+                .find(|c| c.name == name)
+                .unwrap()
+                .labels
+        };
+        assert!(labels("b").is_empty(), "{:?}", labels("b"));
+        assert_eq!(labels("m"), &["On".to_owned()]);
         // The next batch starts with the shape of its first row.
         assert_eq!(ok(&mut b, &longer), Pushed::Added);
-        assert_eq!(b.take().unwrap().columns.len(), 10);
+        assert_eq!(b.take().unwrap().columns.len(), 11);
     }
 
     #[test]

@@ -80,8 +80,9 @@ impl ser::Serializer for &mut Fill {
     ) -> Result<(), ColumnError> {
         let i = self.leaf;
         self.leaf(Some(ColumnKind::Enum), index.into())?;
-        if let Some(c) = self.columns.get_mut(i) {
-            c.label(index, variant);
+        // Only where the value went in: a row of another shape names nothing.
+        if self.written > i {
+            self.columns[i].label(index, variant);
         }
         Ok(())
     }
