@@ -157,8 +157,8 @@ pub struct ControllerNodeConfig {
     /// Publish ControllerTelemetry (false: none at all).
     pub telemetry: bool,
     /// Publish telemetry for one step in this many: the steps k that are multiples of it (the
-    /// law's internal state is the largest frame of the loop; a 10 kHz loop that sent it every
-    /// step spent a fifth of its bus traffic on it). 1: every step.
+    /// law's internal state is the largest frame of the loop: sent every step, it was more than
+    /// half of the loop's bytes on the bus). 1: every step.
     pub telemetry_every: u32,
     /// Output check: a torque beyond this magnitude (N·m) is a law that blew up, not a command
     /// (the rig saturates at its own limit; set this well above it): SafeStop and Fault, as for
