@@ -304,8 +304,13 @@ impl Fill {
         key: &'static str,
         v: &T,
     ) -> Result<(), ColumnError> {
+        self.nested(Segment::Field(key), v)
+    }
+
+    /// Serializes `v` one segment deeper in the path (kept for the first row's names only).
+    fn nested<T: Serialize + ?Sized>(&mut self, at: Segment, v: &T) -> Result<(), ColumnError> {
         if self.first() {
-            self.path.push(Segment::Field(key));
+            self.path.push(at);
         }
         v.serialize(&mut *self)?;
         if self.first() {
@@ -391,14 +396,7 @@ impl Fill {
         if !self.first() && self.shape.get(s).is_none_or(|&len| n >= len) {
             self.mismatch = true;
         }
-        if self.first() {
-            self.path.push(Segment::Index(n));
-        }
-        v.serialize(&mut *self)?;
-        if self.first() {
-            self.path.pop();
-        }
-        Ok(())
+        self.nested(Segment::Index(n), v)
     }
 }
 
