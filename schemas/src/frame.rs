@@ -172,26 +172,49 @@ pub enum DecodeError {
 
 /// Computes the frame CRC: CRC-32/AUTOSAR over header bytes 0..28, then the body.
 ///
-/// Both parts are copied next to each other first: slice-by-16 takes whole 16-byte blocks and
-/// the rest byte by byte, so one update over the 28 + n bytes has one short tail where two
-/// updates had two (a quarter less time for a SensorSample frame).
+/// Both parts are copied next to each other first, so that the CRC runs once over the
+/// 28 + n bytes: its fixed cost is paid once and whole blocks span the seam. The loop's frames
+/// (sensor, command, reference) are joined in a short buffer, the rest in one for any message.
 pub fn frame_crc(header: &[u8], body: &[u8]) -> u32 {
-    let mut joined = [0u8; CRC_OFFSET + MAX_BODY_LEN];
     let header = &header[..CRC_OFFSET];
-    match joined.get_mut(CRC_OFFSET..CRC_OFFSET + body.len()) {
-        Some(tail) => {
-            tail.copy_from_slice(body);
-            joined[..CRC_OFFSET].copy_from_slice(header);
-            E2E_CRC.checksum(&joined[..CRC_OFFSET + body.len()])
-        }
+    joined_crc::<{ CRC_OFFSET + SHORT_BODY_LEN }>(header, body)
+        .or_else(|| joined_crc::<{ CRC_OFFSET + MAX_BODY_LEN }>(header, body))
         // A body longer than any message's: a corrupt frame, checked the slower way.
-        None => {
+        .unwrap_or_else(|| {
             let mut d = E2E_CRC.digest();
             d.update(header);
             d.update(body);
             d.finalize()
-        }
-    }
+        })
+}
+
+/// Bodies up to this length are joined to their header in a buffer of this size (less to
+/// clear than the largest message's).
+const SHORT_BODY_LEN: usize = 64;
+
+/// The CRC of `header` then `body`, joined in an `N`-byte buffer; `None` if they do not fit.
+fn joined_crc<const N: usize>(header: &[u8], body: &[u8]) -> Option<u32> {
+    let mut joined = [0u8; N];
+    let len = header.len() + body.len();
+    let (head, tail) = joined.get_mut(..len)?.split_at_mut(header.len());
+    head.copy_from_slice(header);
+    tail.copy_from_slice(body);
+    Some(crc32_autosar(&joined[..len]))
+}
+
+/// CRC-32/AUTOSAR of `bytes`. With `std`, `crc-fast`'s carry-less multiply where the CPU has
+/// it (about half the time of the tables on a 60-byte frame, a third on 200 bytes); without
+/// it, and on CPUs without, tables: the same value either way.
+#[cfg(feature = "std")]
+fn crc32_autosar(bytes: &[u8]) -> u32 {
+    // A CRC-32 fits the u64 that crc-fast returns for every width.
+    crc_fast::checksum(crc_fast::CrcAlgorithm::Crc32Autosar, bytes) as u32
+}
+
+/// CRC-32/AUTOSAR of `bytes`, by [`E2E_CRC`]'s tables.
+#[cfg(not(feature = "std"))]
+fn crc32_autosar(bytes: &[u8]) -> u32 {
+    E2E_CRC.checksum(bytes)
 }
 
 /// Encodes `msg` with `meta` into `buf` and returns the frame length. Never allocates.
@@ -301,6 +324,19 @@ mod tests {
                 d.finalize(),
                 "body of {n} bytes"
             );
+        }
+    }
+
+    proptest::proptest! {
+        /// The accelerated CRC (with `std`) is the tables' CRC for any bytes of any length up
+        /// to a few blocks past the largest frame, from any alignment.
+        #[test]
+        fn the_crc_of_any_bytes_is_the_tables_crc(
+            bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..MAX_FRAME_LEN + 70),
+            skip in 0usize..16,
+        ) {
+            let bytes = bytes.get(skip..).unwrap_or_default();
+            proptest::prop_assert_eq!(crc32_autosar(bytes), E2E_CRC.checksum(bytes));
         }
     }
 }
