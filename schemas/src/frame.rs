@@ -31,7 +31,8 @@ pub const MAX_FRAME_LEN: usize = HEADER_LEN + MAX_BODY_LEN;
 
 /// CRC-32/AUTOSAR, the CRC of AUTOSAR E2E profile 4: polynomial 0xF4ACFB13, reflected in and
 /// out, init 0xFFFFFFFF, xorout 0xFFFFFFFF, check("123456789") = 0x1697D06A. Slice-by-16
-/// tables (16 KiB, built at compile time): several times faster than byte-wise on 60-byte frames.
+/// tables (16 KiB, built at compile time): the frame CRC without `std`, and the reference the
+/// accelerated one is tested against.
 pub const E2E_CRC: Crc<u32, Table<16>> = Crc::<u32, Table<16>>::new(&CRC_32_AUTOSAR);
 
 /// The decoded header of a frame.
