@@ -201,8 +201,9 @@ fn mirror_pairs(
 
 /// The values of every group's slots, one group per SIMD register: exp(q d² + l d), the first
 /// `sigmoids` lanes finished by 1/(1 + ·); and of the mirrors of the groups that have them,
-/// E/(E + K). The arguments stay in registers between the steps (a store of lanes read back as
-/// a vector would stall the forwarding).
+/// E/(E + K). Groups go two at a time, so that the two exponentials' chains of dependent
+/// steps run side by side instead of one after the other. The arguments stay in registers
+/// between the steps (a store of lanes read back as a vector would stall the forwarding).
 #[multiversion(targets("x86_64+avx2"))]
 fn exponentials(
     x: &[f64],
@@ -210,37 +211,84 @@ fn exponentials(
     out: &mut [[f64; LANES]],
     mirrors: &mut [[f64; LANES]],
 ) {
-    for (k, (g, out)) in groups.iter().zip(out).enumerate() {
-        let xs = match g.shared_input {
-            Some(i) => [x[i]; LANES],
-            None => g.input.map(|i| x[i]),
-        };
-        let arg = |lane: usize| {
-            let d = xs[lane] - g.centre[lane];
-            (g.quadratic[lane] * d + g.linear[lane]) * d
-        };
-        let a = [arg(0), arg(1), arg(2), arg(3)];
-        let e = [exp(a[0]), exp(a[1]), exp(a[2]), exp(a[3])];
-        if g.mirrored > 0
-            && let Some(mirror) = mirrors.get_mut(k)
-        {
-            *mirror = std::array::from_fn(|lane| {
-                let e = e[lane].min(MIRROR_CAP);
-                e / (e + g.ratio[lane])
-            });
-        }
-        *out = match g.sigmoids {
-            0 => e,
-            LANES => e.map(|e| 1.0 / (1.0 + e)),
-            n => std::array::from_fn(|lane| {
-                if lane < n {
-                    1.0 / (1.0 + e[lane])
-                } else {
-                    e[lane]
-                }
-            }),
-        };
+    let mut k = 0;
+    while k + 1 < groups.len().min(out.len()) {
+        let (a, b) = (arguments(&groups[k], x), arguments(&groups[k + 1], x));
+        let e = [
+            exp(a[0]),
+            exp(a[1]),
+            exp(a[2]),
+            exp(a[3]),
+            exp(b[0]),
+            exp(b[1]),
+            exp(b[2]),
+            exp(b[3]),
+        ];
+        finish(&groups[k], k, [e[0], e[1], e[2], e[3]], out, mirrors);
+        finish(
+            &groups[k + 1],
+            k + 1,
+            [e[4], e[5], e[6], e[7]],
+            out,
+            mirrors,
+        );
+        k += 2;
     }
+    if let Some(g) = groups.get(k) {
+        let a = arguments(g, x);
+        finish(
+            g,
+            k,
+            [exp(a[0]), exp(a[1]), exp(a[2]), exp(a[3])],
+            out,
+            mirrors,
+        );
+    }
+}
+
+/// The exponents q d² + l d of one group's lanes.
+#[inline(always)]
+fn arguments(g: &Group, x: &[f64]) -> [f64; LANES] {
+    let xs = match g.shared_input {
+        Some(i) => [x[i]; LANES],
+        None => g.input.map(|i| x[i]),
+    };
+    let arg = |lane: usize| {
+        let d = xs[lane] - g.centre[lane];
+        (g.quadratic[lane] * d + g.linear[lane]) * d
+    };
+    [arg(0), arg(1), arg(2), arg(3)]
+}
+
+/// Group `k`'s values from the exponentials `e` of its lanes, and its mirrors' if it has any.
+#[inline(always)]
+fn finish(
+    g: &Group,
+    k: usize,
+    e: [f64; LANES],
+    out: &mut [[f64; LANES]],
+    mirrors: &mut [[f64; LANES]],
+) {
+    if g.mirrored > 0
+        && let Some(mirror) = mirrors.get_mut(k)
+    {
+        *mirror = std::array::from_fn(|lane| {
+            let e = e[lane].min(MIRROR_CAP);
+            e / (e + g.ratio[lane])
+        });
+    }
+    let Some(out) = out.get_mut(k) else { return };
+    *out = match g.sigmoids {
+        0 => e,
+        LANES => e.map(|e| 1.0 / (1.0 + e)),
+        n => std::array::from_fn(|lane| {
+            if lane < n {
+                1.0 / (1.0 + e[lane])
+            } else {
+                e[lane]
+            }
+        }),
+    };
 }
 
 #[cfg(test)]
