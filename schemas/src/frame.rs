@@ -58,6 +58,7 @@ pub struct Header {
 
 impl Header {
     /// Reads the 32 header bytes (no checks).
+    #[inline]
     pub fn read(b: &[u8; HEADER_LEN]) -> Header {
         let u16_at = |o: usize| u16::from_le_bytes([b[o], b[o + 1]]);
         let u32_at = |o: usize| u32::from_le_bytes([b[o], b[o + 1], b[o + 2], b[o + 3]]);
@@ -251,6 +252,7 @@ pub fn encode<M: Message>(msg: &M, meta: &FrameMeta, buf: &mut [u8]) -> Result<u
 
 /// Checks length and CRC and splits a frame into its header and body. Does not look at the
 /// version or data id.
+#[inline]
 pub fn split_frame(bytes: &[u8]) -> Result<(Header, &[u8]), DecodeError> {
     let (head, body) = bytes
         .split_first_chunk::<HEADER_LEN>()
@@ -274,6 +276,7 @@ pub fn split_frame(bytes: &[u8]) -> Result<(Header, &[u8]), DecodeError> {
 
 /// Checks a frame's integrity (length, CRC), version and data id against `signal`; returns the
 /// header and the body bytes.
+#[inline]
 pub fn check_frame(bytes: &[u8], signal: Signal) -> Result<(Header, &[u8]), DecodeError> {
     let (header, body) = split_frame(bytes)?;
     if header.schema_version != SCHEMA_VERSION {
