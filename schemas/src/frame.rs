@@ -204,9 +204,9 @@ fn joined_crc<const N: usize>(header: &[u8], body: &[u8]) -> Option<u32> {
     Some(crc32_autosar(&joined[..len]))
 }
 
-/// CRC-32/AUTOSAR of `bytes`. With `std`, `crc-fast`'s carry-less multiply where the CPU has
-/// it (about half the time of the tables on a 60-byte frame, a third on 200 bytes); without
-/// it, and on CPUs without, tables: the same value either way.
+/// CRC-32/AUTOSAR of `bytes`. With `std`, by `crc-fast`: carry-less multiply where the CPU has
+/// it (about half the time of [`E2E_CRC`]'s tables on 60 to 200 bytes), its own tables where
+/// not; without `std`, by [`E2E_CRC`]. The same value either way.
 #[cfg(feature = "std")]
 fn crc32_autosar(bytes: &[u8]) -> u32 {
     // A CRC-32 fits the u64 that crc-fast returns for every width.
