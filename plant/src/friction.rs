@@ -27,7 +27,9 @@ mod lugre;
 mod stribeck;
 mod viscous;
 
-pub use model::{FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES};
+pub use model::{
+    FrictionModel, FrictionState, FrictionStiffness, MAX_FRICTION_STATES, StageAnchor,
+};
 
 pub use coulomb::Coulomb;
 pub use dahl::Dahl;
@@ -120,6 +122,33 @@ impl FrictionModel for Friction {
     #[inline]
     fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
         with_model!(self, m => m.advance_and_torque(v, state0, dt))
+    }
+    #[inline]
+    fn torque_and_derivative_anchored(
+        &self,
+        v: f64,
+        state: &FrictionState,
+    ) -> (f64, FrictionState, StageAnchor) {
+        with_model!(self, m => m.torque_and_derivative_anchored(v, state))
+    }
+    #[inline]
+    fn torque_and_derivative_near(
+        &self,
+        v: f64,
+        state: &FrictionState,
+        anchor: &StageAnchor,
+    ) -> (f64, FrictionState) {
+        with_model!(self, m => m.torque_and_derivative_near(v, state, anchor))
+    }
+    #[inline]
+    fn advance_and_torque_near(
+        &self,
+        v: f64,
+        state0: &FrictionState,
+        dt: f64,
+        anchor: &StageAnchor,
+    ) -> (FrictionState, f64) {
+        with_model!(self, m => m.advance_and_torque_near(v, state0, dt, anchor))
     }
     fn steady_state_torque(&self, v: f64) -> f64 {
         with_model!(self, m => m.steady_state_torque(v))
@@ -268,6 +297,38 @@ mod tests {
             f.advance_state(v, &mut z2, dt);
             prop_assert_eq!(z1, z2);
             prop_assert_eq!(tau1, f.torque(v, &z2));
+        }
+
+        /// A stage near the substep's start velocity gets its Stribeck exponential from the
+        /// anchor's within two ulp of `exp` (so the torque within a few ulp of the level); the
+        /// anchor's own stage is exact, and far from it (or without one) `exp` is called.
+        #[test]
+        fn stages_near_the_anchor_agree_with_the_direct_evaluation(
+            m in lugre(), v0 in -2.0..2.0_f64, dv in -1e-2..1e-2_f64, frac in -1.0..1.0_f64,
+            dt in 0.0..1e-2_f64,
+        ) {
+            let z = [frac * m.fs / m.sigma0];
+            let f = Friction::LuGre(m);
+            let (tau0, dz0, anchor) = f.torque_and_derivative_anchored(v0, &z);
+            prop_assert_eq!((tau0, dz0), f.torque_and_derivative(v0, &z));
+            let v = v0 + dv;
+            let r2 = |v: f64| (v * m.vs.recip()).powi(2);
+            let exact = (-r2(v)).exp();
+            let near = anchor.exp_near(r2(v));
+            prop_assert!((near - exact).abs() <= 2.0 * f64::EPSILON * exact, "{} vs {}", near, exact);
+            if (r2(v) - r2(v0)).abs() > 1e-3 {
+                prop_assert_eq!(near, exact);
+            }
+            prop_assert_eq!(StageAnchor::NONE.exp_near(r2(v)), exact);
+            let scale = m.fs + m.sigma2 * v.abs() + m.sigma1 * (v.abs() + m.sigma0 * v.abs() / m.fc);
+            let (tau, dz) = f.torque_and_derivative_near(v, &z, &anchor);
+            let (tau_d, dz_d) = f.torque_and_derivative(v, &z);
+            prop_assert!((tau - tau_d).abs() <= 1e-14 * scale, "{} vs {}", tau, tau_d);
+            prop_assert!((dz[0] - dz_d[0]).abs() <= 1e-14 * (v.abs() + m.sigma0 * v.abs() / m.fc * z[0].abs()));
+            let (z1, tau1) = f.advance_and_torque_near(v, &z, dt, &anchor);
+            let (z1_d, tau1_d) = f.advance_and_torque(v, &z, dt);
+            prop_assert!((z1[0] - z1_d[0]).abs() <= 1e-14 * m.fs / m.sigma0, "{:?} vs {:?}", z1, z1_d);
+            prop_assert!((tau1 - tau1_d).abs() <= 1e-14 * scale, "{} vs {}", tau1, tau1_d);
         }
     }
 

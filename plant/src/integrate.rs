@@ -6,7 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::friction::{FrictionModel, FrictionState, MAX_FRICTION_STATES};
+use crate::friction::{FrictionModel, FrictionState, MAX_FRICTION_STATES, StageAnchor};
 
 /// A one-degree-of-freedom mechanism `m ẍ = force(t, x, ẋ) − τ_fric`.
 pub trait Mechanics {
@@ -58,7 +58,7 @@ impl Integrator {
     {
         let w = mech.inv_inertia();
         // Stage 1 is the same for all methods.
-        let (tau1, kz1) = friction.torque_and_derivative(s.v, &s.z);
+        let (tau1, kz1, anchor) = friction.torque_and_derivative_anchored(s.v, &s.z);
         let kv1 = w * (mech.force(t, s.x, s.v) - tau1);
         let explicit = match self {
             Self::Rk4 => true,
@@ -69,12 +69,15 @@ impl Integrator {
             }
         };
         if explicit {
-            rk4(mech, friction, t, h, s, kv1, &kz1);
+            rk4(mech, friction, t, h, s, (kv1, &kz1, &anchor));
         } else {
-            rk4_exponential_bristle(mech, friction, t, h, s, kv1);
+            rk4_exponential_bristle(mech, friction, t, h, s, (kv1, &anchor));
         }
     }
 }
+
+/// What stage 1 of a substep hands to the later stages: k_v1, k_z1 and the friction's anchor.
+type Stage1<'a> = (f64, &'a FrictionState, &'a StageAnchor);
 
 /// Largest estimated bristle rate × substep for which [`Integrator::Hybrid`] uses explicit RK4.
 pub const HYBRID_THRESHOLD: f64 = 0.5;
@@ -89,25 +92,26 @@ fn axpy(z: &FrictionState, a: f64, k: &FrictionState) -> FrictionState {
 }
 
 #[inline]
-fn rk4<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState, kv1: f64, kz1: &FrictionState)
+fn rk4<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState, stage1: Stage1)
 where
     M: Mechanics + ?Sized,
     F: FrictionModel + ?Sized,
 {
+    let (kv1, kz1, anchor) = stage1;
     let w = mech.inv_inertia();
     let hh = 0.5 * h;
     let (x, v, z) = (s.x, s.v, s.z);
 
     let (x2, v2, z2) = (x + hh * v, v + hh * kv1, axpy(&z, hh, kz1));
-    let (tau2, kz2) = fr.torque_and_derivative(v2, &z2);
+    let (tau2, kz2) = fr.torque_and_derivative_near(v2, &z2, anchor);
     let kv2 = w * (mech.force(t + hh, x2, v2) - tau2);
 
     let (x3, v3, z3) = (x + hh * v2, v + hh * kv2, axpy(&z, hh, &kz2));
-    let (tau3, kz3) = fr.torque_and_derivative(v3, &z3);
+    let (tau3, kz3) = fr.torque_and_derivative_near(v3, &z3, anchor);
     let kv3 = w * (mech.force(t + hh, x3, v3) - tau3);
 
     let (x4, v4, z4) = (x + h * v3, v + h * kv3, axpy(&z, h, &kz3));
-    let (tau4, kz4) = fr.torque_and_derivative(v4, &z4);
+    let (tau4, kz4) = fr.torque_and_derivative_near(v4, &z4, anchor);
     let kv4 = w * (mech.force(t + h, x4, v4) - tau4);
 
     let h6 = h / 6.0;
@@ -119,8 +123,14 @@ where
 }
 
 #[inline]
-fn rk4_exponential_bristle<M, F>(mech: &M, fr: &F, t: f64, h: f64, s: &mut MechState, kv1: f64)
-where
+fn rk4_exponential_bristle<M, F>(
+    mech: &M,
+    fr: &F,
+    t: f64,
+    h: f64,
+    s: &mut MechState,
+    (kv1, anchor): (f64, &StageAnchor),
+) where
     M: Mechanics + ?Sized,
     F: FrictionModel + ?Sized,
 {
@@ -131,15 +141,15 @@ where
     // Each stage sees the bristle state the exact solution gives after the stage offset c·h at the
     // stage velocity, instead of an explicit extrapolation z + c·h·ż that overshoots when a·h > 2.
     let (x2, v2) = (x + hh * v, v + hh * kv1);
-    let (_, tau2) = fr.advance_and_torque(v2, &z, hh);
+    let (_, tau2) = fr.advance_and_torque_near(v2, &z, hh, anchor);
     let kv2 = w * (mech.force(t + hh, x2, v2) - tau2);
 
     let (x3, v3) = (x + hh * v2, v + hh * kv2);
-    let (_, tau3) = fr.advance_and_torque(v3, &z, hh);
+    let (_, tau3) = fr.advance_and_torque_near(v3, &z, hh, anchor);
     let kv3 = w * (mech.force(t + hh, x3, v3) - tau3);
 
     let (x4, v4) = (x + h * v3, v + h * kv3);
-    let (_, tau4) = fr.advance_and_torque(v4, &z, h);
+    let (_, tau4) = fr.advance_and_torque_near(v4, &z, h, anchor);
     let kv4 = w * (mech.force(t + h, x4, v4) - tau4);
 
     // Mean velocity over the substep (Δx / h): the exponential-midpoint rule for z.

@@ -6,7 +6,7 @@ use sbw_config::{FieldError, non_negative, positive};
 
 use super::bristle::bristle_advance;
 use super::model::{
-    FrictionModel, FrictionState, FrictionStiffness, sign0, static_not_below_coulomb,
+    FrictionModel, FrictionState, FrictionStiffness, StageAnchor, sign0, static_not_below_coulomb,
 };
 
 /// LuGre dynamic friction, Eq. 6, with σ2 on the *velocity*:
@@ -58,15 +58,56 @@ impl LuGre {
     /// Stribeck level G(v) = σ0 g(v) = F_c + (F_s − F_c) e^{−(v/v_s)²} (Eq. 6).
     #[inline]
     pub fn level(&self, v: f64) -> f64 {
+        self.level_from((-self.stribeck_exponent(v)).exp())
+    }
+
+    /// r² = (v/v_s)², the Stribeck exponent.
+    #[inline]
+    fn stribeck_exponent(&self, v: f64) -> f64 {
         // 1/v_s does not depend on v: off the step's critical path, where v / v_s would be.
         let r = v * self.vs.recip();
-        self.fc + (self.fs - self.fc) * (-r * r).exp()
+        r * r
+    }
+
+    /// G(v) from the Stribeck exponential e^{−(v/v_s)²}.
+    #[inline]
+    fn level_from(&self, exp: f64) -> f64 {
+        self.fc + (self.fs - self.fc) * exp
+    }
+
+    /// G(v) at a stage velocity near the `anchor`'s ([`StageAnchor::exp_near`]).
+    #[inline]
+    fn level_near(&self, v: f64, anchor: &StageAnchor) -> f64 {
+        self.level_from(anchor.exp_near(self.stribeck_exponent(v)))
+    }
+
+    /// ż = v − a(v) z and τ = σ0 z + σ1 ż + σ2 v at the level G(v).
+    #[inline]
+    fn torque_and_derivative_with_level(&self, v: f64, z: f64, level: f64) -> (f64, FrictionState) {
+        let zdot = v - self.rate(v, level) * z;
+        (
+            self.sigma0 * z + self.sigma1 * zdot + self.sigma2 * v,
+            [zdot],
+        )
     }
 
     /// Bristle decay rate a(v) = σ0 |v| / G(v), from `level` = G(v).
     #[inline]
     fn rate(&self, v: f64, level: f64) -> f64 {
         self.sigma0 * v.abs() / level
+    }
+
+    /// The bristle advanced over `dt` from `z0` at the level G(v), and τ there.
+    #[inline]
+    fn advance_and_torque_with_level(
+        &self,
+        v: f64,
+        z0: f64,
+        dt: f64,
+        level: f64,
+    ) -> (FrictionState, f64) {
+        let z = bristle_advance(z0, v, self.rate(v, level), dt);
+        ([z], self.torque_with_level(v, z, level))
     }
 
     #[inline]
@@ -110,18 +151,41 @@ impl FrictionModel for LuGre {
     }
     #[inline]
     fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
-        let level = self.level(v);
-        let zdot = v - self.rate(v, level) * state[0];
-        (
-            self.sigma0 * state[0] + self.sigma1 * zdot + self.sigma2 * v,
-            [zdot],
-        )
+        self.torque_and_derivative_with_level(v, state[0], self.level(v))
     }
     #[inline]
     fn advance_and_torque(&self, v: f64, state0: &FrictionState, dt: f64) -> (FrictionState, f64) {
-        let level = self.level(v);
-        let z = bristle_advance(state0[0], v, self.rate(v, level), dt);
-        ([z], self.torque_with_level(v, z, level))
+        self.advance_and_torque_with_level(v, state0[0], dt, self.level(v))
+    }
+    #[inline]
+    fn torque_and_derivative_anchored(
+        &self,
+        v: f64,
+        state: &FrictionState,
+    ) -> (f64, FrictionState, StageAnchor) {
+        let (anchor, exp) = StageAnchor::at(self.stribeck_exponent(v));
+        let (torque, derivative) =
+            self.torque_and_derivative_with_level(v, state[0], self.level_from(exp));
+        (torque, derivative, anchor)
+    }
+    #[inline]
+    fn torque_and_derivative_near(
+        &self,
+        v: f64,
+        state: &FrictionState,
+        anchor: &StageAnchor,
+    ) -> (f64, FrictionState) {
+        self.torque_and_derivative_with_level(v, state[0], self.level_near(v, anchor))
+    }
+    #[inline]
+    fn advance_and_torque_near(
+        &self,
+        v: f64,
+        state0: &FrictionState,
+        dt: f64,
+        anchor: &StageAnchor,
+    ) -> (FrictionState, f64) {
+        self.advance_and_torque_with_level(v, state0[0], dt, self.level_near(v, anchor))
     }
     fn steady_state_torque(&self, v: f64) -> f64 {
         self.level(v) * sign0(v) + self.sigma2 * v

@@ -23,6 +23,48 @@ pub struct FrictionStiffness {
     pub spring: f64,
 }
 
+/// The Stribeck exponential e^{−r²} (r = v/v_s) at the velocity a substep starts from, for the
+/// substep's later Runge–Kutta stages. Their velocities differ from it by about |v̇|·h, so their
+/// exponentials follow from this one by a short series instead of a call to `exp` each, which
+/// would sit on the step's critical path (each stage's velocity needs the previous stage's torque).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageAnchor {
+    r2: f64,
+    exp: f64,
+}
+
+impl StageAnchor {
+    /// No anchor: [`Self::exp_near`] calls `exp` every time.
+    pub const NONE: Self = Self {
+        r2: f64::NAN,
+        exp: f64::NAN,
+    };
+
+    /// Largest |r² − r0²| for the series: its remainder, |r² − r0²|⁵/120, stays below 1e-17.
+    const REACH: f64 = 1e-3;
+
+    /// The anchor at r², with e^{−r²} (returned too).
+    #[inline]
+    pub fn at(r2: f64) -> (Self, f64) {
+        let exp = (-r2).exp();
+        (Self { r2, exp }, exp)
+    }
+
+    /// e^{−r²}: the anchor's e^{−r0²} times e^{r0² − r²} by its Taylor series to degree 4 when
+    /// |r² − r0²| ≤ 1e-3 (within two ulp of `exp`), else `exp`.
+    #[inline]
+    pub fn exp_near(&self, r2: f64) -> f64 {
+        let d = self.r2 - r2;
+        if d.abs() <= Self::REACH {
+            // Estrin's scheme: half the dependent steps of Horner's.
+            let d2 = d * d;
+            self.exp * ((1.0 + d) + d2 * ((0.5 + d * (1.0 / 6.0)) + d2 * (1.0 / 24.0)))
+        } else {
+            (-r2).exp()
+        }
+    }
+}
+
 /// A friction model: torque, internal-state derivative and a stiff-safe state update.
 pub trait FrictionModel {
     /// Number of internal states this model uses (0 for static maps, 1 for LuGre and Dahl).
@@ -46,6 +88,39 @@ pub trait FrictionModel {
     /// [`Self::torque`] and [`Self::state_derivative`] together (models share work between them).
     fn torque_and_derivative(&self, v: f64, state: &FrictionState) -> (f64, FrictionState) {
         (self.torque(v, state), self.state_derivative(v, state))
+    }
+
+    /// [`Self::torque_and_derivative`] at the velocity `v` a substep starts from, and the
+    /// [`StageAnchor`] its later stages share. Models without a Stribeck exponential return
+    /// [`StageAnchor::NONE`].
+    fn torque_and_derivative_anchored(
+        &self,
+        v: f64,
+        state: &FrictionState,
+    ) -> (f64, FrictionState, StageAnchor) {
+        let (torque, derivative) = self.torque_and_derivative(v, state);
+        (torque, derivative, StageAnchor::NONE)
+    }
+
+    /// [`Self::torque_and_derivative`] at a later stage's velocity `v`, near the `anchor`'s.
+    fn torque_and_derivative_near(
+        &self,
+        v: f64,
+        state: &FrictionState,
+        _anchor: &StageAnchor,
+    ) -> (f64, FrictionState) {
+        self.torque_and_derivative(v, state)
+    }
+
+    /// [`Self::advance_and_torque`] at a later stage's velocity `v`, near the `anchor`'s.
+    fn advance_and_torque_near(
+        &self,
+        v: f64,
+        state0: &FrictionState,
+        dt: f64,
+        _anchor: &StageAnchor,
+    ) -> (FrictionState, f64) {
+        self.advance_and_torque(v, state0, dt)
     }
 
     /// [`Self::advance_state`] from `state0`, then [`Self::torque`] at the advanced state.
