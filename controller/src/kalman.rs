@@ -361,6 +361,10 @@ impl<C: Controller> Controller for Filtered<C> {
     fn theta(&self) -> &[f64] {
         self.inner.theta()
     }
+
+    fn uses_friction_torque(&self) -> bool {
+        self.inner.uses_friction_torque()
+    }
 }
 
 #[cfg(test)]

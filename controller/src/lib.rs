@@ -122,6 +122,11 @@ pub trait Controller: Send + std::fmt::Debug {
     fn theta(&self) -> &[f64] {
         &[]
     }
+    /// Whether [`Self::step`] reads [`ControlInput::friction_torque`]; a simulation computes
+    /// the true friction torque every step only for a law that does.
+    fn uses_friction_torque(&self) -> bool {
+        false
+    }
 }
 
 /// A boxed controller is a controller, so wrappers such as [`kalman::Filtered`] can hold a
@@ -142,5 +147,8 @@ impl Controller for Box<dyn Controller> {
     }
     fn theta(&self) -> &[f64] {
         (**self).theta()
+    }
+    fn uses_friction_torque(&self) -> bool {
+        (**self).uses_friction_torque()
     }
 }

@@ -340,6 +340,10 @@ impl Controller for Nastsm {
         self.config.ts
     }
 
+    fn uses_friction_torque(&self) -> bool {
+        self.config.friction == FrictionCompensation::Input
+    }
+
     /// One step. Diagnostics: `e`, `e_hat` = [e, ė] (the sliding-mode law's own error and
     /// rate, not an observer's), `tau_c` = J0 u_c / k (the super-twisting part), `tau_r` = the
     /// model terms of the completed reading (0 in the literal one), `tau_fric_hat` = the

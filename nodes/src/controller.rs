@@ -218,8 +218,8 @@ impl ControllerNode {
             t: self.core.time_of(k),
             delta: s.message.steering_angle,
             // The simulated plant sends its true τ_f (what `sbw sim` passes); a real rig does
-            // not, and then the law gets 0 (only NASTSM's friction-from-input reads it).
-            friction_torque: s.message.friction_torque.unwrap_or(0.0),
+            // not (only NASTSM's friction-from-input reads it, and takes 0 then).
+            friction_torque: s.message.friction_torque,
         };
         if let Some(sub) = &mut self.reference {
             while let Some(r) = sub.try_recv()? {

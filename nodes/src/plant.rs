@@ -94,7 +94,7 @@ fn sample_of(m: &Measurement) -> SensorSample {
         motor_angle: None,
         motor_velocity: None,
         status: SensorStatus::Ok,
-        friction_torque: Some(m.friction_torque),
+        friction_torque: m.friction_torque,
     }
 }
 

@@ -34,8 +34,9 @@ pub struct Measurement {
     pub t: f64,
     /// Measured angle (sensor model applied), rad.
     pub delta: f64,
-    /// True friction torque τ_fric (N·m): the simulation offers it (Eq. 59's NASTSM uses it).
-    pub friction_torque: f64,
+    /// True friction torque τ_fric (N·m): the simulation offers it (Eq. 59's NASTSM uses it);
+    /// `None` where the in-process loop's law does not read it.
+    pub friction_torque: Option<f64>,
 }
 
 /// Why a run was stopped.
@@ -99,12 +100,18 @@ impl PlantCore {
     /// Step 1: the measurement the rig side publishes at sample k and the reference at t_k.
     #[inline]
     pub fn sample(&self, k: u64) -> (Measurement, Reference) {
+        self.sample_with(k, true)
+    }
+
+    /// [`Self::sample`], with the friction torque only if `friction` (it costs an `exp`).
+    #[inline]
+    pub fn sample_with(&self, k: u64, friction: bool) -> (Measurement, Reference) {
         let t = self.time_of(k);
         let m = Measurement {
             k,
             t,
             delta: self.plant.measure(),
-            friction_torque: self.plant.friction_torque(),
+            friction_torque: friction.then(|| self.plant.friction_torque()),
         };
         (m, self.reference.sample(t))
     }
@@ -169,14 +176,18 @@ pub struct LoopCore {
     pub rig: PlantCore,
     /// The law (step 2).
     pub law: ControlCore,
+    /// Whether the law reads the true friction torque.
+    friction: bool,
 }
 
 impl LoopCore {
     /// Builds both halves from a validated scenario.
     pub fn new(scenario: &Scenario, kind: ControllerKind) -> Result<Self, FieldError> {
+        let law = ControlCore::new(scenario, kind)?;
         Ok(Self {
             rig: PlantCore::new(scenario)?,
-            law: ControlCore::new(scenario, kind)?,
+            friction: law.controller.uses_friction_torque(),
+            law,
         })
     }
 
@@ -185,10 +196,10 @@ impl LoopCore {
         self.rig.steps()
     }
 
-    /// Step 1 ([`PlantCore::sample`]).
+    /// Step 1 ([`PlantCore::sample`]; the friction torque only for a law that reads it).
     #[inline]
     pub fn sample(&self, k: u64) -> (Measurement, Reference) {
-        self.rig.sample(k)
+        self.rig.sample_with(k, self.friction)
     }
 
     /// Step 2 ([`ControlCore::control`]).
@@ -217,7 +228,7 @@ pub fn control_input(m: &Measurement, r: &Reference) -> ControlInput {
         delta: m.delta,
         reference: *r,
         rate: None,
-        friction_torque: Some(m.friction_torque),
+        friction_torque: m.friction_torque,
     }
 }
 

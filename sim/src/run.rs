@@ -154,6 +154,26 @@ mod tests {
     }
 
     #[test]
+    fn the_true_friction_torque_is_sampled_only_for_a_law_that_reads_it() {
+        let s = scenario("");
+        for (kind, reads) in [
+            (ControllerKind::Ait2fls, false),
+            (ControllerKind::Pid, false),
+            (ControllerKind::Nastsm, true),
+        ] {
+            let core = LoopCore::new(&s, kind).unwrap();
+            let (m, _) = core.sample(0);
+            let want = reads.then(|| core.rig.plant.friction_torque());
+            assert_eq!(m.friction_torque, want, "{kind}");
+            // The rig side (a plant node) always offers it.
+            assert_eq!(
+                core.rig.sample(0).0.friction_torque,
+                Some(core.rig.plant.friction_torque())
+            );
+        }
+    }
+
+    #[test]
     fn divergence_stops_the_run_and_says_why() {
         let s = scenario("[divergence]\nmax_angle = 0.05\n");
         let r = run(&s, ControllerKind::Pid, RunOptions::default(), &mut |_| {}).unwrap();
