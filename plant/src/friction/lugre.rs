@@ -78,17 +78,17 @@ impl LuGre {
     /// G(v) at a stage velocity near the `anchor`'s ([`StageAnchor::exp_near`]).
     #[inline]
     fn level_near(&self, v: f64, anchor: &StageAnchor) -> f64 {
-        self.level_from(anchor.exp_near(self.stribeck_exponent(v)))
+        self.fc + anchor.scaled_exp_near(self.fs - self.fc, self.stribeck_exponent(v))
     }
 
-    /// ż = v − a(v) z and τ = σ0 z + σ1 ż + σ2 v at the level G(v).
+    /// ż = v − a(v) z and τ = σ0 z + σ1 ż + σ2 v at the level G(v), with a(v) = σ0|v|/G(v).
+    /// Both are taken from a z = σ0|v|z/G, and τ as (σ0 z + (σ1 + σ2) v) − σ1·a z: the
+    /// division is then two steps from τ instead of five (it ends the RK stage's chain).
     #[inline]
     fn torque_and_derivative_with_level(&self, v: f64, z: f64, level: f64) -> (f64, FrictionState) {
-        let zdot = v - self.rate(v, level) * z;
-        (
-            self.sigma0 * z + self.sigma1 * zdot + self.sigma2 * v,
-            [zdot],
-        )
+        let decay = self.sigma0 * v.abs() * z / level;
+        let free = self.sigma0 * z + (self.sigma1 + self.sigma2) * v;
+        (free - self.sigma1 * decay, [v - decay])
     }
 
     /// Bristle decay rate a(v) = σ0 |v| / G(v), from `level` = G(v).
@@ -112,8 +112,7 @@ impl LuGre {
 
     #[inline]
     fn torque_with_level(&self, v: f64, z: f64, level: f64) -> f64 {
-        let zdot = v - self.rate(v, level) * z;
-        self.sigma0 * z + self.sigma1 * zdot + self.sigma2 * v
+        self.torque_and_derivative_with_level(v, z, level).0
     }
 
     /// Rejects a non-positive σ0, v_s or F_c, negative σ1/σ2, `fs < fc`, non-finite numbers.
@@ -143,7 +142,8 @@ impl FrictionModel for LuGre {
     }
     #[inline]
     fn state_derivative(&self, v: f64, state: &FrictionState) -> FrictionState {
-        [v - self.rate(v, self.level(v)) * state[0]]
+        self.torque_and_derivative_with_level(v, state[0], self.level(v))
+            .1
     }
     #[inline]
     fn advance_state(&self, v: f64, state: &mut FrictionState, dt: f64) {

@@ -54,13 +54,20 @@ impl StageAnchor {
     /// |r² − r0²| ≤ 1e-3 (within two ulp of `exp`), else `exp`.
     #[inline]
     pub fn exp_near(&self, r2: f64) -> f64 {
+        self.scaled_exp_near(1.0, r2)
+    }
+
+    /// c·e^{−r²} as in [`Self::exp_near`], with c·e^{−r0²} formed first: it is the same for every
+    /// stage of a substep, so only the series stays on each stage's chain.
+    #[inline]
+    pub fn scaled_exp_near(&self, c: f64, r2: f64) -> f64 {
         let d = self.r2 - r2;
         if d.abs() <= Self::REACH {
             // Estrin's scheme: half the dependent steps of Horner's.
             let d2 = d * d;
-            self.exp * ((1.0 + d) + d2 * ((0.5 + d * (1.0 / 6.0)) + d2 * (1.0 / 24.0)))
+            (c * self.exp) * ((1.0 + d) + d2 * ((0.5 + d * (1.0 / 6.0)) + d2 * (1.0 / 24.0)))
         } else {
-            (-r2).exp()
+            c * (-r2).exp()
         }
     }
 }
