@@ -81,9 +81,10 @@ impl LuGre {
         self.fc + anchor.scaled_exp_near(self.fs - self.fc, self.stribeck_exponent(v))
     }
 
-    /// ż = v − a(v) z and τ = σ0 z + σ1 ż + σ2 v at the level G(v), with a(v) = σ0|v|/G(v).
-    /// Both are taken from a z = σ0|v|z/G, and τ as (σ0 z + (σ1 + σ2) v) − σ1·a z: the
-    /// division is then two steps from τ instead of five (it ends the RK stage's chain).
+    /// ż = v − a(v)·z and τ = σ0 z + σ1 ż + σ2 v at the level G(v), a(v) = σ0|v|/G(v). Both
+    /// come from a(v)·z = σ0|v|z/G, and τ is summed as (σ0 z + (σ1 + σ2) v) − σ1·a(v)·z: the
+    /// division of the level is then two steps from τ instead of five (it ends an RK stage's
+    /// chain of dependent operations).
     #[inline]
     fn torque_and_derivative_with_level(&self, v: f64, z: f64, level: f64) -> (f64, FrictionState) {
         let decay = self.sigma0 * v.abs() * z / level;
