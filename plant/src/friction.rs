@@ -314,12 +314,12 @@ mod tests {
             let v = v0 + dv;
             let r2 = |v: f64| (v * m.vs.recip()).powi(2);
             let exact = (-r2(v)).exp();
-            let near = anchor.exp_near(r2(v));
+            let near = anchor.scaled_exp_near(1.0, r2(v));
             prop_assert!((near - exact).abs() <= 2.0 * f64::EPSILON * exact, "{} vs {}", near, exact);
             if (r2(v) - r2(v0)).abs() > 1e-3 {
                 prop_assert_eq!(near, exact);
             }
-            prop_assert_eq!(StageAnchor::NONE.exp_near(r2(v)), exact);
+            prop_assert_eq!(StageAnchor::NONE.scaled_exp_near(1.0, r2(v)), exact);
             let scale = m.fs + m.sigma2 * v.abs() + m.sigma1 * (v.abs() + m.sigma0 * v.abs() / m.fc);
             let (tau, dz) = f.torque_and_derivative_near(v, &z, &anchor);
             let (tau_d, dz_d) = f.torque_and_derivative(v, &z);

@@ -75,7 +75,7 @@ impl LuGre {
         self.fc + (self.fs - self.fc) * exp
     }
 
-    /// G(v) at a stage velocity near the `anchor`'s ([`StageAnchor::exp_near`]).
+    /// G(v) at a stage velocity near the `anchor`'s ([`StageAnchor::scaled_exp_near`]).
     #[inline]
     fn level_near(&self, v: f64, anchor: &StageAnchor) -> f64 {
         self.fc + anchor.scaled_exp_near(self.fs - self.fc, self.stribeck_exponent(v))

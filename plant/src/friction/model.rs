@@ -34,7 +34,7 @@ pub struct StageAnchor {
 }
 
 impl StageAnchor {
-    /// No anchor: [`Self::exp_near`] calls `exp` every time.
+    /// No anchor: [`Self::scaled_exp_near`] calls `exp` every time.
     pub const NONE: Self = Self {
         r2: f64::NAN,
         exp: f64::NAN,
@@ -50,15 +50,9 @@ impl StageAnchor {
         (Self { r2, exp }, exp)
     }
 
-    /// e^{−r²}: the anchor's e^{−r0²} times e^{r0² − r²} by its Taylor series to degree 4 when
-    /// |r² − r0²| ≤ 1e-3 (within two ulp of `exp`), else `exp`.
-    #[inline]
-    pub fn exp_near(&self, r2: f64) -> f64 {
-        self.scaled_exp_near(1.0, r2)
-    }
-
-    /// c·e^{−r²} as in [`Self::exp_near`], with c·e^{−r0²} formed first: it is the same for every
-    /// stage of a substep, so only the series stays on each stage's chain.
+    /// c·e^{−r²}: c·e^{−r0²} (the same for every stage of a substep, so off each stage's chain)
+    /// times e^{r0² − r²} by its Taylor series to degree 4 when |r² − r0²| ≤ 1e-3 (within two
+    /// ulp of `exp`), else c·`exp`.
     #[inline]
     pub fn scaled_exp_near(&self, c: f64, r2: f64) -> f64 {
         let d = self.r2 - r2;
