@@ -248,6 +248,9 @@ pub struct WindowedMetrics {
     sample_interval: Option<f64>,
     /// Grid index of the last kept sample.
     last_grid: Option<i64>,
+    /// Below this time no sample reaches the next grid point (a lower bound with a margin of
+    /// 1 % of the interval, so the exact test decides at every boundary).
+    next_grid_t: f64,
 }
 
 impl WindowedMetrics {
@@ -260,6 +263,7 @@ impl WindowedMetrics {
             overall: Accumulator::default(),
             sample_interval: config.sample_interval_s,
             last_grid: None,
+            next_grid_t: f64::NEG_INFINITY,
         })
     }
 
@@ -299,11 +303,21 @@ impl WindowedMetrics {
     #[inline]
     pub fn push(&mut self, t: f64, e: f64) -> bool {
         if let Some(dt) = self.sample_interval {
+            // Most samples fall between grid points: one comparison instead of a division.
+            if t < self.next_grid_t {
+                return false;
+            }
             let k = ((t + 1e-6 * dt) / dt).floor() as i64;
             if self.last_grid.is_some_and(|last| k <= last) {
                 return false;
             }
             self.last_grid = Some(k);
+            // (k + 0.99) is exact to far better than the margin below 2⁴⁰ grid points.
+            self.next_grid_t = if k.abs() < 1 << 40 {
+                (k as f64 + 0.99) * dt
+            } else {
+                f64::NEG_INFINITY
+            };
         }
         match self.window_of(t) {
             Some(i) => {
@@ -361,6 +375,7 @@ impl WindowedMetrics {
             .for_each(|a| *a = Accumulator::default());
         self.overall = Accumulator::default();
         self.last_grid = None;
+        self.next_grid_t = f64::NEG_INFINITY;
     }
 }
 
@@ -625,6 +640,27 @@ mod tests {
             // Every sample in [0, end] is in exactly one window.
             if (0.0..=width * count as f64).contains(&t) {
                 prop_assert!(m.window_of(t).is_some());
+            }
+        }
+
+        #[test]
+        fn the_grid_keeps_the_first_sample_after_each_grid_point(
+            steps in proptest::collection::vec(0.0f64..3.0, 1..400),
+            dt in 1e-4f64..10.0,
+            start in -50.0f64..50.0,
+        ) {
+            // Times on a step grid of dt/3 with random gaps, some landing on grid points.
+            let mut t = start * dt;
+            let mut m = WindowedMetrics::uniform(-1e9, 1e9, 2e9, Some(dt)).unwrap();
+            let mut last: Option<i64> = None;
+            for s in steps {
+                t += (s.floor() / 3.0) * dt;
+                let k = ((t + 1e-6 * dt) / dt).floor() as i64;
+                let want = last.is_none_or(|l| k > l);
+                if want {
+                    last = Some(k);
+                }
+                prop_assert_eq!(m.push(t, 0.0), want, "t = {}", t);
             }
         }
 

@@ -29,6 +29,7 @@ mod ramp;
 mod sine;
 mod steps;
 mod table;
+mod trig;
 
 pub use chirp::{Chirp, ChirpConfig};
 pub use error::ReferenceError;

@@ -81,7 +81,7 @@ impl Chirp {
             let phi_t = c.phase + w0 * big_t + 0.5 * self.beta * big_t * big_t;
             (phi_t + c.omega_end * (t - big_t), c.omega_end, 0.0)
         };
-        let (s, co) = phi.sin_cos();
+        let (s, co) = super::trig::sin_cos(phi);
         let a = c.amplitude;
         Reference {
             delta_d: c.offset + a * s,

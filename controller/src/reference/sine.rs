@@ -66,7 +66,7 @@ impl Sine {
             phase,
             offset,
         } = self.config;
-        let (s, c) = (w * t + phase).sin_cos();
+        let (s, c) = super::trig::sin_cos(w * t + phase);
         Reference {
             delta_d: offset + a * s,
             delta_d_dot: a * w * c,
