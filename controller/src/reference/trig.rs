@@ -30,29 +30,30 @@ const SHIFTER: f64 = 6_755_399_441_055_744.0;
 /// About 2²⁰·π/2: below it the reduction above is exact enough.
 const MEDIUM: f64 = f64::from_bits(0x4139_21fb_0000_0000);
 
-/// fdlibm's sine kernel on [−π/4, π/4]: sin(x + y) for a tail |y| ≤ ulp(x)/2.
+/// fdlibm's sine kernel on [−π/4, π/4] (its S1..S6, as bits): sin(x + y) for a tail
+/// |y| ≤ ulp(x)/2, −0.16666666666666632, 0.00833333333332249, …
 const S: [f64; 6] = [
-    -1.666_666_666_666_663_243_48e-1,
-    8.333_333_333_322_489_461_24e-3,
-    -1.984_126_982_985_794_931_34e-4,
-    2.755_731_370_707_006_767_89e-6,
-    -2.505_076_025_340_686_341_95e-8,
-    1.589_690_995_211_550_102_21e-10,
+    f64::from_bits(0xbfc5_5555_5555_5549),
+    f64::from_bits(0x3f81_1111_1110_f8a6),
+    f64::from_bits(0xbf2a_01a0_19c1_61d5),
+    f64::from_bits(0x3ec7_1de3_57b1_fe7d),
+    f64::from_bits(0xbe5a_e5e6_8a2b_9ceb),
+    f64::from_bits(0x3de5_d93a_5acf_d57c),
 ];
-/// fdlibm's cosine kernel on [−π/4, π/4].
+/// fdlibm's cosine kernel on [−π/4, π/4] (its C1..C6): 0.0416666666666666, …
 const C: [f64; 6] = [
-    4.166_666_666_666_660_190_37e-2,
-    -1.388_888_888_887_410_957_49e-3,
-    2.480_158_728_947_672_941_78e-5,
-    -2.755_731_435_139_066_330_35e-7,
-    2.087_572_321_298_174_827_90e-9,
-    -1.135_964_755_778_819_482_65e-11,
+    f64::from_bits(0x3fa5_5555_5555_554c),
+    f64::from_bits(0xbf56_c16c_16c1_5177),
+    f64::from_bits(0x3efa_01a0_19cb_1590),
+    f64::from_bits(0xbe92_7e4f_809c_52ad),
+    f64::from_bits(0x3e21_ee9e_bdb4_b1c4),
+    f64::from_bits(0xbda8_fae9_be88_38d4),
 ];
 
 /// (sin x, cos x).
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() < MEDIUM) {
+    if x.is_nan() || x.abs() >= MEDIUM {
         return x.sin_cos();
     }
     let (n, y0, y1) = rem_pio2(x);
